@@ -1,0 +1,31 @@
+"""Closed-loop components: plant, reference, observer, model, controller, adaptive law.
+
+Each component is a small immutable object with named parameters and named states. It
+carries module-level numba kernels with a fixed signature (its *contract*, stated in its
+module docstring) and a checked Python method that validates input and calls the kernel.
+:class:`adaptctl.sim.ClosedLoop` wires components together and compiles one vector field.
+"""
+
+from adaptctl.components.adaptation import ProjectionLaw
+from adaptctl.components.controller import CertaintyEquivalenceController
+from adaptctl.components.model import IOModel
+from adaptctl.components.observer import HighGainObserver
+from adaptctl.components.plant import Plant
+from adaptctl.components.reference import (
+    ConstantCommand,
+    LinearReferenceModel,
+    SineCommand,
+    SinusoidReference,
+)
+
+__all__ = [
+    "CertaintyEquivalenceController",
+    "ConstantCommand",
+    "HighGainObserver",
+    "IOModel",
+    "LinearReferenceModel",
+    "Plant",
+    "ProjectionLaw",
+    "SineCommand",
+    "SinusoidReference",
+]

@@ -1,0 +1,130 @@
+"""Gradient adaptive law with parameter projection on a hyperbox (Khalil, Lecture 4, slides 12-13; spec A.5).
+
+    theta_hat' = Proj(theta_hat, phi),  component i:
+
+    gamma_i phi_i                               if a_i <= th_i <= b_i, or th_i > b_i & phi_i <= 0,
+                                                or th_i < a_i & phi_i >= 0
+    gamma_i [1 + (b_i - th_i)/delta_i] phi_i    if th_i > b_i & phi_i > 0
+    gamma_i [1 + (th_i - a_i)/delta_i] phi_i    if th_i < a_i & phi_i < 0
+
+with ``Omega = prod [a_i, b_i]`` and ``Omega_delta = prod [a_i - delta_i, b_i + delta_i]``.
+Properties (tested): ``theta_hat(0) in Omega => theta_hat(t) in Omega_delta``;
+``theta~' Gamma^-1 (Proj - Gamma phi) <= 0``; the factor is 1 on the edge of Omega and 0
+on the edge of Omega_delta (Lipschitz continuity).
+
+Kernel contract: ``rhs(th, phi, p, dth)`` with ``p = [gamma(p), a(p), b(p), delta(p)]``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from adaptctl._jit import kernel
+
+from adaptctl.components._base import as_tuple, finite_array
+from adaptctl.design.sets import Box
+from adaptctl.errors import ParameterError
+
+
+@kernel
+def _proj_rhs(th, phi, p, dth):
+    q = th.size
+    for i in range(q):
+        g = p[i]
+        a = p[q + i]
+        b = p[2 * q + i]
+        d = p[3 * q + i]
+        ph = phi[i]
+        t = th[i]
+        if t > b and ph > 0.0:
+            dth[i] = g * (1.0 + (b - t) / d) * ph
+        elif t < a and ph < 0.0:
+            dth[i] = g * (1.0 + (t - a) / d) * ph
+        else:
+            dth[i] = g * ph
+
+
+@dataclass(frozen=True)
+class ProjectionLaw:
+    """``theta_hat' = Proj(theta_hat, phi)`` on the box ``omega`` enlarged by ``delta``.
+
+    Parameters
+    ----------
+    omega : Box
+        The known set Omega containing the true parameter.
+    delta : float or tuple of float
+        Enlargement, > 0.
+    gamma : float or tuple of float
+        Diagonal of the adaptation gain Gamma, > 0.
+    theta0 : tuple of float, shape (p,)
+        Initial estimate; must lie in Omega (slide 12).
+    """
+
+    omega: Box
+    delta: float | tuple[float, ...]
+    gamma: float | tuple[float, ...]
+    theta0: tuple[float, ...]
+
+    rhs = staticmethod(_proj_rhs)
+
+    def __post_init__(self):
+        p = self.omega.dim
+        gamma = np.broadcast_to(np.asarray(self.gamma, dtype=float), (p,))
+        if not np.all(np.isfinite(gamma)) or np.any(gamma <= 0):
+            raise ParameterError(f"adaptation gain gamma must be > 0, got {self.gamma}",
+                                 hint="the lecture uses gamma = 10")
+        delta = np.broadcast_to(np.asarray(self.delta, dtype=float), (p,))
+        if not np.all(np.isfinite(delta)) or np.any(delta <= 0):
+            raise ParameterError(f"projection delta must be > 0, got {self.delta}",
+                                 hint="the lecture uses delta = 0.1")
+        th0 = finite_array(self.theta0, "initial estimate theta_hat(0)", p)
+        self.omega.check_contains(th0, "initial estimate theta_hat(0) must lie in Omega")
+        object.__setattr__(self, "gamma", as_tuple(gamma))
+        object.__setattr__(self, "delta", as_tuple(delta))
+        object.__setattr__(self, "theta0", as_tuple(th0))
+
+    @property
+    def p(self) -> int:
+        return self.omega.dim
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self.omega.names
+
+    @property
+    def omega_delta(self) -> Box:
+        return self.omega.enlarged(self.delta)
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        return tuple(f"theta_hat.{n}" for n in self.names)
+
+    @property
+    def x0(self) -> tuple[float, ...]:
+        return self.theta0
+
+    def param_vector(self) -> np.ndarray:
+        return np.array(self.gamma + self.omega.lo + self.omega.hi + self.delta, dtype=float)
+
+    def dynamics(self, theta_hat: Sequence[float], phi: Sequence[float]) -> np.ndarray:
+        """Checked ``Proj(theta_hat, phi)``, shape (p,)."""
+        th = finite_array(theta_hat, "theta_hat", self.p)
+        ph = finite_array(phi, "phi", self.p)
+        out = np.empty(self.p)
+        _proj_rhs(th, ph, self.param_vector(), out)
+        return out
+
+
+def projection(theta_hat, phi, omega: Box, delta, gamma) -> np.ndarray:
+    """Functional form of :meth:`ProjectionLaw.dynamics` that accepts any ``theta_hat`` in R^p."""
+    law = ProjectionLaw(omega, delta, gamma, tuple(np.clip(np.asarray(theta_hat, float),
+                                                           omega.lo, omega.hi)))
+    th = np.asarray(theta_hat, dtype=float)
+    out = np.empty(law.p)
+    _proj_rhs(th, finite_array(phi, "phi", law.p), law.param_vector(), out)
+    return out
+
+
+__all__ = ["ProjectionLaw", "projection", "ParameterError"]

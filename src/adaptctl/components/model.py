@@ -1,0 +1,94 @@
+"""The controller's model: Khalil's input-output form (Lecture 4, slide 2; spec A.1).
+
+    y^(n) = f0(.) + theta' f(.) + (g0 + theta' g) u^(m),   m < n
+
+with known smooth ``f0``, ``f`` (one entry per unknown parameter) of
+``X = (y, ..., y^(n-1))`` and ``z = (u, ..., u^(m-1))``, known constants ``g0``, ``g``,
+and the unknown ``theta`` in a known box ``Omega``.
+
+Kernel contract (module-level ``@njit``; ``p`` is the model's block of known constants):
+
+1. ``f0(X, z, p) -> float``
+2. ``f(X, z, p, out)``: write ``out[i] = f_i(X, z)``, shape (p_theta,).
+
+This release compiles models with ``m = 0``; the dynamic extension for ``m > 0``
+(slide 5) plugs in as extra integrator states without changing this contract.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from adaptctl.components._base import as_tuple, finite_array, kernel_ref
+from adaptctl.design.sets import Box, check_gain_nonvanishing
+from adaptctl.errors import ParameterError
+
+
+@dataclass(frozen=True)
+class IOModel:
+    """A plant description in Khalil's input-output form.
+
+    Parameters
+    ----------
+    n, m : int
+        Order and number of input derivatives, ``0 <= m < n``.
+    theta_names : tuple of str, shape (p,)
+        Names of the unknown parameters (used for ``theta_hat.<name>`` columns).
+    f0, f : numba dispatchers
+        Kernels, see the module docstring.
+    g0 : float
+    g : tuple of float, shape (p,)
+    params : mapping str -> float
+        Known constants passed to the kernels.
+    """
+
+    n: int
+    m: int
+    theta_names: tuple[str, ...]
+    f0: Callable
+    f: Callable
+    g0: float
+    g: tuple[float, ...]
+    params: Mapping[str, float] = None
+    description: str = ""
+
+    def __post_init__(self):
+        if not (isinstance(self.n, int) and self.n >= 1):
+            raise ParameterError(f"model order n must be an integer >= 1, got {self.n}")
+        if not (isinstance(self.m, int) and 0 <= self.m < self.n):
+            raise ParameterError(f"model needs 0 <= m < n, got m={self.m}, n={self.n}")
+        if self.m != 0:
+            raise ParameterError("models with m > 0 (dynamic extension) are not compiled yet",
+                                 hint="this release supports m = 0")
+        object.__setattr__(self, "theta_names", tuple(self.theta_names))
+        object.__setattr__(self, "g", as_tuple(finite_array(self.g, "g", self.p)))
+        object.__setattr__(self, "params", dict(self.params or {}))
+        if not np.isfinite(self.g0):
+            raise ParameterError(f"g0 must be finite, got {self.g0}")
+        kernel_ref(self.f0)
+        kernel_ref(self.f)
+
+    @property
+    def p(self) -> int:
+        return len(self.theta_names)
+
+    def param_vector(self) -> np.ndarray:
+        v = np.array(list(self.params.values()), dtype=float)
+        return v if v.size else np.zeros(1)  # never an empty slice: numba types stay uniform
+
+    def check_gain(self, box: Box) -> float:
+        """Assumption ``g0 + theta'g != 0`` on ``box`` (slide 3); returns its minimum modulus."""
+        return check_gain_nonvanishing(self.g0, self.g, box)
+
+    def evaluate(self, X, z=()) -> tuple[float, np.ndarray]:
+        """Checked ``(f0(X, z), f(X, z))``."""
+        X = finite_array(X, "X = (y, ..., y^(n-1))", self.n)
+        z = np.asarray(z, dtype=float).reshape(self.m)
+        out = np.empty(self.p)
+        pv = self.param_vector()
+        f0 = float(self.f0(X, z, pv))
+        self.f(X, z, pv, out)
+        return f0, out

@@ -1,0 +1,89 @@
+"""High-gain observer of the tracking error (Khalil, Lecture 4, slide 21; spec A.8).
+
+    e_hat_i' = e_hat_{i+1} + (alpha_i / eps^i) (e_1 - e_hat_1),   1 <= i <= n-1
+    e_hat_n' = (alpha_n / eps^n) (e_1 - e_hat_1)
+
+with ``s^n + alpha_1 s^{n-1} + ... + alpha_n`` Hurwitz. It uses only ``e_1 = y - y_r``.
+The error poles are ``roots(alpha) / eps`` (:func:`adaptctl.design.observer_poles`).
+
+Kernel contract: ``rhs(xh, e1, p, dx)`` with ``p = [eps, alpha_1, ..., alpha_n]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from adaptctl._jit import kernel
+
+from adaptctl.components._base import as_tuple, finite_array
+from adaptctl.design.polynomials import fastest_pole, observer_gains
+from adaptctl.errors import ParameterError
+
+
+@kernel
+def _hgo_rhs(xh, e1, p, dx):
+    n = xh.size
+    eps = p[0]
+    innov = e1 - xh[0]
+    scale = 1.0
+    for i in range(n):
+        scale *= eps
+        nxt = xh[i + 1] if i < n - 1 else 0.0
+        dx[i] = nxt + p[1 + i] / scale * innov
+
+
+@dataclass(frozen=True)
+class HighGainObserver:
+    """High-gain observer with gains ``alpha`` and small parameter ``eps``.
+
+    Parameters
+    ----------
+    alpha : tuple of float, shape (n,)
+        Hurwitz coefficients ``alpha_1..alpha_n``.
+    eps : float
+        ``epsilon > 0``.
+    x0 : tuple of float, shape (n,)
+        Initial estimate ``e_hat(0)`` (zero by default).
+    """
+
+    alpha: tuple[float, ...]
+    eps: float
+    x0: tuple[float, ...] = ()
+
+    rhs = staticmethod(_hgo_rhs)
+
+    def __post_init__(self):
+        if not (np.isfinite(self.eps) and self.eps > 0):
+            raise ParameterError(
+                f"observer epsilon must be a finite number > 0, got {self.eps}",
+                hint="the lecture uses eps = 0.01; smaller eps means faster observer poles "
+                "(roots(alpha)/eps) and a smaller integration step",
+            )
+        object.__setattr__(self, "alpha", as_tuple(observer_gains(self.alpha)))
+        x0 = finite_array(self.x0 if len(self.x0) else np.zeros(self.n),
+                          "observer initial state", self.n)
+        object.__setattr__(self, "x0", tuple(x0))
+
+    @property
+    def n(self) -> int:
+        return len(self.alpha)
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        return tuple(f"e_hat.{i + 1}" for i in range(self.n))
+
+    @property
+    def fastest_pole(self) -> float:
+        """``max|roots(alpha)| / eps`` in rad/s; sets the default step."""
+        return fastest_pole(self.alpha, self.eps)
+
+    def param_vector(self) -> np.ndarray:
+        return np.array((self.eps,) + self.alpha, dtype=float)
+
+    def dynamics(self, xh, e1: float) -> np.ndarray:
+        """Checked observer vector field, shape (n,)."""
+        xh = finite_array(xh, "observer state", self.n)
+        dx = np.empty(self.n)
+        _hgo_rhs(xh, float(e1), self.param_vector(), dx)
+        return dx

@@ -1,0 +1,84 @@
+"""Plants: the true system, seen by the controller only through its measured output.
+
+Kernel contract (all module-level ``@njit``; ``x``, ``p``, ``dx``, ``out`` are float64
+1-D arrays; ``p`` is the plant's parameter block in :attr:`Plant.param_names` order):
+
+1. ``rhs(t, x, u, p, dx)``: write ``dx = f(t, x, u)``; shape (nx,).
+2. ``output(t, x, p) -> float``: the measured output ``y``.
+3. ``output_derivatives(t, x, u, p, out)`` (optional): write ``out[i] = y^(i)``,
+   ``i = 0..n-1``. Used only by the explicit state-feedback mode and to record the true
+   tracking error; with relative degree ``n`` these derivatives cannot depend on the
+   highest input derivative, so ``u`` here is the plant input ``u`` (0 when ``m = 0``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from adaptctl.components._base import finite_array, kernel_ref
+from adaptctl.errors import ParameterError
+
+
+@dataclass(frozen=True)
+class Plant:
+    """A plant ``x' = f(t, x, u)``, ``y = h(t, x)`` given by numba kernels.
+
+    Parameters
+    ----------
+    states : tuple of str, shape (nx,)
+        State names.
+    params : mapping str -> float
+        Named parameters, in kernel order.
+    rhs, output : numba dispatchers
+        Kernels, see the module docstring.
+    output_derivatives : numba dispatcher, optional
+        Kernel giving ``y, y', ..., y^(n-1)``; needed for state feedback.
+    x0 : array_like, shape (nx,)
+        Initial state.
+    """
+
+    states: tuple[str, ...]
+    params: Mapping[str, float]
+    rhs: Callable
+    output: Callable
+    output_derivatives: Callable | None = None
+    x0: tuple[float, ...] = ()
+    description: str = ""
+    _pvec: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "states", tuple(self.states))
+        object.__setattr__(self, "params", dict(self.params))
+        for n, v in self.params.items():
+            if not np.isfinite(v):
+                raise ParameterError(f"plant parameter {n} must be finite, got {v}")
+        x0 = finite_array(self.x0 if len(self.x0) else np.zeros(len(self.states)),
+                          "plant initial state", len(self.states))
+        object.__setattr__(self, "x0", tuple(x0))
+        object.__setattr__(self, "_pvec", np.array(list(self.params.values()), dtype=float))
+        kernel_ref(self.rhs)
+        kernel_ref(self.output)
+        if self.output_derivatives is not None:
+            kernel_ref(self.output_derivatives)
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return tuple(self.params)
+
+    def param_vector(self) -> np.ndarray:
+        return self._pvec.copy()
+
+    def dynamics(self, t: float, x, u: float) -> np.ndarray:
+        """Checked ``f(t, x, u)``, shape (nx,)."""
+        x = finite_array(x, "plant state", len(self.states))
+        dx = np.empty_like(x)
+        self.rhs(float(t), x, float(u), self._pvec, dx)
+        return dx
+
+    def measure(self, t: float, x) -> float:
+        """Checked ``y = h(t, x)``."""
+        x = finite_array(x, "plant state", len(self.states))
+        return float(self.output(float(t), x, self._pvec))

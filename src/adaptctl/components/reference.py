@@ -1,0 +1,201 @@
+"""Reference generators: the signal ``Y_R = [y_r, y_r', ..., y_r^(n)]`` the controller tracks.
+
+References
+----------
+[K] slide 3 (``Y_R`` bounded, piecewise continuous), slides 26-27 (Example 1: the reference
+    model ``G_m(s) = omega^2 / (s^2 + 2 zeta omega s + omega^2)`` driven by a command r).
+
+Kernel contracts (module-level ``@njit``):
+
+1. Command: ``value(t, p) -> float``, the command ``r(t)``.
+2. Reference: ``rhs(t, x, r, p, dx)`` for its own states (may be empty), and
+   ``signals(t, x, r, p, out)`` writing ``out[i] = y_r^(i)`` for ``i = 0..len(out)-1``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from adaptctl._jit import kernel
+
+from adaptctl.components._base import as_tuple, finite_array
+from adaptctl.design.polynomials import check_hurwitz
+from adaptctl.errors import ParameterError
+
+
+@kernel
+def _sine_value(t, p):
+    return p[0] * math.sin(p[1] * t + p[2]) + p[3]
+
+
+@kernel
+def _constant_value(t, p):
+    return p[0]
+
+
+@dataclass(frozen=True)
+class SineCommand:
+    """``r(t) = amplitude sin(frequency t + phase) + offset``."""
+
+    amplitude: float = 1.0
+    frequency: float = 1.0
+    phase: float = 0.0
+    offset: float = 0.0
+
+    value = staticmethod(_sine_value)
+    param_names = ("amplitude", "frequency", "phase", "offset")
+
+    def param_vector(self) -> np.ndarray:
+        return finite_array([self.amplitude, self.frequency, self.phase, self.offset],
+                            "sine command parameters")
+
+    def __call__(self, t: float) -> float:
+        return float(_sine_value(float(t), self.param_vector()))
+
+
+@dataclass(frozen=True)
+class ConstantCommand:
+    """``r(t) = value``."""
+
+    value_: float = 0.0
+
+    value = staticmethod(_constant_value)
+    param_names = ("value",)
+
+    def param_vector(self) -> np.ndarray:
+        return finite_array([self.value_], "constant command")
+
+    def __call__(self, t: float) -> float:
+        return float(self.value_)
+
+
+@kernel
+def _linear_model_rhs(t, x, r, p, dx):
+    k = x.size
+    for i in range(k - 1):
+        dx[i] = x[i + 1]
+    acc = p[k] * r
+    for i in range(k):
+        acc -= p[i] * x[k - 1 - i]
+    dx[k - 1] = acc
+
+
+@kernel
+def _linear_model_signals(t, x, r, p, out):
+    # out.size <= k + 1 is checked when the closed loop is built
+    k = x.size
+    acc = p[k] * r
+    for i in range(k):
+        if i < out.size:
+            out[i] = x[i]
+        acc -= p[i] * x[k - 1 - i]
+    if out.size > k:
+        out[k] = acc
+
+
+@dataclass(frozen=True)
+class LinearReferenceModel:
+    """Reference model ``y_r^(k) + a_1 y_r^(k-1) + ... + a_k y_r = b0 r(t)``.
+
+    States ``(y_r, ..., y_r^(k-1))``; it provides ``y_r`` up to ``y_r^(k)`` (the last
+    algebraically from ``r``). For Example 1, ``den = (2 zeta omega, omega^2)`` and
+    ``gain = omega^2`` (unit DC gain), see :meth:`second_order`.
+
+    Parameters
+    ----------
+    den : tuple of float, shape (k,)
+        Hurwitz coefficients ``a_1..a_k``.
+    gain : float
+        ``b0``.
+    command : SineCommand or ConstantCommand
+    x0 : tuple of float, shape (k,)
+    """
+
+    den: tuple[float, ...]
+    gain: float
+    command: object
+    x0: tuple[float, ...] = ()
+
+    rhs = staticmethod(_linear_model_rhs)
+    signals = staticmethod(_linear_model_signals)
+
+    def __post_init__(self):
+        den = as_tuple(check_hurwitz(self.den, "reference-model denominator"))
+        object.__setattr__(self, "den", den)
+        x0 = finite_array(self.x0 if len(self.x0) else np.zeros(len(den)),
+                          "reference-model initial state", len(den))
+        object.__setattr__(self, "x0", tuple(x0))
+
+    @classmethod
+    def second_order(cls, zeta: float, omega: float, command, x0=(0.0, 0.0)):
+        """``G_m = omega^2 / (s^2 + 2 zeta omega s + omega^2)`` (slide 26)."""
+        if not omega > 0:
+            raise ParameterError(f"reference-model omega must be > 0, got {omega}")
+        return cls((2 * zeta * omega, omega**2), omega**2, command, tuple(x0))
+
+    @property
+    def order(self) -> int:
+        return len(self.den)
+
+    @property
+    def max_derivative(self) -> int:
+        return self.order
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        return tuple("yr" if i == 0 else f"yr_d{i}" for i in range(self.order))
+
+    def param_vector(self) -> np.ndarray:
+        return np.array(self.den + (self.gain,), dtype=float)
+
+    def evaluate(self, t: float, x, n: int) -> np.ndarray:
+        """Checked ``Y_R`` at ``(t, x)``, shape (n+1,)."""
+        if n > self.max_derivative:
+            raise ParameterError(f"this reference model provides derivatives up to "
+                                 f"{self.max_derivative}, {n} requested")
+        x = finite_array(x, "reference state", self.order)
+        out = np.empty(n + 1)
+        _linear_model_signals(float(t), x, self.command(t), self.param_vector(), out)
+        return out
+
+
+@kernel
+def _sinusoid_rhs(t, x, r, p, dx):
+    pass
+
+
+@kernel
+def _sinusoid_signals(t, x, r, p, out):
+    # y_r = A sin(w t + phi) + offset; the k-th derivative is A w^k sin(w t + phi + k pi/2).
+    a, w, ph = p[0], p[1], p[2]
+    for k in range(out.size):
+        out[k] = a * w**k * math.sin(w * t + ph + 0.5 * math.pi * k)
+    out[0] += p[3]
+
+
+@dataclass(frozen=True)
+class SinusoidReference:
+    """``y_r(t) = amplitude sin(frequency t + phase) + offset`` with exact derivatives."""
+
+    amplitude: float = 1.0
+    frequency: float = 1.0
+    phase: float = 0.0
+    offset: float = 0.0
+
+    rhs = staticmethod(_sinusoid_rhs)
+    signals = staticmethod(_sinusoid_signals)
+    command = None
+    x0: tuple[float, ...] = ()
+    states: tuple[str, ...] = ()
+    max_derivative = 10**6
+
+    def param_vector(self) -> np.ndarray:
+        return finite_array([self.amplitude, self.frequency, self.phase, self.offset],
+                            "sinusoid reference parameters")
+
+    def evaluate(self, t: float, x=(), n: int = 0) -> np.ndarray:
+        out = np.empty(n + 1)
+        _sinusoid_signals(float(t), np.empty(0), 0.0, self.param_vector(), out)
+        return out

@@ -1,0 +1,33 @@
+"""Design helpers: polynomials and gains, Lyapunov equations, parameter sets and constants.
+
+Everything the lecture computes by hand (K, P, Q, the observer gains, Omega_delta, c1, c2)
+is computed here from well-kept libraries (numpy, scipy.linalg, scipy.signal).
+"""
+
+from adaptctl.design.lyapunov import lyapunov_P, lyapunov_Q
+from adaptctl.design.polynomials import (
+    chain_matrices,
+    check_hurwitz,
+    gain_for_polynomial,
+    is_hurwitz,
+    observer_error_matrix,
+    observer_gains,
+    observer_poles,
+)
+from adaptctl.design.sets import Box, c1_box, c2_box, check_gain_nonvanishing
+
+__all__ = [
+    "Box",
+    "c1_box",
+    "c2_box",
+    "chain_matrices",
+    "check_gain_nonvanishing",
+    "check_hurwitz",
+    "gain_for_polynomial",
+    "is_hurwitz",
+    "lyapunov_P",
+    "lyapunov_Q",
+    "observer_error_matrix",
+    "observer_gains",
+    "observer_poles",
+]

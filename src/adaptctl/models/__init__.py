@@ -1,0 +1,1 @@
+"""Plant models and their input-output descriptions for the controller."""

@@ -1,0 +1,83 @@
+"""Simulation results with named views."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from adaptctl.errors import ParameterError
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """A trajectory on the save grid, with named states and signals.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Save times actually reached (the grid up to a stop, plus the last good time).
+    states : ndarray, shape (N, nx)
+    signals : ndarray, shape (N, nsig)
+    state_names, signal_names : tuple of str
+    status : str
+        ``"ok"``, ``"nonfinite"``, ``"bound"``, ``"step_underflow"``, ``"max_steps"`` or
+        ``"interrupted"``.
+    message : str
+        Human-readable account of how the run ended.
+    wall_time : float
+        Seconds spent in the compiled integrator (excludes compilation and I/O).
+    stats : dict
+        ``steps``, ``rhs_evaluations``, ``rejected_steps``, ``method``, ``h``.
+    """
+
+    t: np.ndarray
+    states: np.ndarray
+    signals: np.ndarray
+    state_names: tuple[str, ...]
+    signal_names: tuple[str, ...]
+    status: str = "ok"
+    message: str = "completed"
+    wall_time: float = 0.0
+    stats: dict = field(default_factory=dict)
+    theta_names: tuple[str, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def state(self, name: str) -> np.ndarray:
+        """Trajectory of one state, shape (N,)."""
+        try:
+            return self.states[:, self.state_names.index(name)]
+        except ValueError:
+            raise ParameterError(f"unknown state {name!r}",
+                                 hint="valid: " + ", ".join(self.state_names)) from None
+
+    def signal(self, name: str) -> np.ndarray:
+        """Trajectory of a signal (``u``, ``y``, ``yr``, ``e.1``, ...) or a state, shape (N,)."""
+        if name in self.signal_names:
+            return self.signals[:, self.signal_names.index(name)]
+        if name in self.state_names:
+            return self.state(name)
+        raise ParameterError(f"unknown signal {name!r}",
+                             hint="valid: " + ", ".join(self.signal_names + self.state_names))
+
+    @property
+    def estimates(self) -> dict[str, np.ndarray]:
+        """``theta_hat`` trajectories keyed by parameter name."""
+        return {n: self.state(f"theta_hat.{n}") for n in self.theta_names}
+
+    @property
+    def e_hat(self) -> np.ndarray:
+        """Observer estimates ``e_hat.1..n``, shape (N, n)."""
+        cols = [i for i, s in enumerate(self.state_names) if s.startswith("e_hat.")]
+        return self.states[:, cols]
+
+    def tracking_error(self) -> np.ndarray:
+        """``e = y - y_r``, shape (N,)."""
+        return self.signal("y") - self.signal("yr")
+
+    def window(self, t0: float, t1: float = np.inf) -> np.ndarray:
+        """Boolean mask of samples with ``t0 <= t <= t1``."""
+        return (self.t >= t0) & (self.t <= t1)
