@@ -66,15 +66,27 @@ def check_hurwitz(coeffs: Sequence[float], what: str) -> np.ndarray:
     if not is_hurwitz(c):
         r = roots(c)
         bad = ", ".join(f"{z:.4g}" for z in r if z.real >= 0) or ", ".join(f"{z:.4g}" for z in r)
-        poly = " + ".join(
-            ["s^%d" % c.size] + [f"{a:g} s^{c.size - i - 1}" for i, a in enumerate(c)]
-        )
+        poly = format_polynomial(c)
         raise DesignError(
             f"{what}: the polynomial {poly} is not Hurwitz (roots with Re >= 0: {bad})",
             hint="choose coefficients whose roots all have negative real parts, e.g. "
             "those of (s+1)^n",
         )
     return c
+
+
+def format_polynomial(coeffs: Sequence[float]) -> str:
+    """``[1, 2]`` -> ``"s^2 + s + 2"``."""
+    c = np.asarray(coeffs, dtype=float)
+    n = c.size
+    out = f"s^{n}" if n > 1 else "s"
+    for i, a in enumerate(c):
+        k = n - i - 1
+        mono = "" if k == 0 else ("s" if k == 1 else f"s^{k}")
+        mag = abs(a)
+        coef = f"{mag:g}" if (mag != 1 or k == 0) else ""
+        out += (" - " if a < 0 else " + ") + (f"{coef} {mono}".strip() if coef and mono else coef + mono)
+    return out
 
 
 def chain_matrices(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -126,12 +126,13 @@ def check_gain_nonvanishing(g0: float, g: Sequence[float], box: Box) -> float:
     g = np.asarray(g, dtype=float)
     C = box.corners()
     vals = g0 + C @ g
-    k = int(np.argmin(np.abs(vals)))
     if vals.min() <= 0.0 <= vals.max():
-        corner = ", ".join(f"{n}={v:g}" for n, v in zip(box.names, C[k]))
+        def corner(k):
+            return "(" + ", ".join(f"{n}={v:g}" for n, v in zip(box.names, C[k])) + ")"
+        lo, hi = int(np.argmin(vals)), int(np.argmax(vals))
         raise DesignError(
-            f"g0 + theta'g vanishes on Omega_delta = {box}: it is {vals[k]:g} at the corner "
-            f"({corner}) and ranges over [{vals.min():g}, {vals.max():g}]",
+            f"g0 + theta'g vanishes on Omega_delta = {box}: it is {vals[lo]:g} at the corner "
+            f"{corner(lo)} and {vals[hi]:g} at the corner {corner(hi)}",
             hint="shrink Omega or delta so that the high-frequency gain keeps one sign",
         )
     return float(np.abs(vals).min())

@@ -122,6 +122,9 @@ def simulate(
     mod._eval_at(grid[0], x, p, S[0])
     stats = np.zeros(9)
     E = tab.e if tab.e is not None else np.zeros(tab.stages)
+    # compile (or load from the disk cache) before the clock starts: a zero-length segment
+    mod._segment(x.copy(), grid, 0, 0, p, tab.A, tab.b, tab.c, E, tab.adaptive, tab.fsal, h0,
+                 rtol, atol, bnd, X, S, np.zeros(9), max_steps)
     k = 0
     status = 0
     interrupted = False

@@ -1,0 +1,128 @@
+"""Command line: ``adaptctl list`` and ``adaptctl run SCENARIO``.
+
+    adaptctl list
+    adaptctl run SCENARIO [--feedback output|state] [--set NAME=VALUE ...] [--out DIR] [--plot]
+    adaptctl params SCENARIO
+
+``run`` writes ``DIR/trajectory.csv`` (columns ``t, y, yr, u, theta_hat.<name>...,
+e_hat.1..n``), ``DIR/summary.json`` and, with ``--plot``, ``DIR/figure.png``. If the
+run stops early (non-finite state, bound exceeded) the partial trajectory is still
+written and the exit status is 1. Bad input exits with status 2 and a message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from adaptctl.errors import AdaptctlError
+from adaptctl.scenarios.base import TAGS
+
+
+def _cmd_list(args) -> int:
+    from adaptctl.scenarios import SCENARIOS
+
+    w = max(len(n) for n in SCENARIOS)
+    for name, sc in SCENARIOS.items():
+        print(f"{name:<{w}}  {sc.summary}")
+    return 0
+
+
+def _cmd_params(args) -> int:
+    from adaptctl.scenarios import get
+
+    sc = get(args.scenario)
+    print(f"{sc.name}: {sc.summary}\n  source: {sc.citation}\n")
+    w = max(len(p.name) for p in sc.params)
+    for p in sc.params:
+        extra = f" (one of {', '.join(p.choices)})" if p.choices else ""
+        print(f"  {p.name:<{w}} = {p.default!s:<8} [{p.tag}: {TAGS.get(p.tag, p.tag)}] {p.doc}{extra}")
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from adaptctl import io
+    from adaptctl.scenarios import get, parse_assignments, summarize
+    from adaptctl.sim import simulate
+
+    sc = get(args.scenario)
+    overrides = parse_assignments(args.set)
+    setup, values = sc.build(overrides, args.feedback)
+    if not args.quiet:
+        print(f"{sc.name}: {sc.summary}", file=sys.stderr)
+        print(f"  compiling / loading kernels, then simulating {setup.t_final:g} s ...",
+              file=sys.stderr)
+
+    def progress(t, tf):
+        if not args.quiet and tf > 0:
+            print(f"\r  t = {t:8.3f} / {tf:g} s", end="", file=sys.stderr, flush=True)
+
+    res = simulate(setup.loop, setup.t_final, dt_save=setup.dt_save, method=setup.method,
+                   h=setup.h, progress=progress)
+    if not args.quiet:
+        print("", file=sys.stderr)
+    summary = summarize(res, setup, values)
+    summary["scenario"] = sc.name
+    summary["citation"] = sc.citation
+    out = Path(args.out) if args.out else (Path("results") / sc.name if args.plot else None)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        io.write_trajectory(res, out / "trajectory.csv")
+        io.write_summary(summary, out / "summary.json")
+        if args.plot and sc.figure is not None:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            fig = sc.figure(res, setup, values)
+            fig.savefig(out / "figure.png", dpi=110)
+        print(f"wrote {out}/trajectory.csv, summary.json" + (", figure.png" if args.plot else ""))
+    est = ", ".join(f"{k}_hat = {v:.5g} (true {summary['true_parameters'][k]:g})"
+                    for k, v in summary["final_estimates"].items())
+    print(f"{res.message}: {est}; last 10 s: rms e = {summary['rms_error_last_10s']:.3g}, "
+          f"max |e| = {summary['max_error_last_10s']:.3g}; max |u| = {summary['max_abs_u']:.4g}; "
+          f"simulation {1e3 * res.wall_time:.1f} ms")
+    if not res.ok:
+        print(f"error: the run stopped early: {res.message}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="adaptctl", description="Adaptive output-feedback "
+                                 "control with high-gain observers: run the documents' examples.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("list", help="list the scenarios")
+    p.set_defaults(func=_cmd_list)
+    p = sub.add_parser("params", help="list a scenario's parameters, defaults and sources")
+    p.add_argument("scenario")
+    p.set_defaults(func=_cmd_params)
+    p = sub.add_parser("run", help="run a scenario")
+    p.add_argument("scenario")
+    p.add_argument("--feedback", choices=("output", "state"), default="output",
+                   help="output feedback (high-gain observer; default) or the explicit "
+                   "state-feedback comparison mode")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a scenario parameter (repeatable); see `adaptctl params`")
+    p.add_argument("--out", metavar="DIR", help="write trajectory.csv and summary.json here")
+    p.add_argument("--plot", action="store_true", help="also write DIR/figure.png")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=_cmd_run)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        return args.func(args)
+    except AdaptctlError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,21 @@
+"""The registry of scenarios reproducing the documents' examples."""
+
+from __future__ import annotations
+
+from adaptctl.errors import ParameterError
+from adaptctl.scenarios import khalil_ex1
+from adaptctl.scenarios.base import Param, Scenario, Setup, parse_assignments, summarize
+
+SCENARIOS: dict[str, Scenario] = {s.name: s for s in (khalil_ex1.KNOWN_C, khalil_ex1.UNKNOWN)}
+
+
+def get(name: str) -> Scenario:
+    """The scenario called ``name``; a clear error listing the valid names otherwise."""
+    try:
+        return SCENARIOS[name]
+    except KeyError:
+        raise ParameterError(f"unknown scenario {name!r}",
+                             hint="run `adaptctl list`; valid: " + ", ".join(SCENARIOS)) from None
+
+
+__all__ = ["SCENARIOS", "Param", "Scenario", "Setup", "get", "parse_assignments", "summarize"]

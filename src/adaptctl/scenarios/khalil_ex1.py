@@ -1,0 +1,311 @@
+"""Khalil, Lecture 4, Example 1: ``G(s) = c / (s (s + a))`` tracking a reference model.
+
+Source: ``shared/seeds/000_2c12304c06030e57.txt`` slides 26-35; reconstructed in
+``shared/spec/seed-equations.md`` section A.10.
+
+Design (slides 28-30)::
+
+    K = [omega^2, 2 zeta omega],  A_m = A - bK
+    P = alpha [[2 omega (1 + zeta), 1], [1, 2/omega]],  Q = alpha diag(2 omega^2, 2 (4 zeta - 1))
+    u = psi = (1/c_hat) [-K e + y_r'' + a_hat (e_2 + y_r')]
+    phi = [-2 alpha (e_1 + 2 e_2/omega)(e_2 + y_r'),  2 alpha (e_1 + 2 e_2/omega) psi]
+    zeta = 0.7, omega = 1, alpha = 0.5, gamma = 10, delta = 0.1, eps = 0.01
+    c1 = max_{E0} e'Pe = 7.4 alpha,  c2 = 9.41/gamma (<= 10/gamma),  c4 = 4.8
+    S = 10.1, S1 = 10, S2 = 32.2  (printed; see the note below)
+
+Here Q is chosen by the formula above and P is *computed* from the Lyapunov equation
+(scipy.linalg); the tests check that it equals the slide's closed form. K comes from the
+reference model's polynomial, c1 and c2 from the sets; the saturation levels are the
+printed ones because the lecture's own bounds on |psi|, |phi_i| are not reproducible from
+the stated sets (spec A.10 [X]: the exact maxima are 12.06, 16.47, 52.54).
+
+Reconstruction choices (spec A.10, Appendix B), exposed as parameters:
+
+- r(t) = sin t, not stated in the lecture [G];
+- observer polynomial s^2 + s + 1 (alpha1 = alpha2 = 1), not printed, inferred from the
+  axes of slide 35 [F];
+- the saturation levels are printed but inconsistent with the stated sets [X].
+
+The module also holds a plain-Python transcription of slides 26-29 (``slide29_*`` and
+:func:`python_closed_loop`), written without the library's components, used by the tests
+as an independent oracle and by the benchmark as the peers' right-hand side.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from adaptctl.components import (
+    CertaintyEquivalenceController,
+    HighGainObserver,
+    LinearReferenceModel,
+    ProjectionLaw,
+    SineCommand,
+)
+from adaptctl.design import (
+    Box,
+    c1_box,
+    c2_box,
+    chain_matrices,
+    gain_for_polynomial,
+    lyapunov_P,
+    observer_gains,
+    observer_poles,
+)
+from adaptctl.errors import DesignError
+from adaptctl.models.servo import servo_model, servo_plant
+from adaptctl.scenarios.base import Param, Scenario, Setup
+from adaptctl.sim import ClosedLoop
+from adaptctl.sim.simulate import default_step
+
+CITATION = ("Khalil, High-Gain Observers in Nonlinear Feedback Control, Lecture 4, "
+            "Example 1, slides 26-35; spec A.10")
+
+_COMMON = (
+    Param("zeta", 0.7, "reference-model damping ratio", "C"),
+    Param("omega", 1.0, "reference-model natural frequency [rad/s]", "C"),
+    Param("alpha", 0.5, "scale of P = alpha [[2w(1+z), 1], [1, 2/w]] (slide 28)", "C"),
+    Param("gamma", 10.0, "adaptation gain, Gamma = gamma I", "C"),
+    Param("delta", 0.1, "projection margin, Omega_delta = Omega enlarged by delta", "C"),
+    Param("eps", 0.01, "high-gain observer epsilon", "C"),
+    Param("alpha1", 1.0, "observer polynomial s^2 + alpha1 s + alpha2", "F"),
+    Param("alpha2", 1.0, "observer polynomial s^2 + alpha1 s + alpha2", "F"),
+    Param("S", 10.1, "saturation level of psi (printed; exact max over the stated sets is 12.06)", "X"),
+    Param("S1", 10.0, "saturation level of phi_1 (printed; exact max 16.47)", "X"),
+    Param("a_min", -1.9, "Omega: lower bound of a", "C"),
+    Param("a_max", 1.9, "Omega: upper bound of a", "C"),
+    Param("e0", 1.0, "E0 = {|e_1| <= e0, |e_2| <= e0}, used for c1", "C"),
+    Param("c4", 4.8, "E1 = {e'Pe <= c4}", "C"),
+    Param("r_amp", 1.0, "command r(t) = r_amp sin(r_freq t)", "G"),
+    Param("r_freq", 1.0, "command frequency [rad/s]", "G"),
+    Param("ydot0", 0.0, "initial y'", "C"),
+    Param("a_hat0", 0.0, "initial estimate of a", "C"),
+    Param("T", 50.0, "horizon [s]", "C"),
+    Param("dt_save", 1e-3, "save interval of the trajectory [s]", "G"),
+    Param("method", "rk4", "integrator", "G", choices=("rk4", "dopri5")),
+    Param("h", 0.0, "RK4 step (0: from the fastest observer pole, 0.1 eps/max|root|)", "G"),
+)
+
+KNOWN_C_PARAMS = (
+    Param("a", 1.0, "true a (plant y'' = -a y' + c u)", "C"),
+    Param("c", 2.0, "true and known c", "C"),
+    Param("y0", 0.0, "initial output y(0)", "C"),
+) + _COMMON
+
+UNKNOWN_PARAMS = (
+    Param("a", -1.0, "true a (plant y'' = -a y' + c u)", "C"),
+    Param("c", 2.0, "true c", "C"),
+    Param("y0", 1.0, "initial output y(0)", "C"),
+    Param("c_hat0", 1.1, "initial estimate of c", "C"),
+    Param("S2", 32.2, "saturation level of phi_2 (printed; exact max 52.54)", "X"),
+    Param("c_min", 1.1, "Omega: lower bound of c", "C"),
+    Param("c_max", 2.9, "Omega: upper bound of c", "C"),
+) + _COMMON
+
+
+def design(zeta: float, omega: float, alpha: float) -> dict[str, np.ndarray]:
+    """K, A_m, Q and P of slide 28.
+
+    ``Q = alpha diag(2 omega^2, 2 (4 zeta - 1))`` must be positive definite, i.e.
+    ``zeta > 1/4``; ``P`` then solves ``P A_m + A_m' P = -Q``.
+    """
+    if not omega > 0:
+        raise DesignError(f"omega must be > 0, got {omega}")
+    if not alpha > 0:
+        raise DesignError(f"alpha (the scale of P) must be > 0, got {alpha}")
+    if not zeta > 0.25:
+        raise DesignError(f"zeta = {zeta:g}: the slide-28 P needs zeta > 1/4 "
+                          "(then Q = alpha diag(2 w^2, 2(4 zeta - 1)) > 0)",
+                          hint="the lecture uses zeta = 0.7")
+    K = gain_for_polynomial([2 * zeta * omega, omega**2])
+    A, b, _ = chain_matrices(2)
+    Am = A - np.outer(b, K)
+    Q = alpha * np.diag([2 * omega**2, 2 * (4 * zeta - 1)])
+    P = lyapunov_P(Am, Q)
+    return {"K": K, "Am": Am, "Q": Q, "P": P}
+
+
+def _build(values: dict, feedback: str, known_c: bool) -> Setup:
+    v = values
+    if not (np.isfinite(v["T"]) and v["T"] > 0):
+        raise DesignError(f"horizon T must be a finite number > 0, got {v['T']}",
+                          hint="the lecture simulates T = 50 s")
+    d = design(v["zeta"], v["omega"], v["alpha"])
+    if known_c:
+        omega_set = Box((v["a_min"],), (v["a_max"],), ("a",))
+        theta0 = (v["a_hat0"],)
+        S_phi = (v["S1"],)
+        model = servo_model(c_known=v["c"])
+        theta_true = {"a": v["a"]}
+    else:
+        omega_set = Box((v["a_min"], v["c_min"]), (v["a_max"], v["c_max"]), ("a", "c"))
+        theta0 = (v["a_hat0"], v["c_hat0"])
+        S_phi = (v["S1"], v["S2"])
+        model = servo_model()
+        theta_true = {"a": v["a"], "c": v["c"]}
+    omega_set.check_contains(list(theta_true.values()),
+                             "the true parameter must lie in Omega (slide 26)")
+    law = ProjectionLaw(omega_set, v["delta"], v["gamma"], theta0)
+    obs = HighGainObserver(tuple(observer_gains([v["alpha1"], v["alpha2"]])), v["eps"])
+    ref = LinearReferenceModel.second_order(v["zeta"], v["omega"],
+                                            SineCommand(v["r_amp"], v["r_freq"]))
+    ctrl = CertaintyEquivalenceController(model, K=tuple(d["K"]), P=d["P"], S=v["S"],
+                                          S_phi=S_phi)
+    plant = servo_plant(v["a"], v["c"], y0=v["y0"], ydot0=v["ydot0"])
+    loop = ClosedLoop(plant, ref, obs, ctrl, law, feedback=feedback)
+    c1 = c1_box(d["P"], [v["e0"], v["e0"]])
+    c2 = c2_box(omega_set, v["delta"], v["gamma"])
+    P, Q = d["P"], d["Q"]
+    h = v["h"] if v["h"] > 0 else None
+    info = {
+        "K": d["K"].tolist(), "P": P.tolist(), "Q": Q.tolist(),
+        "c0": float(np.linalg.eigvalsh(Q).min() / np.linalg.eigvalsh(P).max()),
+        "c1": c1, "c2": c2, "c4": v["c4"], "c1_plus_c2_below_c4": bool(c1 + c2 < v["c4"]),
+        "Omega": str(omega_set), "Omega_delta": str(law.omega_delta),
+        "saturation": {"S": v["S"], **{f"S{i + 1}": s for i, s in enumerate(S_phi)}},
+        "observer_poles": [complex(z) for z in observer_poles(obs.alpha, obs.eps)],
+        "step": h if h is not None else default_step(loop),
+        "feedback": feedback,
+    }
+    info["observer_poles"] = [[z.real, z.imag] for z in info["observer_poles"]]
+    return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], method=v["method"], h=h,
+                 theta_true=theta_true, design=info)
+
+
+# -- the plain-Python transcription of slides 26-29 ------------------------------------------
+
+def slide29_psi(e, yr_d1, yr_d2, a_hat, c_hat, zeta=0.7, omega=1.0):
+    """``psi = (1/c_hat) [-K e + y_r'' + a_hat (e_2 + y_r')]`` (slide 29), hand-written."""
+    K = (omega**2, 2 * zeta * omega)
+    return (-(K[0] * e[0] + K[1] * e[1]) + yr_d2 + a_hat * (e[1] + yr_d1)) / c_hat
+
+
+def slide29_phi(e, yr_d1, psi, alpha=0.5, omega=1.0):
+    """``phi = [-2 alpha (e_1 + 2 e_2/omega)(e_2 + y_r'),  2 alpha (e_1 + 2 e_2/omega) psi]`` (slide 29)."""
+    w = 2 * alpha * (e[0] + 2 * e[1] / omega)
+    return np.array([-w * (e[1] + yr_d1), w * psi])
+
+
+def python_closed_loop(values: dict, feedback: str = "output"):
+    """Plain-Python right-hand side of Example 1 (unknown a, c) from the slide formulas.
+
+    State ``[y, y', y_r, y_r', e_hat_1, e_hat_2, a_hat, c_hat]`` (the library's layout).
+    Written directly from slides 13, 16, 21, 26-29 without any adaptctl component, so it
+    is an independent check of the compiled closed loop.
+
+    Returns
+    -------
+    rhs : callable(t, x) -> ndarray, shape (8,)
+    u_of : callable(t, x) -> float
+    x0 : ndarray, shape (8,)
+    """
+    v = values
+    z, w, al, g, d, eps = v["zeta"], v["omega"], v["alpha"], v["gamma"], v["delta"], v["eps"]
+    a1, a2 = v["alpha1"], v["alpha2"]
+    lo = np.array([v["a_min"], v["c_min"]])
+    hi = np.array([v["a_max"], v["c_max"]])
+    S, S1, S2 = v["S"], v["S1"], v["S2"]
+    a, c = v["a"], v["c"]
+    ra, rf = v["r_amp"], v["r_freq"]
+
+    def sat(x, L):
+        return L * np.clip(x / L, -1.0, 1.0)
+
+    def control(t, x):
+        y, yd, yr, yrd, eh1, eh2, ah, ch = x
+        r = ra * np.sin(rf * t)
+        yrdd = -2 * z * w * yrd - w**2 * yr + w**2 * r
+        e = (eh1, eh2) if feedback == "output" else (y - yr, yd - yrd)
+        psi = slide29_psi(e, yrd, yrdd, ah, ch, z, w)
+        phi = slide29_phi(e, yrd, psi, al, w)
+        return sat(psi, S), np.array([sat(phi[0], S1), sat(phi[1], S2)]), yrdd
+
+    def rhs(t, x):
+        y, yd, yr, yrd, eh1, eh2, ah, ch = x
+        u, phis, yrdd = control(t, x)
+        th = np.array([ah, ch])
+        dth = g * phis
+        for i in range(2):  # projection, slide 13
+            if th[i] > hi[i] and phis[i] > 0:
+                dth[i] *= 1 + (hi[i] - th[i]) / d
+            elif th[i] < lo[i] and phis[i] < 0:
+                dth[i] *= 1 + (th[i] - lo[i]) / d
+        e1 = y - yr
+        return np.array([yd, -a * yd + c * u, yrd, yrdd,
+                         eh2 + a1 / eps * (e1 - eh1), a2 / eps**2 * (e1 - eh1),
+                         dth[0], dth[1]])
+
+    x0 = np.array([v["y0"], v["ydot0"], 0.0, 0.0, 0.0, 0.0, v["a_hat0"], v["c_hat0"]])
+    return rhs, (lambda t, x: control(t, x)[0]), x0
+
+
+# -- figures ------------------------------------------------------------------------------
+
+def _fig_known(res, setup, values):
+    import matplotlib.pyplot as plt
+
+    t = res.t
+    fig, ax = plt.subplots(2, 2, figsize=(11, 6.5), constrained_layout=True)
+    ax[0, 0].plot(t, res.signal("y"), label="y")
+    ax[0, 0].plot(t, res.signal("yr"), "--", label="y_r")
+    ax[0, 0].set(title="slide 31 (a): output and reference", xlim=(0, 50), ylim=(-2, 2))
+    ax[0, 0].legend()
+    ax[1, 0].plot(t, res.signal("u"))
+    ax[1, 0].set(title="slide 31 (b): u", xlim=(0, 50), ylim=(-1, 1), xlabel="Time")
+    ax[0, 1].plot(t, res.tracking_error())
+    ax[0, 1].set(title="slide 32 (a): e = y - y_r", xlim=(0, 20), ylim=(-0.15, 0.05))
+    ax[1, 1].plot(t, res.estimates["a"], label="estimate of a")
+    ax[1, 1].axhline(values["a"], color="k", lw=0.6, ls=":")
+    ax[1, 1].set(title="slide 32 (b): estimate of a", xlim=(0, 20), ylim=(0, 1.5), xlabel="Time")
+    fig.suptitle(f"Khalil Lecture 4, Example 1, c known: a = {values['a']:g}, c = {values['c']:g}, "
+                 f"eps = {values['eps']:g} ({setup.design['feedback']} feedback)")
+    return fig
+
+
+def _fig_unknown(res, setup, values):
+    import matplotlib.pyplot as plt
+
+    t = res.t
+    fig, ax = plt.subplots(3, 2, figsize=(11, 9), constrained_layout=True)
+    ax[0, 0].plot(t, res.signal("y"), label="y")
+    ax[0, 0].plot(t, res.signal("yr"), "--", label="y_r")
+    ax[0, 0].set(title="slide 33 (a): output and reference", xlim=(0, 50), ylim=(-2, 2))
+    ax[0, 0].legend()
+    ax[0, 1].plot(t, res.signal("u"))
+    ax[0, 1].set(title="slide 33 (b): u (saturates at +-S during peaking)", xlim=(0, 50), ylim=(-2, 2))
+    ax[1, 0].plot(t, res.tracking_error())
+    ax[1, 0].set(title="slide 34 (a): e = y - y_r", xlim=(0, 50), ylim=(-0.5, 1))
+    ax[1, 1].plot(t, res.estimates["a"], label="estimate of a")
+    ax[1, 1].plot(t, res.estimates["c"], "--", label="estimate of c")
+    ax[1, 1].set(title="slide 34 (b): estimates", xlim=(0, 50), ylim=(-2, 3))
+    ax[1, 1].legend()
+    m = t <= 0.3
+    ax[2, 0].plot(t[m], res.signal("u")[m])
+    ax[2, 0].set(title="slide 35 (a): u, peaking", xlim=(0, 0.3), ylim=(-20, 20), xlabel="Time")
+    ax[2, 1].plot(t[m], res.signal("e.2")[m], label="e_2")
+    ax[2, 1].plot(t[m], res.state("e_hat.2")[m], "--", label="estimate of e_2")
+    ax[2, 1].set(title="slide 35 (b): e_2 and its estimate", xlim=(0, 0.3), ylim=(-20, 60),
+                 xlabel="Time")
+    ax[2, 1].legend()
+    fig.suptitle(f"Khalil Lecture 4, Example 1, a and c unknown: a = {values['a']:g}, "
+                 f"c = {values['c']:g}, eps = {values['eps']:g} ({setup.design['feedback']} feedback)")
+    return fig
+
+
+KNOWN_C = Scenario(
+    name="khalil-ex1-known-c",
+    summary="Example 1, c/(s(s+a)) with c = 2 known, a = 1 adapted, output feedback (slides 31-32)",
+    citation=CITATION,
+    params=KNOWN_C_PARAMS,
+    builder=lambda values, fb: _build(values, fb, known_c=True),
+    figure=_fig_known,
+)
+
+UNKNOWN = Scenario(
+    name="khalil-ex1-unknown",
+    summary="Example 1, c/(s(s+a)) with a = -1, c = 2 both adapted, y(0) = 1 (slides 33-35)",
+    citation=CITATION,
+    params=UNKNOWN_PARAMS,
+    builder=lambda values, fb: _build(values, fb, known_c=False),
+    figure=_fig_unknown,
+)
