@@ -94,6 +94,20 @@ def simulate(
         Its ``status`` is ``"ok"`` or says why the run stopped; the trajectory up to the
         stop is kept.
     """
+    h0 = default_step(loop) if h is None else h
+    p = loop.param_vector() if params is None else params
+    x = loop.initial_state() if x0 is None else x0
+    return run_compiled(loop.compile(), x, p, t_final, dt_save=dt_save, t_eval=t_eval,
+                        method=method, h=h0, rtol=rtol, atol=atol, bounds=bounds,
+                        max_steps=max_steps, chunk=chunk, progress=progress,
+                        state_names=loop.state_names, signal_names=loop.signal_names,
+                        theta_names=loop.controller.model.theta_names)
+
+
+def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, method="rk4",
+                 h=1e-3, rtol=1e-6, atol=1e-9, bounds=1e8, max_steps=10**9, chunk=20000,
+                 progress=None, state_names=(), signal_names=(), theta_names=()):
+    """Integrate a generated module (``_eval`` + driver) on a save grid; see :func:`simulate`."""
     if method not in METHODS:
         raise ParameterError(f"unknown method {method!r}", hint="choose one of: " +
                              ", ".join(METHODS))
@@ -106,15 +120,14 @@ def simulate(
         grid = np.asarray(t_eval, dtype=float)
         if grid.ndim != 1 or grid.size < 2 or np.any(np.diff(grid) <= 0) or not np.all(np.isfinite(grid)):
             raise ParameterError("t_eval must be a finite, strictly increasing array of >= 2 times")
-    h0 = default_step(loop) if h is None else float(h)
+    h0 = float(h)
     if not (np.isfinite(h0) and h0 > 0):
         raise ParameterError(f"step h must be > 0, got {h}")
-    p = loop.param_vector() if params is None else np.ascontiguousarray(params, dtype=float)
-    x = (loop.initial_state() if x0 is None else np.array(x0, dtype=float)).copy()
-    nx = loop.nx
+    p = np.ascontiguousarray(params, dtype=float)
+    x = np.array(x0, dtype=float).copy()
+    nx = x.size
     bnd = np.broadcast_to(np.asarray(bounds, dtype=float), (nx,)).copy()
-    mod = loop.compile()
-    nsig = len(loop.signal_names)
+    nsig = int(mod.NSIG)
     N = grid.size
     X = np.full((N, nx), np.nan)
     S = np.full((N, nsig), np.nan)
@@ -146,7 +159,7 @@ def simulate(
                 break
     except KeyboardInterrupt:
         interrupted = True
-    names = loop.state_names
+    names = tuple(state_names) or tuple(f"x{i}" for i in range(nx))
     t_keep = grid[: k + 1].copy()
     Xk, Sk = X[: k + 1], S[: k + 1]
     if status != 0:
@@ -176,10 +189,11 @@ def simulate(
     else:
         st, msg = "ok", f"completed t = {grid[-1]:g} s"
     return SimulationResult(
-        t=t_keep, states=Xk, signals=Sk, state_names=names, signal_names=loop.signal_names,
+        t=t_keep, states=Xk, signals=Sk, state_names=names,
+        signal_names=tuple(signal_names) or tuple(f"s{i}" for i in range(nsig)),
         status=st, message=msg, wall_time=wall,
         stats={"steps": int(stats[0]), "rhs_evaluations": int(stats[1]),
                "rejected_steps": int(stats[2]), "method": method,
                "h": h0 if not tab.adaptive else float(stats[3])},
-        theta_names=loop.controller.model.theta_names,
+        theta_names=tuple(theta_names),
     )

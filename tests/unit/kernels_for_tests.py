@@ -1,0 +1,25 @@
+"""Module-level kernels with known solutions, for integrator tests."""
+
+import math
+
+from adaptctl._jit import kernel
+
+
+@kernel
+def oscillator(t, x, p, dx):
+    # x'' = -w^2 x, w = p[0]; solution x = cos(w t), x' = -w sin(w t) from (1, 0)
+    dx[0] = x[1]
+    dx[1] = -p[0] ** 2 * x[0]
+
+
+@kernel
+def forced_decay(t, x, p, dx):
+    # x' = -lam x + sin t; solution from x(0) = 0:
+    # (lam sin t - cos t + e^{-lam t}) / (1 + lam^2)
+    dx[0] = -p[0] * x[0] + math.sin(t)
+
+
+@kernel
+def blow_up(t, x, p, dx):
+    # x' = x^2 from x(0) = 1: x = 1 / (1 - t), infinite at t = 1
+    dx[0] = x[0] * x[0]

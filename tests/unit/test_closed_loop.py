@@ -1,0 +1,77 @@
+"""The compiled closed loop against the plain-Python transcription of slides 26-29."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from adaptctl.errors import ParameterError
+from adaptctl.scenarios import get
+from adaptctl.scenarios.khalil_ex1 import python_closed_loop
+
+
+@pytest.mark.parametrize("feedback", ["output", "state"])
+def test_vector_field_equals_python_transcription(feedback):
+    setup, values = get("khalil-ex1-unknown").build({}, feedback)
+    rhs, u_of, _ = python_closed_loop(values, feedback)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        x = rng.normal(scale=[1, 1, 1, 1, 2, 20, 1, 0.5], size=8)
+        x[7] += 2.0
+        t = rng.uniform(0, 50)
+        dx, sig = setup.loop.dynamics(t, x)
+        assert np.allclose(dx, rhs(t, x), rtol=1e-12, atol=1e-12)
+        assert sig["u"] == pytest.approx(u_of(t, x), rel=1e-12, abs=1e-12)
+
+
+def test_output_feedback_controller_ignores_plant_derivative():
+    """In output feedback, changing y' (unmeasured) changes nothing the controller computes."""
+    setup, _ = get("khalil-ex1-unknown").build({}, "output")
+    x = np.array([0.3, 0.1, 0.2, 0.0, 0.05, -0.4, 0.0, 2.0])
+    x2 = x.copy()
+    x2[1] = 7.0
+    _, s1 = setup.loop.dynamics(1.0, x)
+    _, s2 = setup.loop.dynamics(1.0, x2)
+    assert s1["u"] == s2["u"] and s1["phi_s.a"] == s2["phi_s.a"]
+    setup_sf, _ = get("khalil-ex1-unknown").build({}, "state")
+    _, s3 = setup_sf.loop.dynamics(1.0, x)
+    _, s4 = setup_sf.loop.dynamics(1.0, x2)
+    assert s3["u"] != s4["u"]
+
+
+def test_new_parameter_values_reuse_the_compiled_module():
+    sc = get("khalil-ex1-unknown")
+    a, _ = sc.build({"eps": "0.01", "gamma": "10"})
+    b, _ = sc.build({"eps": "0.005", "gamma": "20", "a": "0.5"})
+    assert a.loop.compile() is b.loop.compile()
+    assert not np.array_equal(a.loop.param_vector(), b.loop.param_vector())
+
+
+def test_second_process_loads_kernels_from_disk_cache(tmp_path):
+    code = (
+        "from adaptctl.scenarios import get\n"
+        "from adaptctl.sim import simulate\n"
+        "s, _ = get('khalil-ex1-known-c').build({'T': '1'})\n"
+        "simulate(s.loop, 1.0)\n"
+        "m = s.loop.compile()\n"
+        "print(sum(m._segment.stats.cache_hits.values()), sum(m._segment.stats.cache_misses.values()))\n"
+    )
+    env = {"ADAPTCTL_CACHE_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
+    import os
+    env = {**os.environ, **env}
+    first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                           check=True).stdout.split()
+    second = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                            check=True).stdout.split()
+    assert first == ["0", "1"]  # compiled
+    assert second == ["1", "0"]  # loaded from disk
+
+
+def test_state_feedback_needs_plant_derivatives():
+    from dataclasses import replace
+
+    setup, _ = get("khalil-ex1-unknown").build({}, "output")
+    plant = replace(setup.loop.plant, output_derivatives=None)
+    with pytest.raises(ParameterError, match="state feedback"):
+        replace(setup.loop, plant=plant, feedback="state")
