@@ -75,3 +75,22 @@ def test_state_feedback_needs_plant_derivatives():
     plant = replace(setup.loop.plant, output_derivatives=None)
     with pytest.raises(ParameterError, match="state feedback"):
         replace(setup.loop, plant=plant, feedback="state")
+
+
+def test_interrupt_keeps_what_was_computed():
+    from adaptctl.sim import simulate
+
+    setup, _ = get("khalil-ex1-known-c").build({"T": "10"})
+    calls = []
+
+    def progress(t, tf):
+        calls.append(t)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+
+    res = simulate(setup.loop, 10.0, dt_save=1e-3, chunk=1000, progress=progress)
+    assert res.status == "interrupted"
+    assert res.t[-1] == pytest.approx(2.0)  # two chunks of 1000 save points
+    assert np.all(np.isfinite(res.states))
+    full = simulate(setup.loop, 2.0, dt_save=1e-3)
+    assert np.allclose(res.states, full.states)
