@@ -4,6 +4,10 @@
 # that owns stepping, saving and stop conditions (cf. diffrax ``_integrate.py``). It is
 # not imported on its own.
 #
+# The stage loop is written out in both the fixed-step and the adaptive branch on purpose:
+# factoring it into a helper (even with inline='always') measured 21 ms instead of 17.6 ms
+# for Example 1's 50 s run.
+#
 # Status codes written to stats[7]: 0 done, 1 non-finite state, 2 state bound exceeded,
 # 3 step size underflow, 4 step budget exhausted.
 #
