@@ -50,3 +50,13 @@ def test_nonfinite_stop_keeps_partial_trajectory_and_names_state():
     assert 0.99 < res.t[-1] < 1.01
     ok = res.t < 0.95
     assert np.allclose(res.states[ok, 0], 1 / (1 - res.t[ok]), rtol=1e-6)
+
+
+def test_dopri5_dense_output_between_steps():
+    """Save points far denser than the steps come from the 4th-order continuous extension."""
+    t = np.linspace(0.0, 10.0, 5001)
+    res = solve_ode(oscillator, [1.0, 0.0], [2.0], t_eval=t, method="dopri5", rtol=1e-9,
+                    atol=1e-12)
+    assert res.stats["steps"] < t.size / 2  # most save points are interpolated
+    exact = np.column_stack([np.cos(2 * t), -2 * np.sin(2 * t)])
+    assert np.max(np.abs(res.states - exact)) < 1e-7

@@ -32,7 +32,7 @@ def _first_bad(xn, bounds):
 
 
 @njit(cache=True, error_model='numpy')
-def _segment(x, tg, k0, k1, p, A, B, C, E, adaptive, fsal, h_in, rtol, atol, bounds,
+def _segment(x, tg, k0, k1, p, A, B, C, E, D, adaptive, h_in, rtol, atol, bounds,
              X, S, stats, max_steps):
     nx = x.size
     ns = B.size
@@ -90,9 +90,12 @@ def _segment(x, tg, k0, k1, p, A, B, C, E, adaptive, fsal, h_in, rtol, atol, bou
                     t_fail = t
                     break
         else:
-            while t < t_end and status == 0:
-                hit = h >= t_end - t
-                hh = t_end - t if hit else h
+            # adaptive: step freely up to the chunk's end and fill the save points in
+            # between from the method's dense output (Hairer, Norsett, Wanner II.6)
+            t_stop = tg[k1]
+            while k < k1 and status == 0:
+                hit = h >= t_stop - t
+                hh = t_stop - t if hit else h
                 if not have_k0:
                     _eval(t, x, p, K[0], sig)
                     nfev += 1
@@ -125,14 +128,26 @@ def _segment(x, tg, k0, k1, p, A, B, C, E, adaptive, fsal, h_in, rtol, atol, bou
                         t_fail = t + hh
                         i_fail = bad
                         break
-                    if fsal:
+                    t_new = t_stop if hit else t + hh
+                    # K[ns-1] = f(t_new, xn) (FSAL): the interpolant below needs it
+                    while k < k1 and tg[k + 1] <= t_new:
+                        th = (tg[k + 1] - t) / hh
+                        th1 = 1.0 - th
                         for i in range(nx):
-                            K[0, i] = K[ns - 1, i]
-                    else:
-                        have_k0 = False
+                            dy = xn[i] - x[i]
+                            bsp = hh * K[0, i] - dy
+                            r4 = dy - hh * K[ns - 1, i] - bsp
+                            r5 = 0.0
+                            for s in range(ns):
+                                r5 += D[s] * K[s, i]
+                            r5 *= hh
+                            X[k + 1, i] = x[i] + th * (dy + th1 * (bsp + th * (r4 + th1 * r5)))
+                        _eval(tg[k + 1], X[k + 1], p, xs, S[k + 1])
+                        k += 1
                     for i in range(nx):
+                        K[0, i] = K[ns - 1, i]
                         x[i] = xn[i]
-                    t = t_end if hit else t + hh
+                    t = t_new
                     nsteps += 1
                     fac = 5.0 if err < 1.6e-4 else 0.9 * err ** -0.2  # 0.9 err^-1/5 <= 5
                     if hit:
@@ -152,6 +167,7 @@ def _segment(x, tg, k0, k1, p, A, B, C, E, adaptive, fsal, h_in, rtol, atol, bou
                     if h < 1e-14 * max(1.0, abs(t)):
                         status = 3
                         t_fail = t
+            break
         if status != 0:
             break
         k += 1

@@ -73,8 +73,9 @@ def simulate(
     t_eval : ndarray, shape (N,), optional
         Strictly increasing save times (overrides ``t_final``/``dt_save``).
     method : {"rk4", "dopri5"}
-        Fixed-step classical RK4 (default; step from the fastest observer pole) or the
-        adaptive Dormand-Prince 5(4) pair. Both step exactly onto every save time.
+        Fixed-step classical RK4 (default; step from the fastest observer pole; it steps
+        exactly onto every save time) or the adaptive Dormand-Prince 5(4) pair, which
+        steps freely and fills the save times from its 4th-order dense output.
     h : float, optional
         RK4 step, or the initial step of dopri5 (default :func:`default_step`).
     rtol, atol : float
@@ -135,8 +136,9 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
     mod._eval_at(grid[0], x, p, S[0])
     stats = np.zeros(9)
     E = tab.e if tab.e is not None else np.zeros(tab.stages)
+    D = tab.d if tab.d is not None else np.zeros(tab.stages)
     # compile (or load from the disk cache) before the clock starts: a zero-length segment
-    mod._segment(x.copy(), grid, 0, 0, p, tab.A, tab.b, tab.c, E, tab.adaptive, tab.fsal, h0,
+    mod._segment(x.copy(), grid, 0, 0, p, tab.A, tab.b, tab.c, E, D, tab.adaptive, h0,
                  rtol, atol, bnd, X, S, np.zeros(9), max_steps)
     k = 0
     status = 0
@@ -147,8 +149,8 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
         while k < N - 1:
             k1 = min(N - 1, k + chunk)
             w0 = time.perf_counter()
-            status = mod._segment(x, grid, k, k1, p, tab.A, tab.b, tab.c, E, tab.adaptive,
-                                  tab.fsal, hcur, rtol, atol, bnd, X, S, stats, max_steps)
+            status = mod._segment(x, grid, k, k1, p, tab.A, tab.b, tab.c, E, D, tab.adaptive,
+                                  hcur, rtol, atol, bnd, X, S, stats, max_steps)
             wall += time.perf_counter() - w0
             k = int(stats[6])
             if tab.adaptive:

@@ -3,7 +3,8 @@
 References
 ----------
 Hairer, Norsett, Wanner, *Solving Ordinary Differential Equations I*, 2nd ed., Springer
-1993: classical RK4 (Table 1.2 of II.1) and Dormand-Prince 5(4) (Table 5.2 of II.5).
+1993: classical RK4 (Table 1.2 of II.1), Dormand-Prince 5(4) (Table 5.2 of II.5) and its
+dense output (II.6; coefficients as in the authors' code dopri5.f).
 """
 
 from __future__ import annotations
@@ -32,6 +33,10 @@ class ButcherTableau:
         Order of the propagated solution.
     fsal : bool
         First-same-as-last: the last stage is the derivative at the new point.
+    d : ndarray, shape (s,) or None
+        Dense-output weights (Hairer's ``rcont5`` coefficients): with ``fsal`` they give
+        the 4th-order continuous extension the driver uses to fill save points between
+        steps. Adaptive methods must provide them.
     """
 
     name: str
@@ -41,6 +46,11 @@ class ButcherTableau:
     e: np.ndarray | None
     order: int
     fsal: bool = False
+    d: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.e is not None and (self.d is None or not self.fsal):
+            raise ValueError(f"{self.name}: adaptive tableaus need FSAL and dense-output weights")
 
     @property
     def adaptive(self) -> bool:
@@ -79,6 +89,10 @@ DOPRI5 = ButcherTableau(
     e=_dp_b - _dp_bhat,
     order=5,
     fsal=True,
+    # Hairer's dopri5.f, CONTD5 (dense output of order 4)
+    d=np.array([-12715105075 / 11282082432, 0, 87487479700 / 32700410799,
+                -10690763975 / 1880347072, 701980252875 / 199316789632,
+                -1453857185 / 822651844, 69997945 / 29380423]),
 )
 
 METHODS = {t.name: t for t in (RK4, DOPRI5)}
