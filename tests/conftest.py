@@ -1,6 +1,3 @@
-import os
-
 import matplotlib
 
-matplotlib.use("Agg")
-os.environ.setdefault("NUMBA_DISABLE_JIT", "0")
+matplotlib.use("Agg")  # figures in tests never need a screen

@@ -23,11 +23,9 @@ def trajectory_columns(result: SimulationResult) -> list[str]:
 
 
 def trajectory_table(result: SimulationResult) -> tuple[list[str], np.ndarray]:
+    """The contract columns and their data, shape (N, ncols)."""
     cols = trajectory_columns(result)
-    data = np.column_stack([result.t] + [result.signal(c) if c not in ("t",) and not c.startswith("e_hat.")
-                                         and not c.startswith("theta_hat.") else
-                                         (result.state(c) if c != "t" else result.t)
-                                         for c in cols[1:]])
+    data = np.column_stack([result.t] + [result.signal(c) for c in cols[1:]])
     return cols, data
 
 

@@ -126,5 +126,3 @@ def projection(theta_hat, phi, omega: Box, delta, gamma) -> np.ndarray:
     _proj_rhs(th, finite_array(phi, "phi", law.p), law.param_vector(), out)
     return out
 
-
-__all__ = ["ProjectionLaw", "projection", "ParameterError"]
