@@ -60,7 +60,12 @@ def cache_dir() -> Path:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
         d = Path(base) / "adaptctl"
     d = d / "kernels"
-    d.mkdir(parents=True, exist_ok=True)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        # read-only home (some CI runners): fall back to the temporary directory
+        d = Path(tempfile.gettempdir()) / "adaptctl" / "kernels"
+        d.mkdir(parents=True, exist_ok=True)
     return d
 
 
