@@ -65,7 +65,7 @@ def test_blow_up_keeps_partial_trajectory(tmp_path, capsys):
                "--out", str(tmp_path), "--quiet"])
     assert rc == 1
     err = capsys.readouterr().err
-    assert "stopped early" in err and "theta_hat" in err or "e_hat" in err
+    assert "stopped early" in err and ("theta_hat" in err or "e_hat" in err)
     rows = (tmp_path / "trajectory.csv").read_text().splitlines()
     assert len(rows) >= 2
     assert json.loads((tmp_path / "summary.json").read_text())["status"] in ("bound", "nonfinite")
