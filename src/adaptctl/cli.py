@@ -44,22 +44,18 @@ def _cmd_params(args) -> int:
 def _cmd_run(args) -> int:
     from adaptctl import io
     from adaptctl.scenarios import get, parse_assignments, summarize
-    from adaptctl.sim import simulate
 
     sc = get(args.scenario)
     overrides = parse_assignments(args.set)
-    setup, values = sc.build(overrides, args.feedback)
     if not args.quiet:
         print(f"{sc.name}: {sc.summary}", file=sys.stderr)
-        print(f"  compiling / loading kernels, then simulating {setup.t_final:g} s ...",
-              file=sys.stderr)
+        print("  compiling / loading kernels, then simulating ...", file=sys.stderr)
 
     def progress(t, tf):
         if not args.quiet and tf > 0:
             print(f"\r  t = {t:8.3f} / {tf:g} s", end="", file=sys.stderr, flush=True)
 
-    res = simulate(setup.loop, setup.t_final, dt_save=setup.dt_save, method=setup.method,
-                   h=setup.h, progress=progress)
+    res, setup, values = sc.run(overrides, args.feedback, progress=progress)
     if not args.quiet:
         print("", file=sys.stderr)
     summary = summarize(res, setup, values)

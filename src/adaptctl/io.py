@@ -55,6 +55,4 @@ def _jsonable(o):
         return o.item()
     if isinstance(o, np.ndarray):
         return o.tolist()
-    if isinstance(o, complex):
-        return [o.real, o.imag]
     raise TypeError(f"not JSON serialisable: {type(o)}")

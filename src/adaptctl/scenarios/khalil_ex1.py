@@ -163,11 +163,10 @@ def _build(values: dict, feedback: str, known_c: bool) -> Setup:
         "c1": c1, "c2": c2, "c4": v["c4"], "c1_plus_c2_below_c4": bool(c1 + c2 < v["c4"]),
         "Omega": str(omega_set), "Omega_delta": str(law.omega_delta),
         "saturation": {"S": v["S"], **{f"S{i + 1}": s for i, s in enumerate(S_phi)}},
-        "observer_poles": [complex(z) for z in observer_poles(obs.alpha, obs.eps)],
+        "observer_poles": [[z.real, z.imag] for z in observer_poles(obs.alpha, obs.eps)],
         "step": h if h is not None else default_step(loop),
         "feedback": feedback,
     }
-    info["observer_poles"] = [[z.real, z.imag] for z in info["observer_poles"]]
     return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], method=v["method"], h=h,
                  theta_true=theta_true, design=info)
 
@@ -241,15 +240,19 @@ def python_closed_loop(values: dict, feedback: str = "output"):
 
 # -- figures ------------------------------------------------------------------------------
 
+def _panel_tracking(ax, res, slide):
+    ax.plot(res.t, res.signal("y"), label="y")
+    ax.plot(res.t, res.signal("yr"), "--", label="y_r")
+    ax.set(title=f"slide {slide} (a): output and reference", xlim=(0, 50), ylim=(-2, 2))
+    ax.legend()
+
+
 def _fig_known(res, setup, values):
     import matplotlib.pyplot as plt
 
     t = res.t
     fig, ax = plt.subplots(2, 2, figsize=(11, 6.5), constrained_layout=True)
-    ax[0, 0].plot(t, res.signal("y"), label="y")
-    ax[0, 0].plot(t, res.signal("yr"), "--", label="y_r")
-    ax[0, 0].set(title="slide 31 (a): output and reference", xlim=(0, 50), ylim=(-2, 2))
-    ax[0, 0].legend()
+    _panel_tracking(ax[0, 0], res, 31)
     ax[1, 0].plot(t, res.signal("u"))
     ax[1, 0].set(title="slide 31 (b): u", xlim=(0, 50), ylim=(-1, 1), xlabel="Time")
     ax[0, 1].plot(t, res.tracking_error())
@@ -267,10 +270,7 @@ def _fig_unknown(res, setup, values):
 
     t = res.t
     fig, ax = plt.subplots(3, 2, figsize=(11, 9), constrained_layout=True)
-    ax[0, 0].plot(t, res.signal("y"), label="y")
-    ax[0, 0].plot(t, res.signal("yr"), "--", label="y_r")
-    ax[0, 0].set(title="slide 33 (a): output and reference", xlim=(0, 50), ylim=(-2, 2))
-    ax[0, 0].legend()
+    _panel_tracking(ax[0, 0], res, 33)
     ax[0, 1].plot(t, res.signal("u"))
     ax[0, 1].set(title="slide 33 (b): u (saturates at +-S during peaking)", xlim=(0, 50), ylim=(-2, 2))
     ax[1, 0].plot(t, res.tracking_error())
