@@ -8,12 +8,14 @@ module docstring) and a checked Python method that validates input and calls the
 
 from adaptctl.components.adaptation import ProjectionLaw
 from adaptctl.components.controller import CertaintyEquivalenceController
+from adaptctl.components.disturbance import Disturbance
 from adaptctl.components.model import IOModel
 from adaptctl.components.observer import HighGainObserver
 from adaptctl.components.plant import Plant
 from adaptctl.components.reference import (
     ConstantCommand,
     LinearReferenceModel,
+    MultiSineReference,
     SineCommand,
     SinusoidReference,
 )
@@ -21,9 +23,11 @@ from adaptctl.components.reference import (
 __all__ = [
     "CertaintyEquivalenceController",
     "ConstantCommand",
+    "Disturbance",
     "HighGainObserver",
     "IOModel",
     "LinearReferenceModel",
+    "MultiSineReference",
     "Plant",
     "ProjectionLaw",
     "SineCommand",

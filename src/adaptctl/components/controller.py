@@ -6,7 +6,9 @@
 
 The control is ``v = psi^s`` and the adaptive law is driven by ``phi^s``. In output
 feedback ``e`` is the observer's ``e_hat`` (slide 21); in state feedback it is the true
-tracking error. An infinite level means "no saturation".
+tracking error. An infinite level means "no saturation". For ``m > 0`` the controller
+owns the ``m`` integrators ``z = (u, ..., u^(m-1))`` of the dynamic extension (slide 5),
+started from ``z0``; the plant receives ``u = z_1`` and ``v = u^(m)`` drives the chain.
 
 Kernel contract: ``control(e, YR, th, f0v, fv, p, out)`` with
 ``p = [K(n), 2Pb(n), g0, g(q), S, S_i(q)]`` and
@@ -73,6 +75,8 @@ class CertaintyEquivalenceController:
         Saturation level of ``psi`` (``inf``: none).
     S_phi : tuple of float, shape (p,)
         Saturation levels of ``phi_i``.
+    z0 : tuple of float, shape (m,)
+        Initial state of the input integrators ``z(0) = (u, ..., u^(m-1))(0)`` (default 0).
     """
 
     model: IOModel
@@ -80,6 +84,7 @@ class CertaintyEquivalenceController:
     P: tuple[tuple[float, ...], ...]
     S: float = float("inf")
     S_phi: tuple[float, ...] = ()
+    z0: tuple[float, ...] = ()
 
     control = staticmethod(_ce_control)
 
@@ -96,6 +101,14 @@ class CertaintyEquivalenceController:
             if not lev > 0:
                 raise ParameterError(f"saturation level {name} must be > 0, got {lev}")
         object.__setattr__(self, "S_phi", as_tuple(S_phi))
+        m = self.model.m
+        z0 = self.z0 if len(self.z0) else np.zeros(m)
+        object.__setattr__(self, "z0", as_tuple(finite_array(z0, "z0 = (u, ..., u^(m-1))(0)", m)))
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        """Names of the input-integrator states, ``z.1 .. z.m`` (``z_i = u^(i-1)``)."""
+        return tuple(f"z.{i + 1}" for i in range(self.model.m))
 
     @property
     def Pb2(self) -> np.ndarray:
@@ -107,13 +120,13 @@ class CertaintyEquivalenceController:
         m = self.model
         return np.concatenate([self.K, self.Pb2, [m.g0], m.g, [self.S], self.S_phi])
 
-    def evaluate(self, e, YR, theta_hat) -> dict[str, np.ndarray | float]:
-        """Checked evaluation of ``psi, psi^s, phi, phi^s`` at ``(e, Y_R, theta_hat)``."""
+    def evaluate(self, e, YR, theta_hat, z=()) -> dict[str, np.ndarray | float]:
+        """Checked ``psi, psi^s, phi, phi^s`` at ``(e, Y_R, theta_hat, z)``; ``z`` shape (m,)."""
         m = self.model
         e = finite_array(e, "e", m.n)
         YR = finite_array(YR, "Y_R", m.n + 1)
         th = finite_array(theta_hat, "theta_hat", m.p)
-        f0v, fv = m.evaluate(e + YR[: m.n])
+        f0v, fv = m.evaluate(e + YR[: m.n], z)
         out = np.empty(2 + 2 * m.p)
         _ce_control(e, YR, th, f0v, fv, self.param_vector(), out)
         return {"psi": out[0], "psi_s": out[1], "phi": out[2:2 + m.p], "phi_s": out[2 + m.p:]}

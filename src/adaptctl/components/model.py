@@ -11,8 +11,10 @@ Kernel contract (module-level ``@njit``; ``p`` is the model's block of known con
 1. ``f0(X, z, p) -> float``
 2. ``f(X, z, p, out)``: write ``out[i] = f_i(X, z)``, shape (p_theta,).
 
-This release compiles models with ``m = 0``; the dynamic extension for ``m > 0``
-(slide 5) plugs in as extra integrator states without changing this contract.
+For ``m > 0`` the closed loop adds the ``m`` input integrators of the dynamic extension
+(slide 5; spec A.2): ``z_i = u^(i-1)``, ``z_i' = z_(i+1)``, ``z_m' = v``, and the
+controller's input is ``v = u^(m)``. ``z`` is the controller's own state, so it is known
+in output feedback too.
 """
 
 from __future__ import annotations
@@ -60,9 +62,6 @@ class IOModel:
             raise ParameterError(f"model order n must be an integer >= 1, got {self.n}")
         if not (isinstance(self.m, int) and 0 <= self.m < self.n):
             raise ParameterError(f"model needs 0 <= m < n, got m={self.m}, n={self.n}")
-        if self.m != 0:
-            raise ParameterError("models with m > 0 (dynamic extension) are not compiled yet",
-                                 hint="this release supports m = 0")
         object.__setattr__(self, "theta_names", tuple(self.theta_names))
         object.__setattr__(self, "g", as_tuple(finite_array(self.g, "g", self.p)))
         object.__setattr__(self, "params", dict(self.params or {}))
@@ -84,9 +83,11 @@ class IOModel:
         return check_gain_nonvanishing(self.g0, self.g, box)
 
     def evaluate(self, X, z=()) -> tuple[float, np.ndarray]:
-        """Checked ``(f0(X, z), f(X, z))``."""
+        """Checked ``(f0(X, z), f(X, z))``; ``X`` shape (n,), ``z = (u, ..., u^(m-1))`` shape (m,)."""
         X = finite_array(X, "X = (y, ..., y^(n-1))", self.n)
-        z = np.asarray(z, dtype=float).reshape(self.m)
+        z = np.asarray(z, dtype=float).ravel()
+        if z.shape != (self.m,):
+            raise ParameterError(f"z = (u, ..., u^(m-1)) must have {self.m} entries, got {z.size}")
         out = np.empty(self.p)
         pv = self.param_vector()
         f0 = float(self.f0(X, z, pv))

@@ -5,10 +5,11 @@ Kernel contract (all module-level ``@njit``; ``x``, ``p``, ``dx``, ``out`` are f
 
 1. ``rhs(t, x, u, p, dx)``: write ``dx = f(t, x, u)``; shape (nx,).
 2. ``output(t, x, p) -> float``: the measured output ``y``.
-3. ``output_derivatives(t, x, u, p, out)`` (optional): write ``out[i] = y^(i)``,
-   ``i = 0..n-1``. Used only by the explicit state-feedback mode and to record the true
-   tracking error; with relative degree ``n`` these derivatives cannot depend on the
-   highest input derivative, so ``u`` here is the plant input ``u`` (0 when ``m = 0``).
+3. ``output_derivatives(t, x, z, p, out)`` (optional): write ``out[i] = y^(i)``,
+   ``i = 0..n-1``, where ``z = (u, u', ..., u^(m-1))`` (shape (m,), empty when ``m = 0``)
+   are the input integrators of the dynamic extension. Used only by the explicit
+   state-feedback mode and to record the true tracking error. The augmented system has
+   relative degree ``n``, so ``y^(n-1)`` never needs ``u^(m)``.
 """
 
 from __future__ import annotations

@@ -199,3 +199,62 @@ class SinusoidReference:
         out = np.empty(n + 1)
         _sinusoid_signals(float(t), np.empty(0), 0.0, self.param_vector(), out)
         return out
+
+
+@kernel
+def _multisine_signals(t, x, r, p, out):
+    # y_r = offset + sum_j A_j sin(w_j t + phi_j); p = [offset, A_1, w_1, phi_1, A_2, ...]
+    for k in range(out.size):
+        out[k] = 0.0
+    for j in range((p.size - 1) // 3):
+        a, w, ph = p[1 + 3 * j], p[2 + 3 * j], p[3 + 3 * j]
+        for k in range(out.size):
+            out[k] += a * w**k * math.sin(w * t + ph + 0.5 * math.pi * k)
+    out[0] += p[0]
+
+
+@dataclass(frozen=True)
+class MultiSineReference:
+    """``y_r(t) = offset + sum_j A_j sin(w_j t + phi_j)`` with exact derivatives of any order.
+
+    A sum of ``k`` sinusoids of distinct nonzero frequencies is sufficiently rich of order
+    ``2k``; use it when one sinusoid does not excite every parameter (slides 17-20).
+
+    Parameters
+    ----------
+    amplitudes, frequencies : tuple of float, shape (k,)
+    phases : tuple of float, shape (k,), optional
+    offset : float
+    """
+
+    amplitudes: tuple[float, ...]
+    frequencies: tuple[float, ...]
+    phases: tuple[float, ...] = ()
+    offset: float = 0.0
+
+    rhs = staticmethod(_sinusoid_rhs)
+    signals = staticmethod(_multisine_signals)
+    command = None
+    x0: tuple[float, ...] = ()
+    states: tuple[str, ...] = ()
+    max_derivative = 10**6
+
+    def __post_init__(self):
+        k = len(self.amplitudes)
+        if k == 0:
+            raise ParameterError("a multi-sine reference needs at least one sinusoid")
+        a = finite_array(self.amplitudes, "reference amplitudes", k)
+        w = finite_array(self.frequencies, "reference frequencies", k)
+        ph = finite_array(self.phases if len(self.phases) else np.zeros(k), "reference phases", k)
+        object.__setattr__(self, "amplitudes", as_tuple(a))
+        object.__setattr__(self, "frequencies", as_tuple(w))
+        object.__setattr__(self, "phases", as_tuple(ph))
+
+    def param_vector(self) -> np.ndarray:
+        terms = np.column_stack([self.amplitudes, self.frequencies, self.phases]).ravel()
+        return np.concatenate([[float(self.offset)], terms])
+
+    def evaluate(self, t: float, x=(), n: int = 0) -> np.ndarray:
+        out = np.empty(n + 1)
+        _multisine_signals(float(t), np.empty(0), 0.0, self.param_vector(), out)
+        return out

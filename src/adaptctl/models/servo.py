@@ -29,7 +29,7 @@ def _servo_output(t, x, p):
 
 
 @kernel
-def _servo_derivatives(t, x, u, p, out):
+def _servo_derivatives(t, x, z, p, out):
     out[0] = x[0]
     out[1] = x[1]
 

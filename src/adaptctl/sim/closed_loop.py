@@ -7,7 +7,12 @@ References
 
 State layout (fixed once per structure)::
 
-    x = [ plant (nx) | reference (nr) | observer e_hat (n) | theta_hat (p) ]
+    x = [ plant (nx) | reference (nr) | observer e_hat (n) | integrators z (m) | theta_hat (p) ]
+
+For ``m > 0`` the controller's integrators of the dynamic extension (slide 5; spec A.2)
+hold ``z = (u, ..., u^(m-1))``: the plant gets ``u = z_1`` and ``v = psi^s`` drives
+``z_m' = v``. For ``m = 0``, ``u = v = psi^s``. An optional bounded disturbance
+``d(t)`` enters the plant as ``x' = f(t, x, u) + b_d d(t)`` (slides 46-47).
 
 Parameters travel as one flat array ``p`` made of the components' blocks, so a new value
 of eps, gamma or a plant parameter reuses the compiled module.
@@ -28,6 +33,7 @@ import numpy as np
 from adaptctl.components._base import kernel_ref
 from adaptctl.components.adaptation import ProjectionLaw
 from adaptctl.components.controller import CertaintyEquivalenceController
+from adaptctl.components.disturbance import Disturbance
 from adaptctl.components.observer import HighGainObserver
 from adaptctl.components.plant import Plant
 from adaptctl.errors import ParameterError
@@ -50,6 +56,8 @@ class ClosedLoop:
     controller : CertaintyEquivalenceController
     adaptation : ProjectionLaw
     feedback : {"output", "state"}
+    disturbance : Disturbance, optional
+        Bounded disturbance added to the plant's vector field.
     """
 
     plant: Plant
@@ -58,6 +66,7 @@ class ClosedLoop:
     controller: CertaintyEquivalenceController
     adaptation: ProjectionLaw
     feedback: Feedback = "output"
+    disturbance: Disturbance | None = None
     _blocks: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -80,6 +89,9 @@ class ClosedLoop:
         if self.feedback == "state" and self.plant.output_derivatives is None:
             raise ParameterError("state feedback needs a plant with output_derivatives",
                                  hint="use --feedback output, or give the plant that kernel")
+        if self.disturbance is not None and len(self.disturbance.direction) != len(self.plant.states):
+            raise ParameterError(f"disturbance direction has {len(self.disturbance.direction)} "
+                                 f"entries, the plant has {len(self.plant.states)} states")
         model.check_gain(self.adaptation.omega_delta)
         object.__setattr__(self, "_blocks", self._layout())
 
@@ -88,10 +100,11 @@ class ClosedLoop:
         nxp = len(self.plant.states)
         nr = len(self.reference.states)
         n = self.controller.model.n
+        m = self.controller.model.m
         q = self.controller.model.p
         xs = {}
         off = 0
-        for key, size in (("plant", nxp), ("ref", nr), ("obs", n), ("theta", q)):
+        for key, size in (("plant", nxp), ("ref", nr), ("obs", n), ("ext", m), ("theta", q)):
             xs[key] = (off, off + size)
             off += size
         cmd = self.reference.command
@@ -102,12 +115,15 @@ class ClosedLoop:
                    ("model", self.controller.model.param_vector()),
                    ("ctrl", self.controller.param_vector()),
                    ("adapt", self.adaptation.param_vector())]
+        if self.disturbance is not None:
+            pblocks += [("dist", self.disturbance.param_vector()),
+                        ("dist_dir", np.asarray(self.disturbance.direction, dtype=float))]
         ps = {}
         poff = 0
         for key, v in pblocks:
             ps[key] = (poff, poff + v.size)
             poff += v.size
-        names = ["u", "y", "yr", "r", "f0", "psi", "psi_s"]
+        names = ["u", "v", "y", "yr", "r", "d", "f0", "psi", "psi_s"]
         th = self.controller.model.theta_names
         names += [f"phi.{t}" for t in th] + [f"phi_s.{t}" for t in th]
         names += [f"yr.d{i}" for i in range(n + 1)]
@@ -122,7 +138,7 @@ class ClosedLoop:
     def state_names(self) -> tuple[str, ...]:
         return (tuple(f"plant.{s}" for s in self.plant.states)
                 + tuple(f"reference.{s}" for s in self.reference.states)
-                + self.observer.states + self.adaptation.states)
+                + self.observer.states + self.controller.states + self.adaptation.states)
 
     @property
     def signal_names(self) -> tuple[str, ...]:
@@ -142,7 +158,7 @@ class ClosedLoop:
 
     def initial_state(self) -> np.ndarray:
         return np.concatenate([self.plant.x0, self.reference.x0, self.observer.x0,
-                               self.adaptation.x0]).astype(float)
+                               self.controller.z0, self.adaptation.x0]).astype(float)
 
     # -- code generation ----------------------------------------------------------------
     def _imports(self) -> dict[str, tuple[str, str]]:
@@ -161,12 +177,15 @@ class ClosedLoop:
             imp["plant_der"] = kernel_ref(self.plant.output_derivatives)
         if self.reference.command is not None:
             imp["cmd_val"] = kernel_ref(self.reference.command.value)
+        if self.disturbance is not None:
+            imp["dist_val"] = kernel_ref(self.disturbance.signal.value)
         return imp
 
     def _glue(self) -> str:
         B = self._blocks
         x, p, s = B["x"], B["p"], B["sig"]
         n = self.controller.model.n
+        m = self.controller.model.m
         q = self.controller.model.p
 
         def sl(rng):
@@ -186,7 +205,7 @@ class ClosedLoop:
              f"    xr = x[{sl(x['ref'])}]",
              f"    xo = x[{sl(x['obs'])}]",
              f"    th = x[{sl(x['theta'])}]",
-             "    zc = x[0:0]",
+             f"    zc = x[{sl(x['ext'])}]",
              f"    pp = p[{sl(p['plant'])}]",
              f"    pr = p[{sl(p['ref'])}]",
              f"    po = p[{sl(p['obs'])}]",
@@ -204,7 +223,7 @@ class ClosedLoop:
               f"    Y = sig[{ss('Y.d', n)}]",
               f"    Et = sig[{ss('e.', n)}]"]
         if has_der:
-            L += ["    plant_der(t, xp, 0.0, pp, Y)",
+            L += ["    plant_der(t, xp, zc, pp, Y)",
                   f"    for i in range({n}):",
                   "        Et[i] = Y[i] - YR[i]"]
         else:
@@ -224,12 +243,28 @@ class ClosedLoop:
               "    mdl_f(X, zc, pm, fv)",
               f"    co = sig[{s['psi']}:{s['psi'] + 2 + 2 * q}]",
               "    ctl(E, YR, th, f0v, fv, pk, co)",
-              "    u = co[1]",
+              "    v = co[1]",
+              "    u = zc[0]  # dynamic extension: the plant input is the first integrator"
+              if m > 0 else "    u = v",
               f"    adp(th, co[{2 + q}:{2 + 2 * q}], pa, dx[{sl(x['theta'])}])",
-              f"    plant_rhs(t, xp, u, pp, dx[{sl(x['plant'])}])",
-              f"    ref_rhs(t, xr, r, pr, dx[{sl(x['ref'])}])",
+              f"    plant_rhs(t, xp, u, pp, dx[{sl(x['plant'])}])"]
+        if m > 0:
+            a = x["ext"][0]
+            L += [f"    for i in range({m - 1}):",
+                  f"        dx[{a} + i] = zc[i + 1]",
+                  f"    dx[{a + m - 1}] = v"]
+        if self.disturbance is not None:
+            L += [f"    dv = dist_val(t, p[{sl(p['dist'])}])",
+                  f"    dd = p[{sl(p['dist_dir'])}]",
+                  f"    for i in range({len(self.plant.states)}):",
+                  f"        dx[{x['plant'][0]} + i] += dd[i] * dv",
+                  f"    sig[{s['d']}] = dv"]
+        else:
+            L += [f"    sig[{s['d']}] = 0.0"]
+        L += [f"    ref_rhs(t, xr, r, pr, dx[{sl(x['ref'])}])",
               f"    obs_rhs(xo, e1, po, dx[{sl(x['obs'])}])",
               f"    sig[{s['u']}] = u",
+              f"    sig[{s['v']}] = v",
               f"    sig[{s['y']}] = yv",
               f"    sig[{s['yr']}] = YR[0]",
               f"    sig[{s['r']}] = r",

@@ -1,0 +1,62 @@
+"""Bounded disturbances on the plant (Khalil, Lecture 4, slides 46-47; spec A.9).
+
+    x' = f(t, x, u) + b_d d(t),   |d(t)| <= d_bound
+
+Under output feedback the slides show ``V' <= -e'Qe + k1 eps + k2 d1``: the mean-square
+tracking error is ``O(eps + d1)``, and with persistent excitation all variables reach a
+ball of radius ``O(sqrt(d1))``. The signal reuses the command kernels of
+:mod:`adaptctl.components.reference` (contract ``value(t, p) -> float``), so its bound
+lives in the flat parameter array and a study over ``d`` needs one compile.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from adaptctl.components._base import as_tuple, finite_array
+from adaptctl.components.reference import SineCommand
+from adaptctl.errors import ParameterError
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """``b_d d(t)`` added to the plant's vector field.
+
+    Parameters
+    ----------
+    signal : SineCommand or ConstantCommand
+        ``d(t)``; anything with a ``value(t, p)`` kernel and ``param_vector()``.
+    direction : tuple of float, shape (nx,)
+        ``b_d``, one entry per plant state.
+    """
+
+    signal: object
+    direction: tuple[float, ...]
+
+    def __post_init__(self):
+        d = finite_array(self.direction, "disturbance direction b_d")
+        if d.size == 0:
+            raise ParameterError("disturbance direction b_d is empty")
+        object.__setattr__(self, "direction", as_tuple(d))
+
+    @classmethod
+    def sine(cls, bound: float, frequency: float, direction) -> "Disturbance":
+        """``d(t) = bound sin(frequency t)``, so ``|d| <= |bound|``."""
+        if not np.isfinite(bound):
+            raise ParameterError(f"disturbance bound must be finite, got {bound}")
+        return cls(SineCommand(bound, frequency), tuple(direction))
+
+    @property
+    def bound(self) -> float:
+        """``sup |d(t)|`` for the sine and constant signals."""
+        pv = self.signal.param_vector()
+        return float(abs(pv[0]) + (abs(pv[3]) if pv.size > 3 else 0.0))
+
+    def param_vector(self) -> np.ndarray:
+        return self.signal.param_vector()
+
+    def __call__(self, t: float) -> np.ndarray:
+        """``b_d d(t)``, shape (nx,)."""
+        return np.asarray(self.direction) * float(self.signal(t))
