@@ -84,7 +84,8 @@ def driver_source() -> str:
     return resources.files("adaptctl.sim").joinpath("_driver_template.py").read_text()
 
 
-def build_source(imports: dict[str, tuple[str, str]], body: str) -> tuple[str, str]:
+def build_source(imports: dict[str, tuple[str, str]], body: str,
+                 driver: bool = True) -> tuple[str, str]:
     """Assemble a module's source; return ``(key, source)``.
 
     Parameters
@@ -92,11 +93,13 @@ def build_source(imports: dict[str, tuple[str, str]], body: str) -> tuple[str, s
     imports : dict alias -> (module, name)
         Kernels to import under local aliases.
     body : str
-        The glue code (must define ``_eval`` and ``NSIG``).
+        The glue code (must define ``_eval`` and ``NSIG`` when ``driver`` is true).
+    driver : bool
+        Append the simulation driver (``_driver_template.py``).
     """
     lines = [f"from {mod} import {name} as {alias}"
              for alias, (mod, name) in sorted(imports.items())]
-    core = "\n".join(lines) + "\n\n" + body + "\n\n" + driver_source()
+    core = "\n".join(lines) + "\n\n" + body + "\n\n" + (driver_source() if driver else "")
     h = hashlib.sha256(core.encode())
     for mod in sorted({m for m, _ in imports.values()}):
         h.update(_module_source_digest(mod).encode())
@@ -105,11 +108,11 @@ def build_source(imports: dict[str, tuple[str, str]], body: str) -> tuple[str, s
     return key, HEADER.format(version=__version__, key=key) + core
 
 
-def load(key: str, source: str) -> ModuleType:
+def load(key: str, source: str, prefix: str = "adaptctl_cl") -> ModuleType:
     """Write (if absent) and import the generated module ``key``; cached in-process."""
-    if key in _LOADED:
-        return _LOADED[key]
-    name = f"adaptctl_cl_{key}"
+    name = f"{prefix}_{key}"
+    if name in _LOADED:
+        return _LOADED[name]
     path = cache_dir() / f"{name}.py"
     if not path.exists() or path.read_text() != source:
         # atomic replace so that concurrent processes never import a half-written file
@@ -121,5 +124,17 @@ def load(key: str, source: str) -> ModuleType:
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
     spec.loader.exec_module(mod)
-    _LOADED[key] = mod
+    _LOADED[name] = mod
     return mod
+
+
+def load_kernels(body: str, prefix: str = "adaptctl_k",
+                 imports: dict[str, tuple[str, str]] | None = None) -> ModuleType:
+    """Write and import a module of plain kernels (no driver loop).
+
+    Used for kernels printed from SymPy expressions and for the batch evaluators of the
+    design tools. The name hashes ``body``, the sources of the modules in ``imports`` and
+    the versions, exactly like :func:`build_source`.
+    """
+    key, src = build_source(imports or {}, body, driver=False)
+    return load(key, src, prefix=prefix)
