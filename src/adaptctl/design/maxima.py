@@ -43,7 +43,7 @@ import scipy.optimize
 
 from adaptctl.errors import DesignError
 
-__all__ = ["MaxResult", "maximize_abs", "ellipsoid_extent"]
+__all__ = ["MaxResult", "ellipsoid_extent", "maximize_abs", "sample_set"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -186,6 +186,18 @@ def _sample(rng, L, c, lo, hi, N) -> tuple[np.ndarray, np.ndarray, int]:
     T[vert] = np.round(T[vert])
     W = lo + T * (hi - lo)
     return E, W, n_bd
+
+
+def sample_set(P, c: float, lo, hi, N: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Samples of ``{e'Pe <= c} x box``: half on the ellipsoid's boundary, half inside.
+
+    Returns ``E`` shape (N, n) and ``W`` shape (N, k); the same scheme as
+    :func:`maximize_abs`, for checks that need the points (e.g. the sign of a Jacobian).
+    """
+    P, L = _check_P(P)
+    lo, hi = _check_box(lo, hi)
+    E, W, _ = _sample(np.random.default_rng(seed), L, _check_c(c), lo, hi, int(N))
+    return E, W
 
 
 def _top_distinct(A, X, m) -> np.ndarray:
