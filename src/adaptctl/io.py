@@ -2,7 +2,10 @@
 
 Column contract of ``trajectory.csv`` (stable; users' scripts rely on it)::
 
-    t, y, yr, u, theta_hat.<name> (one per estimated parameter), e_hat.1 ... e_hat.n
+    t, y, yr, u, [v,] theta_hat.<name> (one per estimated parameter), e_hat.1 ... e_hat.n
+
+``v = u^(m)`` (the controller's output, slide 5) is written only for models with ``m > 0``;
+for ``m = 0`` it equals ``u`` and the columns are those of the first release.
 """
 
 from __future__ import annotations
@@ -18,7 +21,9 @@ from adaptctl.sim import SimulationResult
 
 def trajectory_columns(result: SimulationResult) -> list[str]:
     n = result.e_hat.shape[1]
-    return (["t", "y", "yr", "u"] + [f"theta_hat.{k}" for k in result.theta_names]
+    has_v = any(s.startswith("z.") for s in result.state_names)
+    return (["t", "y", "yr", "u"] + (["v"] if has_v else [])
+            + [f"theta_hat.{k}" for k in result.theta_names]
             + [f"e_hat.{i + 1}" for i in range(n)])
 
 
