@@ -3,6 +3,7 @@
     adaptctl list
     adaptctl run SCENARIO [--feedback output|state] [--set NAME=VALUE ...] [--out DIR] [--plot]
     adaptctl params SCENARIO
+    adaptctl design SCENARIO [--set NAME=VALUE ...] [--out DIR]
 
 ``run`` writes ``DIR/trajectory.csv`` (columns ``t, y, yr, u, theta_hat.<name>...,
 e_hat.1..n``), ``DIR/summary.json`` and, with ``--plot``, ``DIR/figure.png``. If the
@@ -84,6 +85,25 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_design(args) -> int:
+    from adaptctl.scenarios import get, parse_assignments
+
+    sc = get(args.scenario)
+    if not args.quiet:
+        print(f"{sc.name}: computing the design (sets, zero dynamics, saturation maxima) ...",
+              file=sys.stderr)
+    rep = sc.design_report(parse_assignments(args.set))
+    text = rep.to_text()
+    print(text)
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "design.json").write_text(rep.to_json() + "\n")
+        (out / "design.txt").write_text(text + "\n")
+        print(f"wrote {out}/design.json, design.txt")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="adaptctl", description="Adaptive output-feedback "
                                  "control with high-gain observers: run the documents' examples.")
@@ -104,6 +124,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", action="store_true", help="also write DIR/figure.png")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_run)
+    p = sub.add_parser("design", help="compute and print a scenario's design: K, P, the sets, "
+                       "c1..c4, the zero-dynamics bound, the saturation levels, excitation; "
+                       "beside the printed values")
+    p.add_argument("scenario")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--out", metavar="DIR", help="write design.json and design.txt here")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_design)
     return ap
 
 

@@ -133,6 +133,8 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
                   z0_bounds: Sequence[float] | None = None, z_bound: Sequence[float] | None = None,
                   observer_alpha: Sequence[float] | None = None, eps: float | None = None,
                   printed: Mapping[str, object] | None = None, initial_errors=(),
+                  reference=None, theta_true=None, pe_window: float | None = None,
+                  pe_horizon: float | None = None,
                   explain_printed: bool = True, n_samples: int = 200_000, seed: int = 0,
                   title: str = "adaptive output-feedback design") -> DesignReport:
     """Compute the design constants of slides 9-16 and 21 and compare them with printed values.
@@ -167,6 +169,10 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
         ``"z_bound"``, ...), shown beside the computed ones.
     initial_errors : sequence of arrays, shape (n,)
         Initial errors to test against ``E0`` (``e(0)'Pe(0) <= c1``?).
+    reference, theta_true : optional
+        With both, the regressor ``w_r`` along the reference and its windowed excitation
+        level are reported (slides 17-20), over ``pe_horizon`` seconds (default 60) with
+        windows of ``pe_window`` seconds (default 20).
     explain_printed : bool
         For a printed saturation level below the computed maximum, find the ellipsoid
         level on which it would be the maximum (a few extra maximisations).
@@ -254,7 +260,8 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
         zr = zero_dynamics_bound(model, Pm, c4v, yb[:n], omega, z0_bounds, seed=seed)
         data["zero_dynamics"] = zr.as_dict()
         add("zero dynamics", "contracting" if zr.contracting else "NOT shown bounded",
-            f"max mu(dF/dzeta) = {-zr.rate:.4g} over samples", zr.method)
+            f"max mu(dF/dzeta) = {-zr.rate:.4g} over {zr.n_samples} samples "
+            "(method: data.zero_dynamics.method)")
         add("max|F(0,x,theta)|", zr.forcing_max, "zero-dynamics forcing over E1 x Y_R x Omega")
         add("z_bound", list(zr.z_max), "|zeta| bound + max|x_(n-m+i)|/|g| (slides 6, 14)",
             f"simulated max |z| = {_fmt(list(zr.sim_z_max))}")
@@ -297,6 +304,20 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
             for (j, nm), c in zip(low, ce):
                 add(f"c_eff({nm})", c, f"the level c at which max over {{e'Pe <= c}} equals "
                     f"the printed {nm} = {printed[nm]:g}", f"c4 = {c4v:g}; ratio {c / c4v:.3f}")
+    if reference is not None and theta_true is not None:
+        from adaptctl.analysis.excitation import excitation_level, regressor_along_reference
+
+        Tpe = 60.0 if pe_horizon is None else float(pe_horizon)
+        win = 20.0 if pe_window is None else float(pe_window)
+        tg = np.linspace(0.0, Tpe, int(Tpe * 200) + 1)
+        w, _, _ = regressor_along_reference(model, theta_true, reference, tg)
+        ex = excitation_level(tg, w, win, t_skip=min(10.0, Tpe - win))
+        data["excitation"] = ex.as_dict()
+        add("max|w_r|", list(ex.amplitude), "regressor along the reference, w_r = f + g psi "
+            "at e = 0, theta_hat = theta (slide 18)")
+        add("PE level", ex.level, f"min over windows of lambda_min((1/T) int w_r w_r'), T = {win:g} s",
+            "exciting" if ex.exciting else "NOT exciting: weakest direction "
+            + _fmt(list(ex.weakest_direction)))
     if observer_alpha is not None and eps is not None:
         add("observer poles", sorted(observer_poles(observer_alpha, eps), key=lambda z: z.imag),
             f"roots of s^n + alpha_1 s^(n-1) + ... + alpha_n, divided by eps = {eps:g} (slide 21)")

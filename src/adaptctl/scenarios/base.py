@@ -86,6 +86,9 @@ class Scenario:
     params : tuple of Param
     builder : callable(values: dict, feedback: str) -> Setup
     figure : callable(result, setup, values) -> matplotlib Figure
+    report : callable(values: dict) -> DesignReport, optional
+        The design computed from the parameters, with the printed constants beside the
+        computed ones (``adaptctl design``).
     """
 
     name: str
@@ -94,6 +97,7 @@ class Scenario:
     params: tuple[Param, ...]
     builder: Callable[[dict, str], Setup]
     figure: Callable | None = None
+    report: Callable | None = None
 
     @property
     def param_names(self) -> tuple[str, ...]:
@@ -124,6 +128,12 @@ class Scenario:
     def build(self, overrides=None, feedback: str = "output") -> tuple[Setup, dict]:
         values = self.resolve(overrides)
         return self.builder(values, feedback), values
+
+    def design_report(self, overrides=None):
+        """The :class:`~adaptctl.analysis.DesignReport` for these parameters."""
+        if self.report is None:
+            raise ParameterError(f"scenario {self.name} has no design report")
+        return self.report(self.resolve(overrides))
 
     def run(self, overrides=None, feedback: str = "output", progress=None):
         """Build and simulate; returns ``(result, setup, values)``."""

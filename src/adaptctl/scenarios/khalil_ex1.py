@@ -37,6 +37,7 @@ import numpy as np
 
 from adaptctl.components import (
     CertaintyEquivalenceController,
+    Disturbance,
     HighGainObserver,
     LinearReferenceModel,
     ProjectionLaw,
@@ -70,16 +71,21 @@ _COMMON = (
     Param("eps", 0.01, "high-gain observer epsilon", "C"),
     Param("alpha1", 1.0, "observer polynomial s^2 + alpha1 s + alpha2", "F"),
     Param("alpha2", 1.0, "observer polynomial s^2 + alpha1 s + alpha2", "F"),
+    Param("saturation", "printed", "saturation levels: the printed S, S1, S2 or the computed maxima "
+          "over the stated sets", "X", choices=("printed", "computed")),
     Param("S", 10.1, "saturation level of psi (printed; exact max over the stated sets is 12.06)", "X"),
     Param("S1", 10.0, "saturation level of phi_1 (printed; exact max 16.47)", "X"),
     Param("a_min", -1.9, "Omega: lower bound of a", "C"),
     Param("a_max", 1.9, "Omega: upper bound of a", "C"),
     Param("e0", 1.0, "E0 = {|e_1| <= e0, |e_2| <= e0}, used for c1", "C"),
     Param("c4", 4.8, "E1 = {e'Pe <= c4}", "C"),
+    Param("yr_bound", 1.5, "|y_r'|, |y_r''| <= yr_bound, the set Y_R of the saturation levels", "C"),
     Param("r_amp", 1.0, "command r(t) = r_amp sin(r_freq t)", "G"),
     Param("r_freq", 1.0, "command frequency [rad/s]", "G"),
     Param("ydot0", 0.0, "initial y'", "C"),
     Param("a_hat0", 0.0, "initial estimate of a", "C"),
+    Param("d", 0.0, "disturbance bound: d sin(d_freq t) added to y'' (slides 46-47)", "G"),
+    Param("d_freq", 5.0, "disturbance frequency [rad/s]", "G"),
     Param("T", 50.0, "horizon [s]", "C"),
     Param("dt_save", 1e-3, "save interval of the trajectory [s]", "G"),
     Param("method", "rk4", "integrator", "G", choices=("rk4", "dopri5")),
@@ -125,34 +131,68 @@ def design(zeta: float, omega: float, alpha: float) -> dict[str, np.ndarray]:
     return {"K": K, "Am": Am, "Q": Q, "P": P}
 
 
+def _sets(v, known_c: bool):
+    if known_c:
+        return Box((v["a_min"],), (v["a_max"],), ("a",)), {"S": 10.1, "S_1": 10.0}
+    return (Box((v["a_min"], v["c_min"]), (v["a_max"], v["c_max"]), ("a", "c")),
+            {"S": 10.1, "S_1": 10.0, "S_2": 32.2})
+
+
+def report(values: dict, known_c: bool, *, explain_printed: bool = True):
+    """The design of slides 28-30 computed, beside the printed constants (spec A.10)."""
+    from adaptctl.analysis import khalil_design
+
+    v = values
+    d = design(v["zeta"], v["omega"], v["alpha"])
+    omega_set, printed = _sets(v, known_c)
+    printed.update({"c1": 3.7, "c2": 0.941 if not known_c else None, "c4": 4.8})
+    model = servo_model(c_known=v["c"]) if known_c else servo_model()
+    e0 = [v["y0"], v["ydot0"]]  # y_r(0) = y_r'(0) = 0
+    return khalil_design(
+        model, K=d["K"], Q=d["Q"], omega=omega_set, delta=v["delta"], gamma=v["gamma"],
+        yr_bounds=[v["yr_bound"]] * 3, E0=[v["e0"], v["e0"]], c4=v["c4"],
+        observer_alpha=(v["alpha1"], v["alpha2"]), eps=v["eps"], printed=printed,
+        initial_errors=[e0], explain_printed=explain_printed,
+        reference=LinearReferenceModel.second_order(v["zeta"], v["omega"],
+                                                    SineCommand(v["r_amp"], v["r_freq"])),
+        theta_true=[v["a"]] if known_c else [v["a"], v["c"]],
+        pe_window=4 * np.pi / v["r_freq"], pe_horizon=60.0,
+        title="Khalil Lecture 4, Example 1" + (" (c known)" if known_c else "")
+              + ": design (slides 28-30)")
+
+
 def _build(values: dict, feedback: str, known_c: bool) -> Setup:
     v = values
     if not (np.isfinite(v["T"]) and v["T"] > 0):
         raise DesignError(f"horizon T must be a finite number > 0, got {v['T']}",
                           hint="the lecture simulates T = 50 s")
     d = design(v["zeta"], v["omega"], v["alpha"])
+    omega_set, _ = _sets(v, known_c)
     if known_c:
-        omega_set = Box((v["a_min"],), (v["a_max"],), ("a",))
         theta0 = (v["a_hat0"],)
-        S_phi = (v["S1"],)
+        S, S_phi = v["S"], (v["S1"],)
         model = servo_model(c_known=v["c"])
         theta_true = {"a": v["a"]}
     else:
-        omega_set = Box((v["a_min"], v["c_min"]), (v["a_max"], v["c_max"]), ("a", "c"))
         theta0 = (v["a_hat0"], v["c_hat0"])
-        S_phi = (v["S1"], v["S2"])
+        S, S_phi = v["S"], (v["S1"], v["S2"])
         model = servo_model()
         theta_true = {"a": v["a"], "c": v["c"]}
+    if v["saturation"] == "computed":
+        rep = report(v, known_c, explain_printed=False)
+        S = rep["S"]
+        S_phi = tuple(rep[f"S_{i + 1}"] for i in range(len(S_phi)))
     omega_set.check_contains(list(theta_true.values()),
                              "the true parameter must lie in Omega (slide 26)")
     law = ProjectionLaw(omega_set, v["delta"], v["gamma"], theta0)
     obs = HighGainObserver(tuple(observer_gains([v["alpha1"], v["alpha2"]])), v["eps"])
     ref = LinearReferenceModel.second_order(v["zeta"], v["omega"],
                                             SineCommand(v["r_amp"], v["r_freq"]))
-    ctrl = CertaintyEquivalenceController(model, K=tuple(d["K"]), P=d["P"], S=v["S"],
+    ctrl = CertaintyEquivalenceController(model, K=tuple(d["K"]), P=d["P"], S=S,
                                           S_phi=S_phi)
     plant = servo_plant(v["a"], v["c"], y0=v["y0"], ydot0=v["ydot0"])
-    loop = ClosedLoop(plant, ref, obs, ctrl, law, feedback=feedback)
+    dist = Disturbance.sine(v["d"], v["d_freq"], (0.0, 1.0))
+    loop = ClosedLoop(plant, ref, obs, ctrl, law, feedback=feedback, disturbance=dist)
     c1 = c1_box(d["P"], [v["e0"], v["e0"]])
     c2 = c2_box(omega_set, v["delta"], v["gamma"])
     P, Q = d["P"], d["Q"]
@@ -162,7 +202,9 @@ def _build(values: dict, feedback: str, known_c: bool) -> Setup:
         "c0": float(np.linalg.eigvalsh(Q).min() / np.linalg.eigvalsh(P).max()),
         "c1": c1, "c2": c2, "c4": v["c4"], "c1_plus_c2_below_c4": bool(c1 + c2 < v["c4"]),
         "Omega": str(omega_set), "Omega_delta": str(law.omega_delta),
-        "saturation": {"S": v["S"], **{f"S{i + 1}": s for i, s in enumerate(S_phi)}},
+        "saturation": {"S": S, **{f"S{i + 1}": s for i, s in enumerate(S_phi)},
+                       "source": v["saturation"]},
+        "disturbance_bound": abs(v["d"]),
         "observer_poles": [[z.real, z.imag] for z in observer_poles(obs.alpha, obs.eps)],
         "step": h if h is not None else default_step(loop),
         "feedback": feedback,
@@ -299,6 +341,7 @@ KNOWN_C = Scenario(
     params=KNOWN_C_PARAMS,
     builder=lambda values, fb: _build(values, fb, known_c=True),
     figure=_fig_known,
+    report=lambda values: report(values, known_c=True),
 )
 
 UNKNOWN = Scenario(
@@ -308,4 +351,5 @@ UNKNOWN = Scenario(
     params=UNKNOWN_PARAMS,
     builder=lambda values, fb: _build(values, fb, known_c=False),
     figure=_fig_unknown,
+    report=lambda values: report(values, known_c=False),
 )
