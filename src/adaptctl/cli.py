@@ -4,6 +4,7 @@
     adaptctl run SCENARIO [--feedback output|state] [--set NAME=VALUE ...] [--out DIR] [--plot]
     adaptctl params SCENARIO
     adaptctl design SCENARIO [--set NAME=VALUE ...] [--out DIR]
+    adaptctl study SCENARIO --eps E1,E2,... [--d D1,D2,...] [--t-skip S] [--out DIR] [--plot]
 
 ``run`` writes ``DIR/trajectory.csv`` (columns ``t, y, yr, u, theta_hat.<name>...,
 e_hat.1..n``), ``DIR/summary.json`` and, with ``--plot``, ``DIR/figure.png``. If the
@@ -104,6 +105,50 @@ def _cmd_design(args) -> int:
     return 0
 
 
+def _floats(text: str, name: str) -> list[float]:
+    from adaptctl.errors import ParameterError
+
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ParameterError(f"--{name} expects comma-separated numbers, got {text!r}",
+                             hint=f"e.g. --{name} 0.02,0.01,0.005") from None
+
+
+def _cmd_study(args) -> int:
+    from adaptctl.scenarios import get, parse_assignments
+    from adaptctl.studies import epsilon_study, plot_epsilon_study
+
+    sc = get(args.scenario)
+    eps = _floats(args.eps, "eps")
+    ds = _floats(args.d, "d")
+    out = Path(args.out) if args.out else Path("results") / f"{sc.name}-study"
+
+    def progress(k, total, row):
+        if not args.quiet:
+            print(f"  [{k}/{total}] eps = {row['eps']:g}, d = {row['d']:g}: mean e^2 = "
+                  f"{row['mse']:.3g}, sup|y_of - y_sf| = {row['sup_dev_y']:.3g} "
+                  f"({row['status']}, {row['wall_s']:.1f} s)", file=sys.stderr)
+
+    if not args.quiet:
+        print(f"{sc.name}: {len(eps)} x {len(ds)} output-feedback runs and {len(ds)} "
+              f"state-feedback runs -> {out}/study.csv (resumes if interrupted)", file=sys.stderr)
+    st = epsilon_study(sc, eps, ds, overrides=parse_assignments(args.set), t_skip=args.t_skip,
+                       out_dir=out, progress=progress)
+    for d in sorted({r["d"] for r in st.rows}):
+        print(f"d = {d:g}: slope of log(mean e^2) vs log(eps) = {st.slope(d):.2f}; "
+              + ", ".join(f"eps {r['eps']:g}: {r['mse']:.3g}"
+                          for r in sorted((x for x in st.rows if x["d"] == d),
+                                          key=lambda x: x["eps"])))
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        plot_epsilon_study(st).savefig(out / "study.png", dpi=110)
+    print(f"wrote {out}/study.csv, study.json" + (", study.png" if args.plot else ""))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="adaptctl", description="Adaptive output-feedback "
                                  "control with high-gain observers: run the documents' examples.")
@@ -132,6 +177,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="write design.json and design.txt here")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_design)
+    p = sub.add_parser("study", help="sweep eps (and a disturbance bound d): mean-square "
+                       "tracking error and the output- vs state-feedback gap (slides 22, 25, 47)")
+    p.add_argument("scenario")
+    p.add_argument("--eps", required=True, help="comma-separated eps values")
+    p.add_argument("--d", default="0", help="comma-separated disturbance bounds (default 0)")
+    p.add_argument("--t-skip", type=float, default=None,
+                   help="start of the error window [s] (default 20%% of the horizon)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--out", metavar="DIR", help="default results/SCENARIO-study")
+    p.add_argument("--plot", action="store_true", help="also write DIR/study.png")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_study)
     return ap
 
 

@@ -5,8 +5,13 @@ These tools evaluate the model's and the controller's own compiled kernels
 """
 
 from adaptctl.analysis.design_report import DesignReport, Entry, khalil_design
-from adaptctl.analysis.excitation import ExcitationLevel, excitation_level, regressor_along_reference
+from adaptctl.analysis.excitation import (
+    ExcitationLevel,
+    excitation_level,
+    reference_bounds,
+    regressor_along_reference,
+)
 from adaptctl.analysis.zero_dynamics import ZeroDynamicsReport, zero_dynamics_bound
 
 __all__ = ["DesignReport", "Entry", "ExcitationLevel", "ZeroDynamicsReport", "excitation_level",
-           "khalil_design", "regressor_along_reference", "zero_dynamics_bound"]
+           "khalil_design", "reference_bounds", "regressor_along_reference", "zero_dynamics_bound"]

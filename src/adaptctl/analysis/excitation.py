@@ -48,6 +48,23 @@ def _reference_trajectory(reference, t: np.ndarray, n: int):
     return np.array([reference.evaluate(tk, sol.y[:, k], n) for k, tk in enumerate(t)])
 
 
+def reference_bounds(reference, n: int, horizon: float, *, margin: float = 0.05,
+                     points_per_second: int = 200) -> np.ndarray:
+    """Bounds on ``|y_r^(k)|``, ``k = 0..n`` (the set ``Y_R`` of slide 3), from a simulation.
+
+    The maxima over ``[0, horizon]`` on a fine grid, enlarged by ``margin`` (relative) to
+    cover the values between grid points. Exact bounds, where the reference has a closed
+    form (``A w^k`` for ``A sin(w t)``), are better; use this for reference models.
+
+    Returns
+    -------
+    ndarray, shape (n + 1,)
+    """
+    t = np.linspace(0.0, float(horizon), int(horizon * points_per_second) + 1)
+    YR = _reference_trajectory(reference, t, n)
+    return (1.0 + margin) * np.max(np.abs(YR), axis=0)
+
+
 def regressor_along_reference(model, theta: Sequence[float] | Mapping[str, float], reference,
                               t: np.ndarray, z0: Sequence[float] | None = None):
     """``w_r(t)`` of slide 18 on the grid ``t``.

@@ -15,6 +15,7 @@ from adaptctl.components.plant import Plant
 from adaptctl.components.reference import (
     ConstantCommand,
     LinearReferenceModel,
+    MultiSineCommand,
     MultiSineReference,
     SineCommand,
     SinusoidReference,
@@ -27,6 +28,7 @@ __all__ = [
     "HighGainObserver",
     "IOModel",
     "LinearReferenceModel",
+    "MultiSineCommand",
     "MultiSineReference",
     "Plant",
     "ProjectionLaw",

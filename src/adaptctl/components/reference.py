@@ -31,6 +31,15 @@ def _sine_value(t, p):
 
 
 @kernel
+def _multisine_value(t, p):
+    # p = [offset, A_1, w_1, phi_1, A_2, ...]
+    acc = p[0]
+    for j in range((p.size - 1) // 3):
+        acc += p[1 + 3 * j] * math.sin(p[2 + 3 * j] * t + p[3 + 3 * j])
+    return acc
+
+
+@kernel
 def _constant_value(t, p):
     return p[0]
 
@@ -53,6 +62,36 @@ class SineCommand:
 
     def __call__(self, t: float) -> float:
         return float(_sine_value(float(t), self.param_vector()))
+
+
+@dataclass(frozen=True)
+class MultiSineCommand:
+    """``r(t) = offset + sum_j A_j sin(w_j t + phi_j)``: a command rich enough to excite
+    several parameters (``k`` distinct frequencies are sufficiently rich of order ``2k``)."""
+
+    amplitudes: tuple[float, ...]
+    frequencies: tuple[float, ...]
+    phases: tuple[float, ...] = ()
+    offset: float = 0.0
+
+    value = staticmethod(_multisine_value)
+
+    def __post_init__(self):
+        k = len(self.amplitudes)
+        if k == 0:
+            raise ParameterError("a multi-sine command needs at least one sinusoid")
+        object.__setattr__(self, "amplitudes", as_tuple(finite_array(self.amplitudes, "amplitudes", k)))
+        object.__setattr__(self, "frequencies",
+                           as_tuple(finite_array(self.frequencies, "frequencies", k)))
+        ph = self.phases if len(self.phases) else np.zeros(k)
+        object.__setattr__(self, "phases", as_tuple(finite_array(ph, "phases", k)))
+
+    def param_vector(self) -> np.ndarray:
+        terms = np.column_stack([self.amplitudes, self.frequencies, self.phases]).ravel()
+        return np.concatenate([[float(self.offset)], terms])
+
+    def __call__(self, t: float) -> float:
+        return float(_multisine_value(float(t), self.param_vector()))
 
 
 @dataclass(frozen=True)

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from adaptctl.errors import ParameterError
-from adaptctl.scenarios import khalil_ex1, khalil_ex2
+from adaptctl.scenarios import khalil_ex1, khalil_ex2, khalil_flexjoint
 from adaptctl.scenarios.base import Param, Scenario, Setup, parse_assignments, summarize
 
 SCENARIOS: dict[str, Scenario] = {
-    s.name: s for s in (khalil_ex1.KNOWN_C, khalil_ex1.UNKNOWN, khalil_ex2.EX2)
+    s.name: s for s in (khalil_ex1.KNOWN_C, khalil_ex1.UNKNOWN, khalil_ex2.EX2,
+                            khalil_flexjoint.FLEXJOINT)
 }
 
 
