@@ -136,7 +136,8 @@ def _cmd_study(args) -> int:
     st = epsilon_study(sc, eps, ds, overrides=parse_assignments(args.set), t_skip=args.t_skip,
                        out_dir=out, progress=progress)
     for d in sorted({r["d"] for r in st.rows}):
-        print(f"d = {d:g}: slope of log(mean e^2) vs log(eps) = {st.slope(d):.2f}; "
+        print(f"d = {d:g}: slopes vs log(eps): mean e^2 {st.slope(d):.2f}, sup|y_of - y_sf| "
+              f"{st.slope(d, 'sup_dev_y'):.2f}; mean e^2 "
               + ", ".join(f"eps {r['eps']:g}: {r['mse']:.3g}"
                           for r in sorted((x for x in st.rows if x["d"] == d),
                                           key=lambda x: x["eps"])))

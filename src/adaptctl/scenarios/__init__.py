@@ -13,12 +13,17 @@ SCENARIOS: dict[str, Scenario] = {
 
 
 def get(name: str) -> Scenario:
-    """The scenario called ``name``; a clear error listing the valid names otherwise."""
+    """The scenario called ``name``, or loaded from ``name`` if it is a ``.toml`` file path."""
+    if name.endswith(".toml"):
+        from adaptctl.scenarios.from_file import load_scenario
+
+        return load_scenario(name)
     try:
         return SCENARIOS[name]
     except KeyError:
         raise ParameterError(f"unknown scenario {name!r}",
-                             hint="run `adaptctl list`; valid: " + ", ".join(SCENARIOS)) from None
+                             hint="run `adaptctl list`, or give a scenario file NAME.toml; valid: "
+                             + ", ".join(SCENARIOS)) from None
 
 
 __all__ = ["SCENARIOS", "Param", "Scenario", "Setup", "get", "parse_assignments", "summarize"]

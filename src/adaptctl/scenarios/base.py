@@ -19,7 +19,8 @@ from adaptctl.errors import ParameterError
 from adaptctl.sim import ClosedLoop, SimulationResult, simulate
 
 TAGS = {"C": "certain (printed)", "V": "verified", "R": "reconstructed", "G": "guess",
-        "F": "inferred from figure axes", "X": "source inconsistent, resolved", "P": "printed"}
+        "F": "inferred from figure axes", "X": "source inconsistent, resolved", "P": "printed",
+        "U": "given in the scenario file"}
 
 
 @dataclass(frozen=True)

@@ -14,11 +14,18 @@ compiled module per feedback mode.
 
 ``study.csv`` columns (a contract, see :data:`STUDY_COLUMNS`)::
 
-    eps, d, mse, rms, max_abs_e, sup_dev_y, sup_dev_y_after, status, wall_s
+    eps, d, mse, rms, max_abs_e, msd_sf, sup_dev_y, sup_dev_y_after, status, wall_s
 
 ``mse`` and ``rms`` are ``mean(e^2)`` and its root over ``[t_skip, T]``; ``max_abs_e`` is
-``max |e|`` there; ``sup_dev_y`` is ``sup |y_of - y_sf|`` over ``[0, T]`` and
-``sup_dev_y_after`` over ``[t_skip, T]`` (state-feedback run with the same ``d``).
+``max |e|`` there; ``msd_sf`` is ``mean((y_of - y_sf)^2)`` over ``[t_skip, T]``,
+``sup_dev_y`` is ``sup |y_of - y_sf|`` over ``[0, T]`` and ``sup_dev_y_after`` over
+``[t_skip, T]`` (against the state-feedback run with the same ``d``).
+
+What to expect: ``mean(e^2) <= V(0)/T_w + k eps + k' d`` over a window ``T_w``, so the
+``eps``-dependence shows once the window excludes the transient; under persistent
+excitation and ``d = 0`` the error tends to 0 for every small ``eps``, and the
+``eps``-dependence is in the gap to state feedback (``sup_dev_y``, ``msd_sf``), which
+shrinks about linearly in ``eps``.
 """
 
 from __future__ import annotations
@@ -36,8 +43,8 @@ import numpy as np
 
 from adaptctl.errors import ParameterError
 
-STUDY_COLUMNS = ("eps", "d", "mse", "rms", "max_abs_e", "sup_dev_y", "sup_dev_y_after",
-                 "status", "wall_s")
+STUDY_COLUMNS = ("eps", "d", "mse", "rms", "max_abs_e", "msd_sf", "sup_dev_y",
+                 "sup_dev_y_after", "status", "wall_s")
 
 
 @dataclass(frozen=True)
@@ -160,6 +167,8 @@ def epsilon_study(scenario, eps_values: Sequence[float], d_values: Sequence[floa
         row = {"eps": e, "d": d, "mse": float(np.mean(err**2)) if err.size else math.nan,
                "rms": float(np.sqrt(np.mean(err**2))) if err.size else math.nan,
                "max_abs_e": float(np.max(np.abs(err))) if err.size else math.nan,
+               "msd_sf": float(np.mean(dev[res.t[:n] >= t_skip] ** 2))
+               if np.any(res.t[:n] >= t_skip) else math.nan,
                "sup_dev_y": float(dev.max()), "sup_dev_y_after": float(dev[res.t[:n] >= t_skip].max())
                if np.any(res.t[:n] >= t_skip) else math.nan,
                "status": res.status if sf.ok else f"{res.status}/sf:{sf.status}",
@@ -183,7 +192,7 @@ def plot_epsilon_study(study: EpsilonStudy):
         e, v = study.table("mse", d)
         ax[0].loglog(e, v, "o-", label=f"d = {d:g} (slope {study.slope(d):.2f})")
         e, g = study.table("sup_dev_y", d)
-        ax[2].loglog(e, g, "o-", label=f"d = {d:g}")
+        ax[2].loglog(e, g, "o-", label=f"d = {d:g} (slope {study.slope(d, 'sup_dev_y'):.2f})")
     ax[0].set(xlabel="eps", ylabel=f"mean e^2 over [{study.settings['t_skip']:g}, T]",
               title="mean-square tracking error vs eps (slide 22: O(eps))")
     ax[0].legend()
