@@ -12,8 +12,9 @@ Input-output form (``n = 4``, ``m = 0``), checked symbolically by
 
 so ``f0 = 0``, ``f = [y'^2 sin y - y'' cos y, -y'', -sin y, 0]``, ``g0 = 0``, ``g = e_4``.
 The high-frequency gain is ``theta_4``; ``Omega`` must keep it away from 0. The four
-parameters are over-parametrised (``theta_3 = theta_1 theta_4 J``): this is what the slide
-means by "linearity in theta may require redefinition of the physical parameters".
+parameters are over-parametrised (``theta_3 = theta_1 theta_4 I``; spec A.12 writes
+``theta_1 theta_4 J``, true only when ``I = J``): this is what the slide means by
+"linearity in theta may require redefinition of the physical parameters".
 """
 
 from __future__ import annotations
