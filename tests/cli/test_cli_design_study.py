@@ -118,3 +118,15 @@ def test_scenario_file_errors(tmp_path, capsys):
     assert "not valid TOML" in capsys.readouterr().err
     assert main(["run", str(tmp_path / "missing.toml"), "--quiet"]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_python_example_runs(tmp_path):
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[2] / "examples" / "custom_model.py"
+    r = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=600, env={**__import__("os").environ, "MPLBACKEND": "Agg"})
+    assert r.returncode == 0, r.stderr
+    assert "I/O form residual is zero: True" in r.stdout
+    assert (tmp_path / "results" / "custom_model.png").exists()
