@@ -1,6 +1,6 @@
 """Bounded disturbances on the plant (Khalil, Lecture 4, slides 46-47; spec A.9).
 
-    x' = f(t, x, u) + b_d d(t),   |d(t)| <= d_bound
+    x' = f(t, x, u) + b_d d(t),   d(t) = gain * s(t),   |d(t)| <= |gain| sup|s|
 
 Under output feedback the slides show ``V' <= -e'Qe + k1 eps + k2 d1``: the mean-square
 tracking error is ``O(eps + d1)``, and with persistent excitation all variables reach a
@@ -27,36 +27,44 @@ class Disturbance:
     Parameters
     ----------
     signal : SineCommand or ConstantCommand
-        ``d(t)``; anything with a ``value(t, p)`` kernel and ``param_vector()``.
+        ``s(t)``; anything with a ``value(t, p)`` kernel and ``param_vector()``.
     direction : tuple of float, shape (nx,)
         ``b_d``, one entry per plant state.
+    gain : float
+        ``d = gain * s(t)``. The compiled loop skips the signal when the gain is 0, so a
+        disturbance-free run costs nothing, and a sweep over the gain needs one compile.
+
+    Kernel-side parameter block: ``[gain, signal parameters...]``.
     """
 
     signal: object
     direction: tuple[float, ...]
+    gain: float = 1.0
 
     def __post_init__(self):
         d = finite_array(self.direction, "disturbance direction b_d")
         if d.size == 0:
             raise ParameterError("disturbance direction b_d is empty")
         object.__setattr__(self, "direction", as_tuple(d))
+        if not np.isfinite(self.gain):
+            raise ParameterError(f"disturbance gain must be finite, got {self.gain}")
 
     @classmethod
     def sine(cls, bound: float, frequency: float, direction) -> "Disturbance":
         """``d(t) = bound sin(frequency t)``, so ``|d| <= |bound|``."""
         if not np.isfinite(bound):
             raise ParameterError(f"disturbance bound must be finite, got {bound}")
-        return cls(SineCommand(bound, frequency), tuple(direction))
+        return cls(SineCommand(1.0, frequency), tuple(direction), gain=float(bound))
 
     @property
     def bound(self) -> float:
         """``sup |d(t)|`` for the sine and constant signals."""
         pv = self.signal.param_vector()
-        return float(abs(pv[0]) + (abs(pv[3]) if pv.size > 3 else 0.0))
+        return float(abs(self.gain) * (abs(pv[0]) + (abs(pv[3]) if pv.size > 3 else 0.0)))
 
     def param_vector(self) -> np.ndarray:
-        return self.signal.param_vector()
+        return np.concatenate([[float(self.gain)], self.signal.param_vector()])
 
     def __call__(self, t: float) -> np.ndarray:
         """``b_d d(t)``, shape (nx,)."""
-        return np.asarray(self.direction) * float(self.signal(t))
+        return np.asarray(self.direction) * self.gain * float(self.signal(t))

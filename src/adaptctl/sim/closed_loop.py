@@ -254,10 +254,13 @@ class ClosedLoop:
                   f"        dx[{a} + i] = zc[i + 1]",
                   f"    dx[{a + m - 1}] = v"]
         if self.disturbance is not None:
-            L += [f"    dv = dist_val(t, p[{sl(p['dist'])}])",
-                  f"    dd = p[{sl(p['dist_dir'])}]",
-                  f"    for i in range({len(self.plant.states)}):",
-                  f"        dx[{x['plant'][0]} + i] += dd[i] * dv",
+            a0, a1 = p["dist"]
+            L += [f"    dv = 0.0",
+                  f"    if p[{a0}] != 0.0:  # gain 0: no disturbance, and no cost",
+                  f"        dv = p[{a0}] * dist_val(t, p[{a0 + 1}:{a1}])",
+                  f"        dd = p[{sl(p['dist_dir'])}]",
+                  f"        for i in range({len(self.plant.states)}):",
+                  f"            dx[{x['plant'][0]} + i] += dd[i] * dv",
                   f"    sig[{s['d']}] = dv"]
         else:
             L += [f"    sig[{s['d']}] = 0.0"]
