@@ -29,6 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from adaptctl.analysis.excitation import excitation_level, regressor_along_reference
+from adaptctl.analysis.zero_dynamics import zero_dynamics_bound
 from adaptctl.components.controller import CertaintyEquivalenceController
 from adaptctl.design.lyapunov import lyapunov_P
 from adaptctl.design.maxima import ellipsoid_extent, maximize_abs
@@ -255,8 +257,6 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
     data = {"P": Pm, "Q": Qm, "K": K, "c1": c1v, "c2": c2v, "c3": c3v, "c4": c4v}
     zb = np.zeros(m)
     if m > 0:
-        from adaptctl.analysis.zero_dynamics import zero_dynamics_bound
-
         zr = zero_dynamics_bound(model, Pm, c4v, yb[:n], omega, z0_bounds, seed=seed)
         data["zero_dynamics"] = zr.as_dict()
         add("zero dynamics", "contracting" if zr.contracting else "NOT shown bounded",
@@ -305,8 +305,6 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
                 add(f"c_eff({nm})", c, f"the level c at which max over {{e'Pe <= c}} equals "
                     f"the printed {nm} = {printed[nm]:g}", f"c4 = {c4v:g}; ratio {c / c4v:.3f}")
     if reference is not None and theta_true is not None:
-        from adaptctl.analysis.excitation import excitation_level, regressor_along_reference
-
         Tpe = 60.0 if pe_horizon is None else float(pe_horizon)
         win = 20.0 if pe_window is None else float(pe_window)
         tg = np.linspace(0.0, Tpe, int(Tpe * 200) + 1)

@@ -39,6 +39,23 @@ def _multisine_value(t, p):
     return acc
 
 
+def _multisine_init(obj, what: str) -> None:
+    """Validate and normalise ``amplitudes, frequencies, phases`` of a frozen multi-sine."""
+    k = len(obj.amplitudes)
+    if k == 0:
+        raise ParameterError(f"a multi-sine {what} needs at least one sinusoid")
+    ph = obj.phases if len(obj.phases) else np.zeros(k)
+    for name, vals in (("amplitudes", obj.amplitudes), ("frequencies", obj.frequencies),
+                       ("phases", ph)):
+        object.__setattr__(obj, name, as_tuple(finite_array(vals, f"{what} {name}", k)))
+
+
+def _multisine_vector(obj) -> np.ndarray:
+    """``[offset, A_1, w_1, phi_1, A_2, ...]``: the kernels' parameter block."""
+    terms = np.column_stack([obj.amplitudes, obj.frequencies, obj.phases]).ravel()
+    return np.concatenate([[float(obj.offset)], terms])
+
+
 @kernel
 def _constant_value(t, p):
     return p[0]
@@ -77,18 +94,10 @@ class MultiSineCommand:
     value = staticmethod(_multisine_value)
 
     def __post_init__(self):
-        k = len(self.amplitudes)
-        if k == 0:
-            raise ParameterError("a multi-sine command needs at least one sinusoid")
-        object.__setattr__(self, "amplitudes", as_tuple(finite_array(self.amplitudes, "amplitudes", k)))
-        object.__setattr__(self, "frequencies",
-                           as_tuple(finite_array(self.frequencies, "frequencies", k)))
-        ph = self.phases if len(self.phases) else np.zeros(k)
-        object.__setattr__(self, "phases", as_tuple(finite_array(ph, "phases", k)))
+        _multisine_init(self, "command")
 
     def param_vector(self) -> np.ndarray:
-        terms = np.column_stack([self.amplitudes, self.frequencies, self.phases]).ravel()
-        return np.concatenate([[float(self.offset)], terms])
+        return _multisine_vector(self)
 
     def __call__(self, t: float) -> float:
         return float(_multisine_value(float(t), self.param_vector()))
@@ -279,19 +288,10 @@ class MultiSineReference:
     max_derivative = 10**6
 
     def __post_init__(self):
-        k = len(self.amplitudes)
-        if k == 0:
-            raise ParameterError("a multi-sine reference needs at least one sinusoid")
-        a = finite_array(self.amplitudes, "reference amplitudes", k)
-        w = finite_array(self.frequencies, "reference frequencies", k)
-        ph = finite_array(self.phases if len(self.phases) else np.zeros(k), "reference phases", k)
-        object.__setattr__(self, "amplitudes", as_tuple(a))
-        object.__setattr__(self, "frequencies", as_tuple(w))
-        object.__setattr__(self, "phases", as_tuple(ph))
+        _multisine_init(self, "reference")
 
     def param_vector(self) -> np.ndarray:
-        terms = np.column_stack([self.amplitudes, self.frequencies, self.phases]).ravel()
-        return np.concatenate([[float(self.offset)], terms])
+        return _multisine_vector(self)
 
     def evaluate(self, t: float, x=(), n: int = 0) -> np.ndarray:
         out = np.empty(n + 1)

@@ -51,6 +51,7 @@ overridden with ``--set`` (``eps``, ``gamma``, ``delta``, ``T``, ``dt_save``, ``
 from __future__ import annotations
 
 import tomllib
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -179,7 +180,7 @@ def load_scenario(path: str | Path) -> Scenario:
         return np.array([float(to_expr(theta_expr[k], sy, f"theta[{k}]").xreplace(vals))
                          for k in theta_names])
 
-    def report(v, explain_printed=False):
+    def report(v, explain_printed=False, excitation=True):
         from adaptctl.analysis import khalil_design, reference_bounds
 
         ref = _reference(doc.get("reference", {}))
@@ -190,8 +191,15 @@ def load_scenario(path: str | Path) -> Scenario:
             sym_model.io_model, K=K_of(), Q=de.get("Q"), omega=omega, delta=v["delta"],
             gamma=gamma_vec or v["gamma"], yr_bounds=yb, E0=de.get("E0"), c1=de.get("c1"),
             c4=de.get("c4"), z0_bounds=de.get("Z0"), observer_alpha=tuple(ob["alpha"]),
-            eps=v["eps"], printed=printed, reference=ref, theta_true=true_theta(v),
+            eps=v.get("eps"), printed=printed, reference=ref if excitation else None,
+            theta_true=true_theta(v),
             explain_printed=explain_printed, title=f"{doc.get('name', path.stem)}: design")
+
+    @lru_cache(maxsize=64)
+    def levels(key):
+        # a study over eps or d reuses one design: the levels do not depend on them
+        rep = report(dict(key), excitation=False)
+        return rep["S"], tuple(rep[f"S_{i + 1}"] for i in range(len(theta_names)))
 
     def build(v, feedback):
         from dataclasses import replace
@@ -208,9 +216,9 @@ def load_scenario(path: str | Path) -> Scenario:
             S = float(sat["S"])
             S_phi = tuple(float(sat[f"S_{i + 1}"]) for i in range(len(theta_names)))
         else:
-            rep = report(v)
-            S = rep["S"]
-            S_phi = tuple(rep[f"S_{i + 1}"] for i in range(len(theta_names)))
+            S, S_phi = levels(tuple(sorted((k, x) for k, x in v.items()
+                                           if k not in ("eps", "d", "d_freq", "method", "h",
+                                                        "dt_save"))))
         ctrl = CertaintyEquivalenceController(model, K=tuple(K), P=P, S=S, S_phi=S_phi,
                                               z0=tuple(de.get("z0", ())))
         th0 = sim.get("theta_hat0", [0.5 * (a + c) for a, c in zip(lo, hi)])

@@ -31,6 +31,8 @@ justified in ``docs/flexible-joint.md``:
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from adaptctl.components import (
@@ -122,7 +124,8 @@ def _K(v):
     return gain_for_polynomial([4 * pole, 6 * pole**2, 4 * pole**3, pole**4])
 
 
-def report(values: dict, *, explain_printed: bool = False):
+def report(values: dict, *, explain_printed: bool = False, excitation: bool = True):
+    """The design computed from the physical values (no printed values exist)."""
     from adaptctl.analysis import khalil_design, reference_bounds
 
     v = values
@@ -131,17 +134,27 @@ def report(values: dict, *, explain_printed: bool = False):
     yb = reference_bounds(ref, 4, max(v["T"], 60.0))
     return khalil_design(
         flexjoint_model().io_model, K=_K(v), omega=omega, delta=delta, gamma=gamma,
-        yr_bounds=yb, E0=[v["e0"]] * 4, observer_alpha=(4, 6, 4, 1), eps=v["eps"],
-        reference=ref, theta_true=th, pe_window=20.0,
+        yr_bounds=yb, E0=[v["e0"]] * 4, observer_alpha=(4, 6, 4, 1), eps=v.get("eps"),
+        reference=ref if excitation else None, theta_true=th, pe_window=20.0,
         pe_horizon=100.0, explain_printed=explain_printed,
         title="Flexible-joint manipulator (Khalil Lecture 4, slide 8): design")
+
+
+#: parameters that do not change the saturation levels (a study over them reuses one design)
+_NOT_IN_DESIGN = frozenset({"eps", "d", "d_freq", "method", "h", "dt_save", "saturation"})
+
+
+@lru_cache(maxsize=64)
+def _levels(key: tuple) -> dict:
+    rep = report(dict(key), excitation=False)
+    return {name: rep[name] for name in ("S", "S_1", "S_2", "S_3", "S_4", "c1", "c2", "c4")}
 
 
 def _build(values: dict, feedback: str) -> Setup:
     v = values
     th, omega, delta, gamma = _sets(v)
     model = flexjoint_model().io_model
-    rep = report(v)
+    rep = _levels(tuple(sorted((k, x) for k, x in v.items() if k not in _NOT_IN_DESIGN)))
     K = _K(v)
     A, b, _ = chain_matrices(4)
     P = lyapunov_P(A - np.outer(b, K), np.eye(4))
@@ -160,7 +173,6 @@ def _build(values: dict, feedback: str) -> Setup:
             "saturation": {"S": S, **{f"S{i + 1}": s for i, s in enumerate(S_phi)},
                            "source": "computed"},
             "c1": rep["c1"], "c2": rep["c2"], "c4": rep["c4"],
-            "pe_level": rep["PE level"],
             "observer_poles": [[z.real, z.imag] for z in observer_poles(obs.alpha, obs.eps)],
             "step": h if h is not None else default_step(loop), "feedback": feedback,
             "disturbance_bound": abs(v["d"])}
