@@ -112,6 +112,17 @@ def test_scenario_file_errors(tmp_path, capsys):
         "theta_hat0 = [7.0, 0.3, 1.5]", "theta_hat0 = [7.0, 0.3, 1.0]"))
     assert main(["run", bad, "--quiet"]) == 2
     assert "vanishes on Omega_delta" in capsys.readouterr().err
+    # a missing key, a non-number, incomplete printed levels: each named, no traceback
+    for old, new, msg in [("alpha = [2.0, 1.0]", "", "missing key 'alpha'"),
+                          ("eps = 0.01", 'eps = "abc"', "eps = 'abc' is not a number"),
+                          ('saturation = "computed"', "saturation = { S = 10.0 }",
+                           "saturation levels miss"),
+                          ("theta_hat0 = [7.0, 0.3, 1.5]", 'theta_hat0 = [7.0, "x", 1.5]',
+                           "malformed entry")]:
+        assert old in good
+        assert main(["run", _write(tmp_path, good.replace(old, new)), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert msg in err and "Traceback" not in err
     # not TOML
     bad = _write(tmp_path, "name = ")
     assert main(["run", bad, "--quiet"]) == 2

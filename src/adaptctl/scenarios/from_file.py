@@ -51,7 +51,7 @@ overridden with ``--set`` (``eps``, ``gamma``, ``delta``, ``T``, ``dt_save``, ``
 from __future__ import annotations
 
 import tomllib
-from functools import lru_cache
+from functools import lru_cache, wraps
 from pathlib import Path
 
 import numpy as np
@@ -68,7 +68,7 @@ from adaptctl.components import (
     SinusoidReference,
 )
 from adaptctl.design import Box, chain_matrices, gain_for_polynomial, lyapunov_P, observer_gains
-from adaptctl.errors import DesignError, ParameterError
+from adaptctl.errors import AdaptctlError, DesignError, ParameterError
 from adaptctl.scenarios.base import Param, Scenario, Setup
 from adaptctl.sim import ClosedLoop
 
@@ -80,6 +80,36 @@ def _need(tab: dict, key: str, where: str):
     if key not in tab:
         raise ParameterError(f"{where}: missing key {key!r}")
     return tab[key]
+
+
+def _num(tab: dict, key: str, where: str, default=None) -> float:
+    """A number from the file, or a clear error saying which key is malformed."""
+    if key not in tab:
+        if default is None:
+            raise ParameterError(f"{where}: missing key {key!r}")
+        return float(default)
+    try:
+        v = float(tab[key])
+    except (TypeError, ValueError):
+        raise ParameterError(f"{where} {key} = {tab[key]!r} is not a number") from None
+    if v != v:
+        raise ParameterError(f"{where} {key} is NaN")
+    return v
+
+
+def _vector(tab: dict, key: str, where: str, size: int | None = None) -> list[float] | None:
+    """A list of numbers, a scalar broadcast to ``size``, or None when absent."""
+    if key not in tab:
+        return None
+    val = tab[key]
+    vals = val if isinstance(val, list) else [val]
+    try:
+        out = [float(x) for x in vals]
+    except (TypeError, ValueError):
+        raise ParameterError(f"{where} {key} = {val!r} must be a number or a list of numbers") from None
+    if size is not None and isinstance(val, list) and len(out) != size:
+        raise ParameterError(f"{where} {key} has {len(out)} entries, expected {size}")
+    return out
 
 
 def _reference(r: dict):
@@ -103,10 +133,36 @@ def _reference(r: dict):
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Build a :class:`Scenario` from a TOML file (see the module docstring for the format)."""
+    """Build a :class:`Scenario` from a TOML file (see the module docstring for the format).
+
+    Raises
+    ------
+    ParameterError, DesignError
+        For a missing or malformed entry, naming the section and key.
+    """
+    path = Path(path)
+    return _friendly(path, _load)(path)
+
+
+def _friendly(path: Path, fn):
+    """``fn`` with malformed-entry errors that no specific check caught turned into a
+    ParameterError naming the file (never a bare traceback)."""
+    @wraps(fn)
+    def call(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except AdaptctlError:
+            raise
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise ParameterError(f"{path}: malformed entry ({type(exc).__name__}: {exc})",
+                                 hint="compare with examples/pendulum.toml and "
+                                      "docs/general-design.md") from None
+    return call
+
+
+def _load(path: Path) -> Scenario:
     from adaptctl.symbolic import SymbolicIOModel, SymbolicPlant
 
-    path = Path(path)
     try:
         doc = tomllib.loads(path.read_text())
     except FileNotFoundError:
@@ -147,23 +203,42 @@ def load_scenario(path: str | Path) -> Scenario:
     hi = tuple(float(omega_tab[k][1]) for k in theta_names)
     compiled_plant = sym_plant.plant(n, m)
     plant_params = dict(sym_plant.params)
-    numeric = {"eps": float(_need(ob, "eps", "[observer]")), "gamma": de.get("gamma", 10.0),
-               "delta": de.get("delta", 0.1), "T": float(sim.get("T", 20.0)),
-               "dt_save": float(sim.get("dt_save", 0.01)), "h": float(sim.get("h", 0.0)),
-               "d": float(doc.get("disturbance", {}).get("bound", 0.0)),
-               "d_freq": float(doc.get("disturbance", {}).get("frequency", 1.0))}
+    p = len(theta_names)
+    alpha = _vector(ob, "alpha", "[observer]", n)
+    if alpha is None:
+        raise ParameterError("[observer]: missing key 'alpha' (the observer polynomial's "
+                             f"{n} coefficients)")
+    gamma_vec = _vector(de, "gamma", "[design]", p) if isinstance(de.get("gamma"), list) else None
+    delta_vec = _vector(de, "delta", "[design]", p) if isinstance(de.get("delta"), list) else None
+    dist = doc.get("disturbance", {})
+    numeric = {"eps": _num(ob, "eps", "[observer]"), "T": _num(sim, "T", "[simulation]", 20.0),
+               "dt_save": _num(sim, "dt_save", "[simulation]", 0.01),
+               "h": _num(sim, "h", "[simulation]", 0.0),
+               "d": _num(dist, "bound", "[disturbance]", 0.0),
+               "d_freq": _num(dist, "frequency", "[disturbance]", 1.0)}
+    if gamma_vec is None:
+        numeric["gamma"] = _num(de, "gamma", "[design]", 10.0)
+    if delta_vec is None:
+        numeric["delta"] = _num(de, "delta", "[design]", 0.1)
     clash = set(plant_params) & (set(numeric) | {"method", "saturation"})
     if clash:
         raise ParameterError(f"plant parameter name(s) {sorted(clash)} clash with scenario "
                              "settings; rename them")
-    params = [Param(k, float(v), f"from {path.name}", "U")
-              for k, v in numeric.items() if not isinstance(v, list)]
+    params = [Param(k, v, f"from {path.name}", "U") for k, v in numeric.items()]
     params.append(Param("method", sim.get("method", "dopri5"), "integrator", "U",
                         choices=("rk4", "dopri5")))
     params += [Param(k, v, f"plant parameter (true value) from {path.name}", "U")
                for k, v in plant_params.items()]
-    gamma_vec = de.get("gamma") if isinstance(de.get("gamma"), list) else None
     sat = de.get("saturation", "computed")
+    if isinstance(sat, dict):
+        need = ["S"] + [f"S_{i + 1}" for i in range(p)]
+        missing = [k for k in need if k not in sat]
+        if missing:
+            raise ParameterError(f"[design] saturation levels miss {missing}",
+                                 hint='give all of ' + ", ".join(need) + ' or saturation = "computed"')
+    elif sat != "computed":
+        raise ParameterError(f"[design] saturation = {sat!r}: use \"computed\" or a table "
+                             "{S = .., S_1 = .., ...}")
 
     def K_of():
         if "K" in de:
@@ -188,9 +263,10 @@ def load_scenario(path: str | Path) -> Scenario:
         omega = Box(lo, hi, theta_names)
         printed = {k: de["saturation"][k] for k in de["saturation"]} if isinstance(sat, dict) else {}
         return khalil_design(
-            sym_model.io_model, K=K_of(), Q=de.get("Q"), omega=omega, delta=v["delta"],
-            gamma=gamma_vec or v["gamma"], yr_bounds=yb, E0=de.get("E0"), c1=de.get("c1"),
-            c4=de.get("c4"), z0_bounds=de.get("Z0"), observer_alpha=tuple(ob["alpha"]),
+            sym_model.io_model, K=K_of(), Q=de.get("Q"), omega=omega,
+            delta=delta_vec or v["delta"], gamma=gamma_vec or v["gamma"], yr_bounds=yb,
+            E0=de.get("E0"), c1=de.get("c1"), c4=de.get("c4"), z0_bounds=de.get("Z0"),
+            observer_alpha=tuple(alpha),
             eps=v.get("eps"), printed=printed, reference=ref if excitation else None,
             theta_true=true_theta(v),
             explain_printed=explain_printed, title=f"{doc.get('name', path.stem)}: design")
@@ -222,8 +298,8 @@ def load_scenario(path: str | Path) -> Scenario:
         ctrl = CertaintyEquivalenceController(model, K=tuple(K), P=P, S=S, S_phi=S_phi,
                                               z0=tuple(de.get("z0", ())))
         th0 = sim.get("theta_hat0", [0.5 * (a + c) for a, c in zip(lo, hi)])
-        law = ProjectionLaw(omega, v["delta"], gamma_vec or v["gamma"], tuple(th0))
-        obs = HighGainObserver(tuple(observer_gains(ob["alpha"])), v["eps"])
+        law = ProjectionLaw(omega, delta_vec or v["delta"], gamma_vec or v["gamma"], tuple(th0))
+        obs = HighGainObserver(tuple(observer_gains(alpha)), v["eps"])
         plant = replace(compiled_plant, params={k: v[k] for k in plant_params},
                         x0=tuple(pl.get("x0", [0.0] * len(sym_plant.state_names))))
         dvec = doc.get("disturbance", {}).get("direction", [0.0] * (len(sym_plant.state_names) - 1) + [1.0])
@@ -239,7 +315,8 @@ def load_scenario(path: str | Path) -> Scenario:
     return Scenario(name=str(doc.get("name", path.stem)),
                     summary=str(doc.get("summary", f"user scenario from {path}")),
                     citation=str(doc.get("citation", str(path))), params=tuple(params),
-                    builder=build, figure=generic_figure, report=report)
+                    builder=_friendly(path, build), figure=generic_figure,
+                    report=_friendly(path, report))
 
 
 def generic_figure(res, setup, values):
