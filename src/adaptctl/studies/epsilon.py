@@ -119,6 +119,8 @@ def epsilon_study(scenario, eps_values: Sequence[float], d_values: Sequence[floa
             raise ParameterError(f"--set {k}=... conflicts with the swept values; use --{k}")
     base = scenario.resolve(overrides)
     T = float(base["T"])
+    if not (math.isfinite(T) and T > 0):
+        raise ParameterError(f"horizon T must be a finite number > 0, got {T:g}", hint="e.g. --set T=20")
     t_skip = 0.2 * T if t_skip is None else float(t_skip)
     if not 0 <= t_skip < T:
         raise ParameterError(f"t_skip = {t_skip:g} must lie in [0, T = {T:g})")
