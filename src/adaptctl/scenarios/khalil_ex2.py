@@ -100,13 +100,11 @@ def report(values: dict, *, explain_printed: bool = True):
 
     v = values
     K = [v["k1"], v["k2"], v["k3"]]
-    xi0 = np.array([v["y0"], 0.0, 0.0])
-    # e(0) from xi(0): y = xi1, y' = xi2 + theta xi1^2, y'' = u + xi3 + 2 theta xi1 (xi2 + theta xi1^2)
-    th = v["theta"]
-    y, yd = xi0[0], xi0[1] + th * xi0[0] ** 2
-    ydd = v["u0"] + xi0[2] + 2 * th * xi0[0] * yd
-    yr = SinusoidReference(v["yr_amp"], v["yr_freq"]).evaluate(0.0, (), 2)
-    e0 = np.array([y, yd, ydd]) - yr
+    # e(0) = (y, y', y'')(0) - Y_r(0), with the plant's own output derivatives (Lie derivatives)
+    plant = ex2_plant(v["theta"], (v["y0"], 0.0, 0.0))
+    Y0 = np.empty(3)
+    plant.output_derivatives(0.0, np.asarray(plant.x0), np.array([v["u0"]]), plant.param_vector(), Y0)
+    e0 = Y0 - SinusoidReference(v["yr_amp"], v["yr_freq"]).evaluate(0.0, (), 2)
     return khalil_design(
         ex2_model().io_model, K=K, omega=_omega(v), delta=v["delta"], gamma=v["gamma"],
         yr_bounds=_yr_bounds(v), c1=v["c1"], c4=v["c4"], z_bound=[v["z_bound"]],
