@@ -250,9 +250,10 @@ class ClosedLoop:
               f"    plant_rhs(t, xp, u, pp, dx[{sl(x['plant'])}])"]
         if m > 0:
             a = x["ext"][0]
-            L += [f"    for i in range({m - 1}):",
-                  f"        dx[{a} + i] = zc[i + 1]",
-                  f"    dx[{a + m - 1}] = v"]
+            if m > 1:
+                L += [f"    for i in range({m - 1}):",
+                      f"        dx[{a} + i] = zc[i + 1]"]
+            L += [f"    dx[{a + m - 1}] = v"]
         if self.disturbance is not None:
             a0, a1 = p["dist"]
             L += [f"    dv = 0.0",
