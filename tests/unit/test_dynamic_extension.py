@@ -76,3 +76,56 @@ def test_disturbance_direction_must_match_the_plant():
     setup, _ = get("khalil-ex2").build()
     with pytest.raises(ParameterError, match="disturbance direction has 2 entries"):
         replace(setup.loop, disturbance=Disturbance.sine(0.1, 1.0, (0.0, 1.0)))
+
+
+def _m2_system():
+    """y''' = theta y' + 2u + 3u' + u'' (n = 3, m = 2): (s + 1)(s + 2) / (s^3 - theta s)."""
+    from adaptctl.symbolic import SymbolicIOModel, SymbolicPlant
+
+    model = SymbolicIOModel(3, 2, f0="2*u + 3*du", f={"theta": "dy"}, g0=1.0, g={"theta": 0.0})
+    plant = SymbolicPlant(["x1", "x2", "x3"], {"x1": "x2", "x2": "x3", "x3": "th*x2 + u"},
+                          output="2*x1 + 3*x2 + x3", params={"th": 0.5})
+    return model, plant
+
+
+def test_two_input_integrators():
+    # m = 2: z = (u, u'), z_1' = z_2, z_2' = v; zero dynamics zeta'' + 3 zeta' + 2 zeta = -theta y'
+    import sympy as sp
+
+    from adaptctl.analysis import zero_dynamics_bound
+    from adaptctl.components import (
+        CertaintyEquivalenceController,
+        HighGainObserver,
+        ProjectionLaw,
+    )
+    from adaptctl.design import Box, chain_matrices, gain_for_polynomial, lyapunov_P, observer_gains
+    from adaptctl.sim import ClosedLoop, simulate
+    from adaptctl.symbolic import check_io_form
+
+    model, plant_sym = _m2_system()
+    assert check_io_form(plant_sym, model, {"theta": "th"})["symbolic_zero"] is True
+    z1, z2 = model.normal_form()["zeta"]
+    y, dy, d2y = model.X
+    (theta,) = model.theta
+    rhs = model.normal_form()["rhs"]
+    assert rhs[0] == z2
+    assert sp.simplify(rhs[1] - (-2 * z1 - 3 * z2 - 2 * dy - 3 * d2y - theta * dy)) == 0
+    omega = Box((-1.0,), (1.0,), ("theta",))
+    K = gain_for_polynomial([3.0, 3.0, 1.0])  # (s + 1)^3
+    A, b, _ = chain_matrices(3)
+    P = lyapunov_P(A - np.outer(b, K), np.eye(3))
+    zr = zero_dynamics_bound(model.io_model, P, 1.0, [0.5] * 3, omega, n_samples=10_000,
+                             n_sim=20, t_sim=5.0)
+    assert zr.contracting and len(zr.z_max) == 2
+    ctrl = CertaintyEquivalenceController(model.io_model, K=tuple(K), P=P)
+    for feedback in ("state", "output"):
+        loop = ClosedLoop(plant_sym.plant(3, 2), SinusoidReference(0.5, 1.0),
+                          HighGainObserver(tuple(observer_gains([3.0, 3.0, 1.0])), 0.002), ctrl,
+                          ProjectionLaw(omega, 0.1, 5.0, (0.0,)), feedback=feedback)
+        assert loop.state_names[6:8] == ("z.1", "z.2")
+        x = np.arange(1.0, loop.nx + 1) / 10
+        dx, sig = loop.dynamics(0.3, x)
+        assert dx[6] == x[7] and dx[7] == sig["v"] and sig["u"] == x[6]
+        res = simulate(loop, 30.0, dt_save=0.01, method="dopri5")
+        assert res.ok
+        assert np.max(np.abs(res.tracking_error()[res.t > 25])) < 1e-3, feedback
