@@ -213,7 +213,7 @@ def _figure(res, setup, values):
 FLEXJOINT = Scenario(
     name="khalil-flexjoint",
     summary="single-link flexible-joint manipulator of slide 8 (n = 4, four unknown theta), "
-            "output feedback, exciting two-sine reference",
+            "output feedback, exciting three-sine reference",
     citation=CITATION,
     params=PARAMS,
     builder=_build,
