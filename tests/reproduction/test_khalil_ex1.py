@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from adaptctl.design import c1_box, c2_box
 from adaptctl.errors import DesignError, ParameterError
 from adaptctl.scenarios import get
 from adaptctl.scenarios.khalil_ex1 import design, python_closed_loop

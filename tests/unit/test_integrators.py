@@ -1,7 +1,6 @@
 """The compiled driver against ODEs with closed-form solutions."""
 
 import numpy as np
-import pytest
 
 from adaptctl.sim.ode import solve_ode
 from adaptctl.sim.tableaus import DOPRI5, RK4

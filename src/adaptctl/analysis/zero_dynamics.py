@@ -106,7 +106,7 @@ def zero_dynamics_bound(model, P, c: float, yr_bounds: Sequence[float], omega: B
     z0_bounds : sequence of float, shape (m,), optional
         ``Z0 = {|z_i(0)| <= z0_bounds[i]}`` (default: ``z(0) = 0``).
     """
-    n, m, p = model.n, model.m, model.p
+    n, m = model.n, model.m
     if m == 0:
         raise DesignError("the model has m = 0: there are no input integrators and no zero "
                           "dynamics to bound")

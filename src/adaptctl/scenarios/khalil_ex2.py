@@ -112,7 +112,7 @@ def report(values: dict, *, explain_printed: bool = True):
         printed=PRINTED, initial_errors=[e0], explain_printed=explain_printed,
         reference=SinusoidReference(v["yr_amp"], v["yr_freq"]), theta_true=[v["theta"]],
         pe_window=2 * np.pi / v["yr_freq"], pe_horizon=40.0,
-        title=f"Khalil Lecture 4, Example 2: design (slides 38-39)")
+        title="Khalil Lecture 4, Example 2: design (slides 38-39)")
 
 
 def _build(values: dict, feedback: str) -> Setup:

@@ -256,7 +256,7 @@ class ClosedLoop:
             L += [f"    dx[{a + m - 1}] = v"]
         if self.disturbance is not None:
             a0, a1 = p["dist"]
-            L += [f"    dv = 0.0",
+            L += ["    dv = 0.0",
                   f"    if p[{a0}] != 0.0:  # gain 0: no disturbance, and no cost",
                   f"        dv = p[{a0}] * dist_val(t, p[{a0 + 1}:{a1}])",
                   f"        dd = p[{sl(p['dist_dir'])}]",

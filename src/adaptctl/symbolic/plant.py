@@ -97,7 +97,7 @@ class SymbolicPlant:
             if out[k].has(U[m]):
                 raise DesignError(f"y^({k}) depends on u^({m}): the plant with {m} input "
                                   f"integrators does not have relative degree {n}",
-                                  hint=f"check n and m of the input-output form (slide 5)")
+                                  hint="check n and m of the input-output form (slide 5)")
         return tuple(out)
 
     def plant(self, n: int, m: int = 0, x0=None) -> Plant:

@@ -77,7 +77,7 @@ def kernel_source(name: str, args: Sequence[tuple[str, Sequence[sp.Symbol]]],
     """
     sig = [a for a, _ in args] + ([out] if out else [])
     rename = {}
-    lines = [f"@njit(cache=True, error_model='numpy')", f"def {name}({', '.join(sig)}):"]
+    lines = ["@njit(cache=True, error_model='numpy')", f"def {name}({', '.join(sig)}):"]
     for arg, syms in args:
         if syms is None or isinstance(syms, sp.Symbol):
             if syms is not None:
