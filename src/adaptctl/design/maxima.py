@@ -18,10 +18,16 @@ variables ``w``: the integrator states ``z in Z``, the reference vector
 
 :func:`ellipsoid_extent` gives the exact maximum of a linear form over the ellipsoid.
 
-Why hand-written: scipy has no global maximiser over an ellipsoid times a box that reports
-a cross-check; ``scipy.optimize.shgo`` and ``differential_evolution`` take boxes, and an
-ellipsoidal constraint only as a generic nonlinear constraint or penalty (slow, and the
-boundary, where these maxima usually lie, is sampled poorly).
+Why hand-written: scipy has no maximiser over an ellipsoid times a box that reports a
+cross-check. Its global optimisers take the ellipsoid only as a generic nonlinear
+constraint. ``python3 benchmarks/bench_saturation_design.py`` measures both in the same
+run:
+
+- Example 1 (2 + 4 dimensions): ``differential_evolution`` and ``shgo`` find the same
+  maxima, 10-30 times slower.
+- Example 2 (3 + 6 dimensions): ``differential_evolution`` stops 3 % below the maximum
+  (47.19 instead of 48.68), so its result is not a valid saturation level, and ``shgo``
+  does not finish in 60 s.
 
 References
 ----------
