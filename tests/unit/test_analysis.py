@@ -111,6 +111,24 @@ def test_design_refuses_bad_levels():
                       gamma=10, yr_bounds=[0.1] * 4, c1=2.0, c4=2.4, z_bound=[33])
 
 
+@pytest.mark.parametrize("over,msg", [
+    ({"E0": [1.0, 1.0, 1.0]}, "E0 must give 2 half-widths"),
+    ({"yr_bounds": [1.5, 1.5]}, "yr_bounds must give"),
+    ({"gamma": -1.0}, "gamma must be > 0"),
+    ({"gamma": [1.0, 2.0, 3.0]}, "one per parameter"),
+    ({"Q": np.eye(3)}, "Q must be a finite 2 x 2 matrix"),
+    ({"Q": [[1.0, 2.0], [0.0, 1.0]]}, "Q must be symmetric positive definite"),
+    ({"P": [[1.0, 0.0], [0.0, -1.0]]}, "P must be symmetric positive definite"),
+])
+def test_design_refuses_malformed_inputs(over, msg):
+    from adaptctl.models.servo import servo_model
+
+    base = dict(K=[1.0, 1.4], omega=Box((-1.9, 1.1), (1.9, 2.9), ("a", "c")), delta=0.1,
+                gamma=10.0, yr_bounds=[1.5] * 3, E0=[1.0, 1.0], c4=4.8, n_samples=2000)
+    with pytest.raises(DesignError, match=msg):
+        khalil_design(servo_model(), **{**base, **over})
+
+
 def test_ex2_regressor_along_the_reference_is_the_closed_form():
     # spec A.11: y_r = 0.1 sin t gives w_r = 0.02 (sin 2t / 2 + cos 2t), amplitude 0.0224
     t = np.linspace(0, 20, 4001)

@@ -198,6 +198,26 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
     add("K", K, "A_m = A - bK Hurwitz (slide 9)")
     add("eig(A_m)", sorted(roots, key=lambda z: (z.real, z.imag)),
         "roots of s^n + K_n s^(n-1) + ... + K_1")
+    gam = np.broadcast_to(np.asarray(gamma, dtype=float), (p,)) if np.ndim(gamma) == 0 \
+        else np.asarray(gamma, dtype=float)
+    if gam.shape != (p,) or not np.all(np.isfinite(gam)) or np.any(gam <= 0):
+        raise DesignError(f"gamma must be > 0, a number or one per parameter ({p}); got {gamma}")
+    yb_in = np.asarray(yr_bounds, dtype=float).ravel()
+    if yb_in.size not in (1, n + 1) or not np.all(np.isfinite(yb_in)) or np.any(yb_in < 0):
+        raise DesignError(f"yr_bounds must give |y_r^(k)| <= b_k for k = 0..{n} ({n + 1} "
+                          f"numbers >= 0), got {_fmt(yb_in)}")
+    if E0 is not None and np.asarray(E0, dtype=float).ravel().size != n:
+        raise DesignError(f"E0 must give {n} half-widths |e_i| <= E0_i, "
+                          f"got {_fmt(np.ravel(np.asarray(E0, dtype=float)))}")
+    for name, M in (("Q", Q), ("P", P)):
+        if M is not None:
+            M = np.asarray(M, dtype=float)
+            if M.shape != (n, n) or not np.all(np.isfinite(M)):
+                raise DesignError(f"{name} must be a finite {n} x {n} matrix, got shape {M.shape}")
+            if np.max(np.abs(M - M.T)) > 1e-12 * max(1.0, np.max(np.abs(M))) or \
+                    np.linalg.eigvalsh(0.5 * (M + M.T)).min() <= 0:
+                raise DesignError(f"{name} must be symmetric positive definite",
+                                  hint="e.g. Q = I (the default)")
     if P is None:
         Qm = np.eye(n) if Q is None else np.asarray(Q, dtype=float)
         Pm = lyapunov_P(Am, Qm)
