@@ -110,8 +110,14 @@ def zero_dynamics_bound(model, P, c: float, yr_bounds: Sequence[float], omega: B
     if m == 0:
         raise DesignError("the model has m = 0: there are no input integrators and no zero "
                           "dynamics to bound")
-    yb = np.broadcast_to(np.asarray(yr_bounds, dtype=float), (n,))
-    z0 = np.zeros(m) if z0_bounds is None else np.broadcast_to(np.asarray(z0_bounds, float), (m,))
+    yb = np.asarray(yr_bounds, dtype=float).ravel()
+    z0 = np.zeros(m) if z0_bounds is None else np.asarray(z0_bounds, dtype=float).ravel()
+    if yb.size not in (1, n) or z0.size not in (1, m) or np.any(yb < 0) or np.any(z0 < 0):
+        raise DesignError(f"zero-dynamics sets: need {n} bounds |y_r^(k)| <= b_k (k < n) and "
+                          f"{m} bounds |z_i(0)| <= z0_i, all >= 0; got {yb.tolist()} and "
+                          f"{z0.tolist()}")
+    yb = np.broadcast_to(yb, (n,))
+    z0 = np.broadcast_to(z0, (m,))
     lo_w = np.concatenate([-yb, omega.lo])
     hi_w = np.concatenate([yb, omega.hi])
     gmin = model.check_gain(omega)
