@@ -34,7 +34,7 @@ from adaptctl.analysis.zero_dynamics import zero_dynamics_bound
 from adaptctl.components.controller import CertaintyEquivalenceController
 from adaptctl.design.lyapunov import lyapunov_P
 from adaptctl.design.maxima import ellipsoid_extent, maximize_abs
-from adaptctl.design.polynomials import chain_matrices, check_hurwitz, observer_poles
+from adaptctl.design.polynomials import chain_matrices, check_hurwitz, observer_poles, tracking_matrix
 from adaptctl.design.sets import Box, c1_box, c2_box
 from adaptctl.errors import DesignError
 from adaptctl.sim.batch import controller_values
@@ -191,8 +191,8 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
     K = np.asarray(K, dtype=float)
     if K.shape != (n,):
         raise DesignError(f"K must have {n} entries, got {K.size}")
-    A, b, _ = chain_matrices(n)
-    Am = A - np.outer(b, K)
+    _, b, _ = chain_matrices(n)
+    Am = tracking_matrix(K)
     check_hurwitz(K[::-1], "A_m = A - bK (the gain K)")
     roots = np.linalg.eigvals(Am)
     add("K", K, "A_m = A - bK Hurwitz (slide 9)")

@@ -135,7 +135,7 @@ def zero_dynamics_bound(model, P, c: float, yr_bounds: Sequence[float], omega: B
     E, W = sample_set(P, c, lo_w, hi_w, n_samples, seed + 1)
     rng = np.random.default_rng(seed + 2)
     X, TH = E + W[:, :n], W[:, n:]
-    contracting, rate, zeta_max, P0 = False, -np.inf, np.full(m, np.inf), np.eye(m)
+    contracting, rate, zeta_max = False, -np.inf, np.full(m, np.inf)
     for _ in range(4):
         zs = rng.uniform(-R, R, (n_samples, m))
         J = np.empty((n_samples, m))
@@ -168,33 +168,32 @@ def zero_dynamics_bound(model, P, c: float, yr_bounds: Sequence[float], omega: B
     # simulation cross-check: random piecewise-constant x(t) in the set, RK4
     Es, Ws = sample_set(P, c, lo_w, hi_w, 64 * n_sim, seed + 3)
     Xs, THs = Es + Ws[:, :n], Ws[:, n:]
-    idx = rng.integers(0, Xs.shape[0], n_sim)
     theta_traj = THs[rng.integers(0, THs.shape[0], n_sim)]  # theta is constant per run
-    zeta = rng.uniform(-1, 1, (n_sim, m)) * z0 - Xs[idx][:, n - m:] / _gain(model, theta_traj)[:, None]
+    g_traj = _gain(model, theta_traj)[:, None]
+
+    def F(zt, Xc):
+        out = np.empty_like(zt)
+        out[:, :-1] = zt[:, 1:]
+        out[:, -1] = zeta_rhs(model, zt, Xc, theta_traj)
+        return out
+
+    Xc = Xs[rng.integers(0, Xs.shape[0], n_sim)]
+    zeta = rng.uniform(-1, 1, (n_sim, m)) * z0 - Xc[:, n - m:] / g_traj
     zmax = np.abs(zeta)
-    zz = np.abs(zeta + Xs[idx][:, n - m:] / _gain(model, theta_traj)[:, None])
+    zz = np.abs(zeta + Xc[:, n - m:] / g_traj)
     dt, hold = 0.01, 50
-    steps = int(t_sim / dt)
-    for k in range(steps):
+    for k in range(int(t_sim / dt)):
         if k % hold == 0:
-            idx = rng.integers(0, Xs.shape[0], n_sim)
-            Xc = Xs[idx]
-
-        def F(zt):
-            out = np.empty_like(zt)
-            out[:, :-1] = zt[:, 1:]
-            out[:, -1] = zeta_rhs(model, zt, Xc, theta_traj)
-            return out
-
-        k1 = F(zeta)
-        k2 = F(zeta + 0.5 * dt * k1)
-        k3 = F(zeta + 0.5 * dt * k2)
-        k4 = F(zeta + dt * k3)
+            Xc = Xs[rng.integers(0, Xs.shape[0], n_sim)]
+        k1 = F(zeta, Xc)
+        k2 = F(zeta + 0.5 * dt * k1, Xc)
+        k3 = F(zeta + 0.5 * dt * k2, Xc)
+        k4 = F(zeta + dt * k3, Xc)
         zeta = zeta + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         if not np.all(np.isfinite(zeta)):
             break
         zmax = np.maximum(zmax, np.abs(zeta))
-        zz = np.maximum(zz, np.abs(zeta + Xc[:, n - m:] / _gain(model, theta_traj)[:, None]))
+        zz = np.maximum(zz, np.abs(zeta + Xc[:, n - m:] / g_traj))
     sim_zeta = tuple(float(v) for v in zmax.max(axis=0))
     sim_z = tuple(float(v) for v in zz.max(axis=0))
     z_bound = tuple(float(v) for v in (zeta_max + x_ext)) if contracting else (np.inf,) * m

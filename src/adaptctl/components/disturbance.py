@@ -56,12 +56,6 @@ class Disturbance:
             raise ParameterError(f"disturbance bound must be finite, got {bound}")
         return cls(SineCommand(1.0, frequency), tuple(direction), gain=float(bound))
 
-    @property
-    def bound(self) -> float:
-        """``sup |d(t)|`` for the sine and constant signals."""
-        pv = self.signal.param_vector()
-        return float(abs(self.gain) * (abs(pv[0]) + (abs(pv[3]) if pv.size > 3 else 0.0)))
-
     def param_vector(self) -> np.ndarray:
         return np.concatenate([[float(self.gain)], self.signal.param_vector()])
 

@@ -13,6 +13,7 @@ from adaptctl.design.polynomials import (
     observer_error_matrix,
     observer_gains,
     observer_poles,
+    tracking_matrix,
 )
 from adaptctl.design.sets import Box, c1_box, c2_box, check_gain_nonvanishing
 
@@ -30,4 +31,5 @@ __all__ = [
     "observer_error_matrix",
     "observer_gains",
     "observer_poles",
+    "tracking_matrix",
 ]

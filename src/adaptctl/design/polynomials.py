@@ -111,6 +111,13 @@ def chain_matrices(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return A, b, c
 
 
+def tracking_matrix(K: Sequence[float]) -> np.ndarray:
+    """``A_m = A - bK`` of the tracking-error dynamics (slide 9), shape (n, n)."""
+    K = np.asarray(K, dtype=float).ravel()
+    A, b, _ = chain_matrices(K.size)
+    return A - np.outer(b, K)
+
+
 def gain_for_polynomial(coeffs: Sequence[float]) -> np.ndarray:
     """State-feedback gain ``K`` that gives ``A - bK`` the polynomial ``s^n + a_1 s^{n-1} + ... + a_n``.
 

@@ -67,7 +67,7 @@ from adaptctl.components import (
     SineCommand,
     SinusoidReference,
 )
-from adaptctl.design import Box, chain_matrices, gain_for_polynomial, lyapunov_P, observer_gains
+from adaptctl.design import Box, gain_for_polynomial, lyapunov_P, observer_gains, tracking_matrix
 from adaptctl.errors import AdaptctlError, DesignError, ParameterError
 from adaptctl.scenarios.base import Param, Scenario, Setup
 from adaptctl.sim import ClosedLoop
@@ -285,9 +285,8 @@ def _load(path: Path) -> Scenario:
         th = true_theta(v)
         omega.check_contains(list(th), "the true theta (from [plant] theta) must lie in Omega")
         K = K_of()
-        A, b, _ = chain_matrices(n)
         Q = np.eye(n) if de.get("Q") is None else np.asarray(de["Q"], dtype=float)
-        P = lyapunov_P(A - np.outer(b, K), Q)
+        P = lyapunov_P(tracking_matrix(K), Q)
         if isinstance(sat, dict):
             S = float(sat["S"])
             S_phi = tuple(float(sat[f"S_{i + 1}"]) for i in range(len(theta_names)))

@@ -47,11 +47,11 @@ from adaptctl.design import (
     Box,
     c1_box,
     c2_box,
-    chain_matrices,
     gain_for_polynomial,
     lyapunov_P,
     observer_gains,
     observer_poles,
+    tracking_matrix,
 )
 from adaptctl.errors import DesignError
 from adaptctl.models.servo import servo_model, servo_plant
@@ -124,8 +124,7 @@ def design(zeta: float, omega: float, alpha: float) -> dict[str, np.ndarray]:
                           "(then Q = alpha diag(2 w^2, 2(4 zeta - 1)) > 0)",
                           hint="the lecture uses zeta = 0.7")
     K = gain_for_polynomial([2 * zeta * omega, omega**2])
-    A, b, _ = chain_matrices(2)
-    Am = A - np.outer(b, K)
+    Am = tracking_matrix(K)
     Q = alpha * np.diag([2 * omega**2, 2 * (4 * zeta - 1)])
     P = lyapunov_P(Am, Q)
     return {"K": K, "Am": Am, "Q": Q, "P": P}

@@ -36,7 +36,7 @@ from adaptctl.components import (
     ProjectionLaw,
     SinusoidReference,
 )
-from adaptctl.design import Box, chain_matrices, lyapunov_P, observer_gains, observer_poles
+from adaptctl.design import Box, lyapunov_P, observer_gains, observer_poles, tracking_matrix
 from adaptctl.errors import DesignError
 from adaptctl.models.khalil_ex2 import ex2_model, ex2_plant
 from adaptctl.scenarios.base import Param, Scenario, Setup
@@ -124,8 +124,7 @@ def _build(values: dict, feedback: str) -> Setup:
     omega = _omega(v)
     omega.check_contains([v["theta"]], "the true theta must lie in Omega (slide 38)")
     K = np.array([v["k1"], v["k2"], v["k3"]])
-    A, b, _ = chain_matrices(3)
-    P = lyapunov_P(A - np.outer(b, K), np.eye(3))
+    P = lyapunov_P(tracking_matrix(K), np.eye(3))
     if v["saturation"] == "computed":
         rep = report(v, explain_printed=False)
         S, S1 = rep["S"], rep["S_1"]

@@ -43,7 +43,7 @@ from adaptctl.components import (
     MultiSineCommand,
     ProjectionLaw,
 )
-from adaptctl.design import Box, chain_matrices, gain_for_polynomial, lyapunov_P, observer_gains
+from adaptctl.design import Box, gain_for_polynomial, lyapunov_P, observer_gains, tracking_matrix
 from adaptctl.design import observer_poles
 from adaptctl.errors import DesignError
 from adaptctl.models.flexible_joint import THETA_NAMES, flexjoint_model, flexjoint_plant, theta_of
@@ -156,8 +156,7 @@ def _build(values: dict, feedback: str) -> Setup:
     model = flexjoint_model().io_model
     rep = _levels(tuple(sorted((k, x) for k, x in v.items() if k not in _NOT_IN_DESIGN)))
     K = _K(v)
-    A, b, _ = chain_matrices(4)
-    P = lyapunov_P(A - np.outer(b, K), np.eye(4))
+    P = lyapunov_P(tracking_matrix(K), np.eye(4))
     S = rep["S"]
     S_phi = tuple(rep[f"S_{i + 1}"] for i in range(4))
     ctrl = CertaintyEquivalenceController(model, K=tuple(K), P=P, S=S, S_phi=S_phi)
