@@ -19,7 +19,8 @@ from adaptctl.components import (
     SinusoidReference,
 )
 from adaptctl.design import Box, observer_gains
-from adaptctl.sim import ClosedLoop, simulate
+from adaptctl.loops import KhalilLoop
+from adaptctl.sim import simulate
 from adaptctl.symbolic import SymbolicIOModel, SymbolicPlant, check_io_form
 
 # 1. what the controller knows: y''' = u + y - y'' + theta * 2 (y y' + y'^2 + y y'') + u'
@@ -42,7 +43,7 @@ print(report.to_text())
 # 4. the closed loop, with the computed levels, output feedback through a high-gain observer
 ctrl = CertaintyEquivalenceController(model.io_model, K=(2, 4, 3), P=report["P"],
                                       S=report["S"], S_phi=(report["S_1"],))
-loop = ClosedLoop(plant_sym.plant(3, 1, x0=(1.0, 0.0, 0.0)), SinusoidReference(0.1, 1.0),
+loop = KhalilLoop(plant_sym.plant(3, 1, x0=(1.0, 0.0, 0.0)), SinusoidReference(0.1, 1.0),
                   HighGainObserver(tuple(observer_gains([2, 4, 3])), 0.01), ctrl,
                   ProjectionLaw(omega, 0.1, 10.0, (0.0,)), feedback="output")
 res = simulate(loop, 14.0, dt_save=1e-3, method="dopri5")

@@ -99,7 +99,8 @@ def test_two_input_integrators():
         ProjectionLaw,
     )
     from adaptctl.design import Box, chain_matrices, gain_for_polynomial, lyapunov_P, observer_gains
-    from adaptctl.sim import ClosedLoop, simulate
+    from adaptctl.loops import KhalilLoop
+    from adaptctl.sim import simulate
     from adaptctl.symbolic import check_io_form
 
     model, plant_sym = _m2_system()
@@ -119,7 +120,7 @@ def test_two_input_integrators():
     assert zr.contracting and len(zr.z_max) == 2
     ctrl = CertaintyEquivalenceController(model.io_model, K=tuple(K), P=P)
     for feedback in ("state", "output"):
-        loop = ClosedLoop(plant_sym.plant(3, 2), SinusoidReference(0.5, 1.0),
+        loop = KhalilLoop(plant_sym.plant(3, 2), SinusoidReference(0.5, 1.0),
                           HighGainObserver(tuple(observer_gains([3.0, 3.0, 1.0])), 0.002), ctrl,
                           ProjectionLaw(omega, 0.1, 5.0, (0.0,)), feedback=feedback)
         assert loop.state_names[6:8] == ("z.1", "z.2")

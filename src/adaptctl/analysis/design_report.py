@@ -37,7 +37,7 @@ from adaptctl.design.maxima import ellipsoid_extent, maximize_abs
 from adaptctl.design.polynomials import chain_matrices, check_hurwitz, observer_poles, tracking_matrix
 from adaptctl.design.sets import Box, c1_box, c2_box
 from adaptctl.errors import DesignError
-from adaptctl.sim.batch import controller_values
+from adaptctl.components.evaluate import controller_values
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from adaptctl.errors import DesignError
-from adaptctl.sim.batch import model_values
+from adaptctl.components.evaluate import model_values
 
 
 def _reference_trajectory(reference, t: np.ndarray, n: int):

@@ -37,7 +37,7 @@ import scipy.linalg
 from adaptctl.design.maxima import ellipsoid_extent, maximize_abs, sample_set
 from adaptctl.design.sets import Box
 from adaptctl.errors import DesignError
-from adaptctl.sim.batch import model_values
+from adaptctl.components.evaluate import model_values
 
 
 @dataclass(frozen=True)

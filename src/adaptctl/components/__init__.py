@@ -3,13 +3,15 @@
 Each component is a small immutable object with named parameters and named states. It
 carries module-level numba kernels with a fixed signature (its *contract*, stated in its
 module docstring) and a checked Python method that validates input and calls the kernel.
-:class:`adaptctl.sim.ClosedLoop` wires components together and compiles one vector field.
+:class:`adaptctl.sim.ClosedLoop` wires components by the signals they declare and compiles one
+vector field; :class:`adaptctl.loops.KhalilLoop` assembles Khalil's loop from them.
 """
 
 from adaptctl.components.adaptation import ProjectionLaw
 from adaptctl.components.controller import CertaintyEquivalenceController
 from adaptctl.components.disturbance import Disturbance
 from adaptctl.components.model import IOModel
+from adaptctl.components.monitor import TrackingError
 from adaptctl.components.observer import HighGainObserver
 from adaptctl.components.plant import Plant
 from adaptctl.components.reference import (
@@ -34,4 +36,5 @@ __all__ = [
     "ProjectionLaw",
     "SineCommand",
     "SinusoidReference",
+    "TrackingError",
 ]

@@ -2,37 +2,39 @@
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Sequence
 
 import numpy as np
 
 from adaptctl.errors import ParameterError
+from adaptctl.sim.kernels import kernel_ref, pickle_state, unpickle_state
+
+__all__ = ["KernelPickle", "as_tuple", "finite_array", "kernel_ref"]
 
 
-def kernel_ref(fn) -> tuple[str, str]:
-    """``(module, name)`` of a module-level numba kernel, checked to be importable.
+class KernelPickle:
+    """Mixin: pickle kernel fields by reference (see :mod:`adaptctl.sim.kernels`).
 
-    The closed loop's generated module imports kernels by these names, so a kernel must
-    be a module-level ``@njit`` function (not a closure, lambda or method).
+    For component parts that are not themselves loop components (e.g. the controller's
+    :class:`~adaptctl.components.IOModel`).
     """
-    py = getattr(fn, "py_func", None)
-    if py is None:
-        raise ParameterError(f"{fn!r} is not a numba-compiled function",
-                             hint="decorate the kernel with @numba.njit(cache=True)")
-    mod, name = py.__module__, py.__name__
-    try:
-        found = getattr(importlib.import_module(mod), name)
-    except (ImportError, AttributeError):
-        found = None
-    if found is not fn:
-        raise ParameterError(f"kernel {mod}.{name} is not importable by that name",
-                             hint="define kernels at module level in an importable module")
-    return mod, name
+
+    def __getstate__(self):
+        return pickle_state(self.__dict__)
+
+    def __setstate__(self, state):
+        for k, v in unpickle_state(state).items():
+            object.__setattr__(self, k, v)
 
 
 def finite_array(values, name: str, size: int | None = None) -> np.ndarray:
-    a = np.atleast_1d(np.asarray(values, dtype=float))
+    """``values`` as a finite 1-D float array (of ``size`` entries), or a ParameterError."""
+    if isinstance(values, (str, bytes)) or _has_text(values):
+        raise ParameterError(f"{name} has a malformed entry (not a number): {values!r}")
+    try:
+        a = np.atleast_1d(np.asarray(values, dtype=float))
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a list of numbers, got {values!r}") from None
     if a.ndim != 1:
         raise ParameterError(f"{name} must be a 1-D list of numbers, got shape {a.shape}")
     if size is not None and a.size != size:
@@ -40,6 +42,23 @@ def finite_array(values, name: str, size: int | None = None) -> np.ndarray:
     if not np.all(np.isfinite(a)):
         raise ParameterError(f"{name} must be finite, got {list(a)}")
     return a
+
+
+def _has_text(values) -> bool:
+    try:
+        return any(isinstance(v, (str, bytes)) for v in values)
+    except TypeError:
+        return False
+
+
+def finite_number(value, name: str, *, positive: bool = False, hint: str | None = None) -> float:
+    """``value`` as a finite float (``> 0`` if ``positive``), or a ParameterError."""
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    v = float(value) if ok else float("nan")
+    if not (ok and np.isfinite(v) and (v > 0 or not positive)):
+        raise ParameterError(f"{name} must be a finite number{' > 0' if positive else ''}, "
+                             f"got {value!r}", hint=hint)
+    return v
 
 
 def as_tuple(values: Sequence[float]) -> tuple[float, ...]:

@@ -13,11 +13,15 @@ Properties (tested): ``theta_hat(0) in Omega => theta_hat(t) in Omega_delta``;
 on the edge of Omega_delta (Lipschitz continuity).
 
 Kernel contract: ``rhs(th, phi, p, dth)`` with ``p = [gamma(p), a(p), b(p), delta(p)]``.
+
+Loop declaration (:mod:`adaptctl.sim.contract`): states ``theta_hat.<name>``; parameters
+``law.gamma.<name>``, ``law.lo.<name>``, ``law.hi.<name>``, ``law.delta.<name>``; reads
+``phi_s``; writes ``theta_hat``, a view of its state.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +30,7 @@ from adaptctl._jit import kernel
 from adaptctl.components._base import as_tuple, finite_array
 from adaptctl.design.sets import Box
 from adaptctl.errors import ParameterError
+from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
 
 
 @kernel
@@ -47,7 +52,7 @@ def _proj_rhs(th, phi, p, dth):
 
 
 @dataclass(frozen=True)
-class ProjectionLaw:
+class ProjectionLaw(Component):
     """``theta_hat' = Proj(theta_hat, phi)`` on the box ``omega`` enlarged by ``delta``.
 
     Parameters
@@ -66,11 +71,27 @@ class ProjectionLaw:
     delta: float | tuple[float, ...]
     gamma: float | tuple[float, ...]
     theta0: tuple[float, ...]
+    name: str = "law"
 
     rhs = staticmethod(_proj_rhs)
+    kind = "law"
 
     def __post_init__(self):
+        if not isinstance(self.omega, Box):
+            raise ParameterError(f"omega must be a Box, got {type(self.omega).__name__}",
+                                 hint="e.g. Box((-1.9, 1.1), (1.9, 2.9), ('a', 'c'))")
+        for what, v in (("gamma", self.gamma), ("delta", self.delta)):
+            if isinstance(v, (str, bytes)) or (not np.isscalar(v) and any(
+                    isinstance(e, (str, bytes)) for e in np.atleast_1d(np.asarray(v, dtype=object)))):
+                raise ParameterError(f"{what} must be a number or a list of numbers, got {v!r}")
         p = self.omega.dim
+        try:
+            np.broadcast_to(np.asarray(self.gamma, dtype=float), (p,))
+            np.broadcast_to(np.asarray(self.delta, dtype=float), (p,))
+        except ValueError:
+            raise ParameterError(f"gamma and delta must be one number or {p} numbers (one per "
+                                 f"parameter), got gamma={self.gamma!r}, delta={self.delta!r}") \
+                from None
         gamma = np.broadcast_to(np.asarray(self.gamma, dtype=float), (p,))
         if not np.all(np.isfinite(gamma)) or np.any(gamma <= 0):
             raise ParameterError(f"adaptation gain gamma must be > 0, got {self.gamma}",
@@ -107,6 +128,17 @@ class ProjectionLaw:
 
     def param_vector(self) -> np.ndarray:
         return np.array(self.gamma + self.omega.lo + self.omega.hi + self.delta, dtype=float)
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return tuple(f"{k}.{n}" for k in ("gamma", "lo", "hi", "delta") for n in self.names)
+
+    def declare(self, context: Mapping) -> Declaration:
+        return Declaration(
+            states=self.states, x0=self.x0,
+            params=(ParamGroup("", self.param_names, tuple(self.param_vector())),),
+            signals=(Signal("theta_hat", shape=self.p, source="x"),),
+            calls=(Call(_proj_rhs, ("x", "phi_s", "p", "dx")),))
 
     def dynamics(self, theta_hat: Sequence[float], phi: Sequence[float]) -> np.ndarray:
         """Checked ``Proj(theta_hat, phi)``, shape (p,)."""

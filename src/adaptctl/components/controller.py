@@ -12,11 +12,23 @@ started from ``z0``; the plant receives ``u = z_1`` and ``v = u^(m)`` drives the
 
 Kernel contract: ``control(e, YR, th, f0v, fv, p, out)`` with
 ``p = [K(n), 2Pb(n), g0, g(q), S, S_i(q)]`` and
-``out = [psi, psi^s, phi(q), phi^s(q)]``, shape (2 + 2q,).
+``out = [psi, psi^s, phi(q), phi^s(q)]``, shape (2 + 2q,) (:data:`OUTPUT_LAYOUT`, the one
+place this layout is written; :func:`output_slices` gives the slices).
+
+Loop declaration (:mod:`adaptctl.sim.contract`): states ``z.1 .. z.m``; parameter groups
+``model`` (the model's known constants, ``controller.model.<name>``) and ``ctrl``
+(``controller.K_i``, ``controller.Pb2_i``, ``controller.g0``, ``controller.g.<theta>``,
+``controller.S``, ``controller.S.<theta>``); reads ``e_hat`` (the true error ``e`` in the
+explicit state-feedback mode), ``YR`` and ``theta_hat``; writes ``X = e + Y_R`` (labels
+``X.d0 ..``), ``f0``, ``f`` (``f.<theta>``), the output block ``ce`` and its views ``psi``,
+``psi_s``, ``phi`` (``phi.<theta>``), ``phi_s`` (``phi_s.<theta>``), ``v = psi^s`` and the
+plant input ``u`` (``u = v`` for ``m = 0``, ``u = z_1`` otherwise), and ``z``, the view of
+its integrators.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +38,32 @@ from adaptctl.components._base import as_tuple, finite_array
 from adaptctl.components.model import IOModel
 from adaptctl.design.polynomials import chain_matrices
 from adaptctl.errors import ParameterError
+from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
+
+#: The certainty-equivalence kernel's output block, in order; ``q`` entries each for phi.
+OUTPUT_LAYOUT = ("psi", "psi_s", "phi", "phi_s")
+
+
+def output_slices(q: int) -> dict[str, slice]:
+    """Slices of :data:`OUTPUT_LAYOUT` in the output block for ``q`` unknown parameters."""
+    return {"psi": slice(0, 1), "psi_s": slice(1, 2), "phi": slice(2, 2 + q),
+            "phi_s": slice(2 + q, 2 + 2 * q)}
+
+
+@kernel
+def _state_estimate(e, YR, X):
+    # X = e + Y_R[:n]: the output derivatives the model is evaluated at (slide 21)
+    for i in range(X.size):
+        X[i] = e[i] + YR[i]
+
+
+@kernel
+def _integrator_chain(z, v, dz):
+    # dynamic extension (slide 5): z_i' = z_(i+1), z_m' = v
+    m = z.size
+    for i in range(m - 1):
+        dz[i] = z[i + 1]
+    dz[m - 1] = v
 
 
 @inline_kernel
@@ -61,7 +99,7 @@ def _ce_control(e, YR, th, f0v, fv, p, out):
 
 
 @dataclass(frozen=True)
-class CertaintyEquivalenceController:
+class CertaintyEquivalenceController(Component):
     """``psi`` and ``phi`` of slides 10-11 for an :class:`IOModel`, with saturation levels.
 
     Parameters
@@ -77,6 +115,8 @@ class CertaintyEquivalenceController:
         Saturation levels of ``phi_i``.
     z0 : tuple of float, shape (m,)
         Initial state of the input integrators ``z(0) = (u, ..., u^(m-1))(0)`` (default 0).
+    name : str
+        Instance name in a loop.
     """
 
     model: IOModel
@@ -85,10 +125,16 @@ class CertaintyEquivalenceController:
     S: float = float("inf")
     S_phi: tuple[float, ...] = ()
     z0: tuple[float, ...] = ()
+    name: str = "controller"
 
     control = staticmethod(_ce_control)
+    kind = "controller"
 
     def __post_init__(self):
+        if not isinstance(self.model, IOModel):
+            raise ParameterError(f"the controller's model must be an IOModel, got "
+                                 f"{type(self.model).__name__}",
+                                 hint="use SymbolicIOModel(...).io_model for a symbolic model")
         n, q = self.model.n, self.model.p
         object.__setattr__(self, "K", as_tuple(finite_array(self.K, "K", n)))
         P = np.asarray(self.P, dtype=float)
@@ -97,6 +143,8 @@ class CertaintyEquivalenceController:
         object.__setattr__(self, "P", tuple(map(tuple, P)))
         S_phi = self.S_phi if len(self.S_phi) else (float("inf"),) * q
         S_phi = np.broadcast_to(np.asarray(S_phi, dtype=float), (q,))
+        if isinstance(self.S, (str, bytes)):
+            raise ParameterError(f"saturation level S must be a number, got {self.S!r}")
         for name, lev in [("S", self.S)] + [(f"S_{i + 1}", s) for i, s in enumerate(S_phi)]:
             if not lev > 0:
                 raise ParameterError(f"saturation level {name} must be > 0, got {lev}")
@@ -120,6 +168,53 @@ class CertaintyEquivalenceController:
         m = self.model
         return np.concatenate([self.K, self.Pb2, [m.g0], m.g, [self.S], self.S_phi])
 
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        n, th = self.model.n, self.model.theta_names
+        return (tuple(f"K_{i + 1}" for i in range(n)) + tuple(f"Pb2_{i + 1}" for i in range(n))
+                + ("g0",) + tuple(f"g.{t}" for t in th) + ("S",) + tuple(f"S.{t}" for t in th))
+
+    def declare(self, context: Mapping) -> Declaration:
+        mdl = self.model
+        n, m, th = mdl.n, mdl.m, mdl.theta_names
+        q = len(th)
+        sl = output_slices(q)
+        ce_labels = (("psi", "psi_s") + tuple(f"phi.{t}" for t in th)
+                     + tuple(f"phi_s.{t}" for t in th))
+
+        def view(key):
+            s = sl[key]
+            return f"ce[{s.start}:{s.stop}]"
+
+        signals = [
+            Signal("X", shape=n, labels=tuple(f"X.d{i}" for i in range(n))),
+            Signal("f0"),
+            Signal("f", shape=q, labels=tuple(f"f.{t}" for t in th)),
+            Signal("ce", shape=2 + 2 * q, labels=ce_labels),
+            Signal("psi", source="ce[0]"),
+            Signal("psi_s", source="ce[1]"),
+            Signal("phi", shape=q, source=view("phi"), labels=ce_labels[2:2 + q]),
+            Signal("phi_s", shape=q, source=view("phi_s"), labels=ce_labels[2 + q:]),
+            Signal("v", source="ce[1]"),
+            Signal("u", source="x[0]" if m > 0 else "ce[1]", labels=("u",)),
+            Signal("z", shape=m, source="x"),
+        ]
+        calls = [
+            Call(_state_estimate, ("e_hat", "YR", "out:X")),
+            Call(mdl.f0, ("X", "z", "p.model"), returns="f0"),
+            Call(mdl.f, ("X", "z", "p.model", "out:f")),
+            Call(_ce_control, ("e_hat", "YR", "theta_hat", "f0", "f", "p.ctrl", "out:ce")),
+        ]
+        if m > 0:
+            calls.append(Call(_integrator_chain, ("x", "v", "dx")))
+        model_names = tuple(f"model.{k}" for k in mdl.params) or ("model.unused",)
+        return Declaration(
+            states=self.states, x0=self.z0,
+            params=(ParamGroup("model", model_names, tuple(mdl.param_vector())),
+                    ParamGroup("ctrl", self.param_names, tuple(self.param_vector()))),
+            signals=tuple(signals), calls=tuple(calls),
+            state_feedback={"e_hat": "e"})
+
     def evaluate(self, e, YR, theta_hat, z=()) -> dict[str, np.ndarray | float]:
         """Checked ``psi, psi^s, phi, phi^s`` at ``(e, Y_R, theta_hat, z)``; ``z`` shape (m,)."""
         m = self.model
@@ -129,4 +224,5 @@ class CertaintyEquivalenceController:
         f0v, fv = m.evaluate(e + YR[: m.n], z)
         out = np.empty(2 + 2 * m.p)
         _ce_control(e, YR, th, f0v, fv, self.param_vector(), out)
-        return {"psi": out[0], "psi_s": out[1], "phi": out[2:2 + m.p], "phi_s": out[2 + m.p:]}
+        sl = output_slices(m.p)
+        return {"psi": out[0], "psi_s": out[1], "phi": out[sl["phi"]], "phi_s": out[sl["phi_s"]]}

@@ -24,13 +24,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from adaptctl.components._base import as_tuple, finite_array, kernel_ref
+from adaptctl.components._base import KernelPickle, as_tuple, finite_array, kernel_ref
 from adaptctl.design.sets import Box, check_gain_nonvanishing
 from adaptctl.errors import ParameterError
 
 
 @dataclass(frozen=True)
-class IOModel:
+class IOModel(KernelPickle):
     """A plant description in Khalil's input-output form.
 
     Parameters

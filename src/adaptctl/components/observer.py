@@ -7,18 +7,25 @@ with ``s^n + alpha_1 s^{n-1} + ... + alpha_n`` Hurwitz. It uses only ``e_1 = y -
 The error poles are ``roots(alpha) / eps`` (:func:`adaptctl.design.observer_poles`).
 
 Kernel contract: ``rhs(xh, e1, p, dx)`` with ``p = [eps, alpha_1, ..., alpha_n]``.
+
+Loop declaration (:mod:`adaptctl.sim.contract`): states ``e_hat.1 .. e_hat.n``; parameters
+``observer.eps``, ``observer.alpha_1 ..``; reads the measured ``y`` and the reference ``yr``
+(so ``e_1 = y - y_r``); writes ``e_hat``, a view of its state. Its time scale (the default
+fixed step) is ``max|roots(alpha)| / eps``, read from the parameter array.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 from adaptctl._jit import kernel
 
-from adaptctl.components._base import as_tuple, finite_array
+from adaptctl.components._base import as_tuple, finite_array, finite_number
 from adaptctl.design.polynomials import fastest_pole, observer_gains
 from adaptctl.errors import ParameterError
+from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
 
 
 @kernel
@@ -33,8 +40,13 @@ def _hgo_rhs(xh, e1, p, dx):
         dx[i] = nxt + p[1 + i] / scale * innov
 
 
+@kernel
+def _hgo_tracking_rhs(xh, y, yr, p, dx):
+    _hgo_rhs(xh, y - yr, p, dx)
+
+
 @dataclass(frozen=True)
-class HighGainObserver:
+class HighGainObserver(Component):
     """High-gain observer with gains ``alpha`` and small parameter ``eps``.
 
     Parameters
@@ -45,21 +57,27 @@ class HighGainObserver:
         ``epsilon > 0``.
     x0 : tuple of float, shape (n,)
         Initial estimate ``e_hat(0)`` (zero by default).
+    name : str
+        Instance name in a loop.
     """
 
     alpha: tuple[float, ...]
     eps: float
     x0: tuple[float, ...] = ()
+    name: str = "observer"
 
     rhs = staticmethod(_hgo_rhs)
+    kind = "observer"
 
     def __post_init__(self):
-        if not (np.isfinite(self.eps) and self.eps > 0):
-            raise ParameterError(
-                f"observer epsilon must be a finite number > 0, got {self.eps}",
-                hint="the lecture uses eps = 0.01; smaller eps means faster observer poles "
-                "(roots(alpha)/eps) and a smaller integration step",
-            )
+        finite_number(self.eps, "observer epsilon", positive=True,
+                      hint="the lecture uses eps = 0.01; smaller eps means faster observer "
+                      "poles (roots(alpha)/eps) and a smaller integration step")
+        if self.eps < 1e-12:
+            raise ParameterError(f"observer epsilon = {self.eps:g} is below 1e-12: the gains "
+                                 "alpha_i/eps^i overflow double precision",
+                                 hint="use eps >= 1e-7")
+        finite_array(self.alpha, "observer gains alpha")
         object.__setattr__(self, "alpha", as_tuple(observer_gains(self.alpha)))
         x0 = finite_array(self.x0 if len(self.x0) else np.zeros(self.n),
                           "observer initial state", self.n)
@@ -80,6 +98,20 @@ class HighGainObserver:
 
     def param_vector(self) -> np.ndarray:
         return np.array((self.eps,) + self.alpha, dtype=float)
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return ("eps",) + tuple(f"alpha_{i + 1}" for i in range(self.n))
+
+    def declare(self, context: Mapping) -> Declaration:
+        return Declaration(
+            states=self.states, x0=self.x0,
+            params=(ParamGroup("", self.param_names, tuple(self.param_vector())),),
+            signals=(Signal("e_hat", shape=self.n, source="x"),),
+            calls=(Call(_hgo_tracking_rhs, ("x", "y", "yr", "p", "dx")),))
+
+    def fastest_rate(self, block: np.ndarray) -> float:
+        return fastest_pole(tuple(block[1:]), float(block[0]))
 
     def dynamics(self, xh, e1: float) -> np.ndarray:
         """Checked observer vector field, shape (n,)."""

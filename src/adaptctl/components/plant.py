@@ -10,6 +10,12 @@ Kernel contract (all module-level ``@njit``; ``x``, ``p``, ``dx``, ``out`` are f
    are the input integrators of the dynamic extension. Used only by the explicit
    state-feedback mode and to record the true tracking error. The augmented system has
    relative degree ``n``, so ``y^(n-1)`` never needs ``u^(m)``.
+
+Loop declaration (:mod:`adaptctl.sim.contract`): states ``plant.<state>``; parameters
+``plant.<name>``; reads ``u`` and, with ``output_derivatives`` and ``m > 0``, ``z`` (the
+controller's integrators); writes the measured ``y`` and, with ``output_derivatives``, the privileged
+``Y = (y, ..., y^(n-1))`` (labels ``Y.d0 ..``; ``n`` from the loop's context), which only
+the explicit state-feedback mode and the recorded true error may use.
 """
 
 from __future__ import annotations
@@ -21,10 +27,11 @@ import numpy as np
 
 from adaptctl.components._base import finite_array, kernel_ref
 from adaptctl.errors import ParameterError
+from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal, check_name
 
 
 @dataclass(frozen=True)
-class Plant:
+class Plant(Component):
     """A plant ``x' = f(t, x, u)``, ``y = h(t, x)`` given by numba kernels.
 
     Parameters
@@ -39,6 +46,9 @@ class Plant:
         Kernel giving ``y, y', ..., y^(n-1)``; needed for state feedback.
     x0 : array_like, shape (nx,)
         Initial state.
+    description : str
+    name : str
+        Instance name in a loop (prefixes state and parameter names).
     """
 
     states: tuple[str, ...]
@@ -48,14 +58,26 @@ class Plant:
     output_derivatives: Callable | None = None
     x0: tuple[float, ...] = ()
     description: str = ""
+    name: str = "plant"
     _pvec: np.ndarray = field(init=False, repr=False, compare=False)
 
+    kind = "plant"
+
     def __post_init__(self):
+        if isinstance(self.states, str) or not all(isinstance(s, str) for s in self.states):
+            raise ParameterError(f"plant states must be a sequence of names, got {self.states!r}")
         object.__setattr__(self, "states", tuple(self.states))
+        for s in self.states:
+            check_name(s, "plant state")
+        if not isinstance(self.params, Mapping):
+            raise ParameterError(f"plant params must be a mapping name -> value, got "
+                                 f"{type(self.params).__name__}")
         object.__setattr__(self, "params", dict(self.params))
         for n, v in self.params.items():
-            if not np.isfinite(v):
-                raise ParameterError(f"plant parameter {n} must be finite, got {v}")
+            check_name(n, "plant parameter")
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                    or not np.isfinite(v):
+                raise ParameterError(f"plant parameter {n} must be a finite number, got {v!r}")
         x0 = finite_array(self.x0 if len(self.x0) else np.zeros(len(self.states)),
                           "plant initial state", len(self.states))
         object.__setattr__(self, "x0", tuple(x0))
@@ -68,6 +90,20 @@ class Plant:
     @property
     def param_names(self) -> tuple[str, ...]:
         return tuple(self.params)
+
+    def declare(self, context: Mapping) -> Declaration:
+        sigs = [Signal("y", measured=True)]
+        calls = [Call(self.output, ("t", "x", "p"), returns="y"),
+                 Call(self.rhs, ("t", "x", "u", "p", "dx"))]
+        n = context.get("n")
+        if self.output_derivatives is not None and n:
+            sigs.append(Signal("Y", shape=int(n), labels=tuple(f"Y.d{i}" for i in range(n))))
+            z = "z" if context.get("m", 0) else "empty"  # u, ..., u^(m-1): none for m = 0
+            calls.append(Call(self.output_derivatives, ("t", "x", z, "p", "out:Y")))
+        return Declaration(
+            states=tuple(f"{self.name}.{s}" for s in self.states), x0=self.x0,
+            params=(ParamGroup("", self.param_names, tuple(self._pvec)),),
+            signals=tuple(sigs), calls=tuple(calls))
 
     def param_vector(self) -> np.ndarray:
         return self._pvec.copy()

@@ -10,19 +10,64 @@ Kernel contracts (module-level ``@njit``):
 1. Command: ``value(t, p) -> float``, the command ``r(t)``.
 2. Reference: ``rhs(t, x, r, p, dx)`` for its own states (may be empty), and
    ``signals(t, x, r, p, out)`` writing ``out[i] = y_r^(i)`` for ``i = 0..len(out)-1``.
+
+Loop declaration (:mod:`adaptctl.sim.contract`): states ``reference.<state>``; parameter
+groups ``cmd`` (the command's, ``reference.cmd.<name>``) and ``ref``; writes the command
+``r``, ``YR = (y_r, ..., y_r^(n))`` (labels ``yr.d0 .. yr.d<n>``; ``n`` from the loop's
+context) and the scalar view ``yr = YR[0]``.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 from adaptctl._jit import kernel
 
-from adaptctl.components._base import as_tuple, finite_array
+from adaptctl.components._base import as_tuple, finite_array, finite_number
 from adaptctl.design.polynomials import check_hurwitz
 from adaptctl.errors import ParameterError
+from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
+
+
+@kernel
+def _no_command(t, p):
+    return 0.0
+
+
+def _multisine_names(k: int) -> tuple[str, ...]:
+    return ("offset",) + tuple(f"{q}_{j + 1}" for j in range(k) for q in ("A", "w", "phi"))
+
+
+class _Reference(Component):
+    """The loop declaration shared by every reference generator (see the module docstring)."""
+
+    kind = "reference"
+
+    @property
+    def ref_param_names(self) -> tuple[str, ...]:
+        raise NotImplementedError
+
+    def declare(self, context: Mapping) -> Declaration:
+        n = int(context.get("n", 1))
+        cmd = self.command
+        cmd_names = tuple(cmd.param_names) if cmd is not None else ()
+        cmd_vals = tuple(cmd.param_vector()) if cmd is not None else ()
+        value = cmd.value if cmd is not None else _no_command
+        calls = [Call(value, ("t", "p.cmd"), returns="r"),
+                 Call(self.signals, ("t", "x", "r", "p.ref", "out:YR"))]
+        if len(self.states):
+            calls.append(Call(self.rhs, ("t", "x", "r", "p.ref", "dx")))
+        return Declaration(
+            states=tuple(f"{self.name}.{s}" for s in self.states), x0=self.x0,
+            params=(ParamGroup("cmd", tuple(f"cmd.{c}" for c in cmd_names), cmd_vals),
+                    ParamGroup("ref", self.ref_param_names, tuple(self.param_vector()))),
+            signals=(Signal("r"),
+                     Signal("YR", shape=n + 1, labels=tuple(f"yr.d{i}" for i in range(n + 1))),
+                     Signal("yr", source="YR[0]")),
+            calls=tuple(calls))
 
 
 @kernel
@@ -73,6 +118,10 @@ class SineCommand:
     value = staticmethod(_sine_value)
     param_names = ("amplitude", "frequency", "phase", "offset")
 
+    def __post_init__(self):
+        for f in self.param_names:
+            finite_number(getattr(self, f), f"sine command {f}")
+
     def param_vector(self) -> np.ndarray:
         return finite_array([self.amplitude, self.frequency, self.phase, self.offset],
                             "sine command parameters")
@@ -95,6 +144,11 @@ class MultiSineCommand:
 
     def __post_init__(self):
         _multisine_init(self, "command")
+        finite_number(self.offset, "command offset")
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return _multisine_names(len(self.amplitudes))
 
     def param_vector(self) -> np.ndarray:
         return _multisine_vector(self)
@@ -111,6 +165,9 @@ class ConstantCommand:
 
     value = staticmethod(_constant_value)
     param_names = ("value",)
+
+    def __post_init__(self):
+        finite_number(self.value_, "constant command value")
 
     def param_vector(self) -> np.ndarray:
         return finite_array([self.value_], "constant command")
@@ -144,7 +201,7 @@ def _linear_model_signals(t, x, r, p, out):
 
 
 @dataclass(frozen=True)
-class LinearReferenceModel:
+class LinearReferenceModel(_Reference):
     """Reference model ``y_r^(k) + a_1 y_r^(k-1) + ... + a_k y_r = b0 r(t)``.
 
     States ``(y_r, ..., y_r^(k-1))``; it provides ``y_r`` up to ``y_r^(k)`` (the last
@@ -165,11 +222,16 @@ class LinearReferenceModel:
     gain: float
     command: object
     x0: tuple[float, ...] = ()
+    name: str = "reference"
 
     rhs = staticmethod(_linear_model_rhs)
     signals = staticmethod(_linear_model_signals)
 
     def __post_init__(self):
+        finite_number(self.gain, "reference-model gain b0")
+        if not (hasattr(self.command, "value") and hasattr(self.command, "param_vector")):
+            raise ParameterError(f"reference-model command must be a command object "
+                                 f"(SineCommand, ConstantCommand, ...), got {self.command!r}")
         den = as_tuple(check_hurwitz(self.den, "reference-model denominator"))
         object.__setattr__(self, "den", den)
         x0 = finite_array(self.x0 if len(self.x0) else np.zeros(len(den)),
@@ -179,8 +241,8 @@ class LinearReferenceModel:
     @classmethod
     def second_order(cls, zeta: float, omega: float, command, x0=(0.0, 0.0)):
         """``G_m = omega^2 / (s^2 + 2 zeta omega s + omega^2)`` (slide 26)."""
-        if not omega > 0:
-            raise ParameterError(f"reference-model omega must be > 0, got {omega}")
+        finite_number(zeta, "reference-model zeta")
+        finite_number(omega, "reference-model omega", positive=True)
         return cls((2 * zeta * omega, omega**2), omega**2, command, tuple(x0))
 
     @property
@@ -197,6 +259,10 @@ class LinearReferenceModel:
 
     def param_vector(self) -> np.ndarray:
         return np.array(self.den + (self.gain,), dtype=float)
+
+    @property
+    def ref_param_names(self) -> tuple[str, ...]:
+        return tuple(f"a_{i + 1}" for i in range(self.order)) + ("b0",)
 
     def evaluate(self, t: float, x, n: int) -> np.ndarray:
         """Checked ``Y_R`` at ``(t, x)``, shape (n+1,)."""
@@ -224,7 +290,7 @@ def _sinusoid_signals(t, x, r, p, out):
 
 
 @dataclass(frozen=True)
-class SinusoidReference:
+class SinusoidReference(_Reference):
     """``y_r(t) = amplitude sin(frequency t + phase) + offset`` with exact derivatives."""
 
     amplitude: float = 1.0
@@ -238,6 +304,15 @@ class SinusoidReference:
     x0: tuple[float, ...] = ()
     states: tuple[str, ...] = ()
     max_derivative = 10**6
+    name: str = "reference"
+
+    ref_param_names = ("amplitude", "frequency", "phase", "offset")
+
+    def __post_init__(self):
+        for f in self.ref_param_names:
+            finite_number(getattr(self, f), f"sinusoid reference {f}")
+        if len(self.states) or len(self.x0):
+            raise ParameterError("a sinusoid reference has no states")
 
     def param_vector(self) -> np.ndarray:
         return finite_array([self.amplitude, self.frequency, self.phase, self.offset],
@@ -262,7 +337,7 @@ def _multisine_signals(t, x, r, p, out):
 
 
 @dataclass(frozen=True)
-class MultiSineReference:
+class MultiSineReference(_Reference):
     """``y_r(t) = offset + sum_j A_j sin(w_j t + phi_j)`` with exact derivatives of any order.
 
     A sum of ``k`` sinusoids of distinct nonzero frequencies is sufficiently rich of order
@@ -286,9 +361,15 @@ class MultiSineReference:
     x0: tuple[float, ...] = ()
     states: tuple[str, ...] = ()
     max_derivative = 10**6
+    name: str = "reference"
 
     def __post_init__(self):
         _multisine_init(self, "reference")
+        finite_number(self.offset, "reference offset")
+
+    @property
+    def ref_param_names(self) -> tuple[str, ...]:
+        return _multisine_names(len(self.amplitudes))
 
     def param_vector(self) -> np.ndarray:
         return _multisine_vector(self)

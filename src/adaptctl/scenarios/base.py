@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from adaptctl.errors import ParameterError
-from adaptctl.sim import ClosedLoop, SimulationResult, simulate
+from adaptctl.sim import SimulationResult, simulate
 
 TAGS = {"C": "certain (printed)", "V": "verified", "R": "reconstructed", "G": "guess",
         "F": "inferred from figure axes", "X": "source inconsistent, resolved", "P": "printed",
@@ -64,7 +64,7 @@ class Param:
 class Setup:
     """What a scenario builds: the closed loop and how to run it."""
 
-    loop: ClosedLoop
+    loop: object  # a KhalilLoop or any assembly with an engine (adaptctl.sim.ClosedLoop)
     t_final: float
     dt_save: float
     method: str

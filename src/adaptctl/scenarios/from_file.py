@@ -70,7 +70,7 @@ from adaptctl.components import (
 from adaptctl.design import Box, gain_for_polynomial, lyapunov_P, observer_gains, tracking_matrix
 from adaptctl.errors import AdaptctlError, DesignError, ParameterError
 from adaptctl.scenarios.base import Param, Scenario, Setup
-from adaptctl.sim import ClosedLoop
+from adaptctl.loops import KhalilLoop
 
 _SECTIONS = {"name", "summary", "citation", "model", "plant", "design", "observer",
              "reference", "simulation", "disturbance"}
@@ -303,7 +303,7 @@ def _load(path: Path) -> Scenario:
                         x0=tuple(pl.get("x0", [0.0] * len(sym_plant.state_names))))
         dvec = doc.get("disturbance", {}).get("direction", [0.0] * (len(sym_plant.state_names) - 1) + [1.0])
         dist = Disturbance.sine(v["d"], v["d_freq"], tuple(dvec))
-        loop = ClosedLoop(plant, _reference(doc.get("reference", {})), obs, ctrl, law,
+        loop = KhalilLoop(plant, _reference(doc.get("reference", {})), obs, ctrl, law,
                           feedback=feedback, disturbance=dist)
         h = v["h"] if v["h"] > 0 else None
         return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], method=v["method"], h=h,

@@ -56,7 +56,7 @@ from adaptctl.design import (
 from adaptctl.errors import DesignError
 from adaptctl.models.servo import servo_model, servo_plant
 from adaptctl.scenarios.base import Param, Scenario, Setup
-from adaptctl.sim import ClosedLoop
+from adaptctl.loops import KhalilLoop
 from adaptctl.sim.simulate import default_step
 
 CITATION = ("Khalil, High-Gain Observers in Nonlinear Feedback Control, Lecture 4, "
@@ -191,7 +191,7 @@ def _build(values: dict, feedback: str, known_c: bool) -> Setup:
                                           S_phi=S_phi)
     plant = servo_plant(v["a"], v["c"], y0=v["y0"], ydot0=v["ydot0"])
     dist = Disturbance.sine(v["d"], v["d_freq"], (0.0, 1.0))
-    loop = ClosedLoop(plant, ref, obs, ctrl, law, feedback=feedback, disturbance=dist)
+    loop = KhalilLoop(plant, ref, obs, ctrl, law, feedback=feedback, disturbance=dist)
     c1 = c1_box(d["P"], [v["e0"], v["e0"]])
     c2 = c2_box(omega_set, v["delta"], v["gamma"])
     P, Q = d["P"], d["Q"]

@@ -40,7 +40,7 @@ from adaptctl.design import Box, lyapunov_P, observer_gains, observer_poles, tra
 from adaptctl.errors import DesignError
 from adaptctl.models.khalil_ex2 import ex2_model, ex2_plant
 from adaptctl.scenarios.base import Param, Scenario, Setup
-from adaptctl.sim import ClosedLoop
+from adaptctl.loops import KhalilLoop
 from adaptctl.sim.simulate import default_step
 
 CITATION = ("Khalil, High-Gain Observers in Nonlinear Feedback Control, Lecture 4, "
@@ -136,7 +136,7 @@ def _build(values: dict, feedback: str) -> Setup:
     ref = SinusoidReference(v["yr_amp"], v["yr_freq"])
     plant = ex2_plant(v["theta"], (v["y0"], 0.0, 0.0))
     dist = Disturbance.sine(v["d"], v["d_freq"], (0.0, 1.0, 0.0))
-    loop = ClosedLoop(plant, ref, obs, ctrl, law, feedback=feedback, disturbance=dist)
+    loop = KhalilLoop(plant, ref, obs, ctrl, law, feedback=feedback, disturbance=dist)
     h = v["h"] if v["h"] > 0 else None
     info = {"K": K.tolist(), "P": P.tolist(), "saturation": {"S": S, "S1": S1, "source": v["saturation"]},
             "observer_poles": [[z.real, z.imag] for z in observer_poles(obs.alpha, obs.eps)],

@@ -48,7 +48,7 @@ from adaptctl.design import observer_poles
 from adaptctl.errors import DesignError
 from adaptctl.models.flexible_joint import THETA_NAMES, flexjoint_model, flexjoint_plant, theta_of
 from adaptctl.scenarios.base import Param, Scenario, Setup
-from adaptctl.sim import ClosedLoop
+from adaptctl.loops import KhalilLoop
 from adaptctl.sim.simulate import default_step
 
 CITATION = ("Khalil, High-Gain Observers in Nonlinear Feedback Control, Lecture 4, slide 8 "
@@ -165,7 +165,7 @@ def _build(values: dict, feedback: str) -> Setup:
     obs = HighGainObserver(tuple(observer_gains([4, 6, 4, 1])), v["eps"])
     plant = flexjoint_plant(v["I"], v["J"], v["M"], v["L"], v["k"], v["g"])
     dist = Disturbance.sine(v["d"], v["d_freq"], (0.0, 0.0, 0.0, 1.0 / v["J"]))
-    loop = ClosedLoop(plant, _reference(v), obs, ctrl, law, feedback=feedback, disturbance=dist)
+    loop = KhalilLoop(plant, _reference(v), obs, ctrl, law, feedback=feedback, disturbance=dist)
     h = v["h"] if v["h"] > 0 else None
     info = {"theta": dict(zip(THETA_NAMES, th.tolist())), "K": K.tolist(), "P": P.tolist(),
             "Omega": str(omega), "gamma": list(gamma), "delta": list(delta),

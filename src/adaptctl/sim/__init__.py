@@ -1,9 +1,16 @@
-"""Closed-loop assembly, code generation and the compiled simulator."""
+"""The engine: components wired by signal name, code generation and the compiled simulator.
+
+Nothing here knows what a component computes: :mod:`adaptctl.sim.contract` states what a
+component declares, :class:`ClosedLoop` wires the declarations, :func:`simulate` runs them.
+"""
 
 from adaptctl.sim.closed_loop import ClosedLoop
+from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
+from adaptctl.sim.recording import Reduction
 from adaptctl.sim.result import SimulationResult
 from adaptctl.sim.simulate import default_step, make_grid, simulate
 from adaptctl.sim.tableaus import DOPRI5, RK4, ButcherTableau
 
-__all__ = ["DOPRI5", "RK4", "ButcherTableau", "ClosedLoop", "SimulationResult",
-           "default_step", "make_grid", "simulate"]
+__all__ = ["DOPRI5", "RK4", "ButcherTableau", "Call", "ClosedLoop", "Component", "Declaration",
+           "ParamGroup", "Reduction", "Signal", "SimulationResult", "default_step", "make_grid",
+           "simulate"]

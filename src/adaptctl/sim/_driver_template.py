@@ -1,18 +1,31 @@
 # ruff: noqa: F821
 # Driver template: appended verbatim to every generated closed-loop module, after the
 # glue function ``_eval(t, x, p, dx, sig)`` and the constant ``NSIG``. It is the one loop
-# that owns stepping, saving and stop conditions (cf. diffrax ``_integrate.py``). It is
-# not imported on its own.
+# that owns stepping, saving, reductions and stop conditions (cf. diffrax ``_integrate.py``).
+# It is not imported on its own.
 #
 # The stage loop is written out in both the fixed-step and the adaptive branch on purpose:
 # factoring it into a helper (even with inline='always') measured 21 ms instead of 17.6 ms
 # for Example 1's 50 s run.
 #
+# A call integrates from the current time ``t`` (between save points ``tg[k]`` and
+# ``tg[k + 1]``) towards ``tg[k1]`` and returns early after ``call_steps`` step attempts
+# (status 5, "paused"), so that the Python caller regains control often enough to show
+# progress and to honour Ctrl-C even when the steps collapse. The fixed-step branch pauses
+# only at save points and the adaptive one recomputes f(t, x) on resumption, which equals
+# the FSAL stage it would have reused: results do not depend on where a run paused.
+#
 # Status codes written to stats[7]: 0 done, 1 non-finite state, 2 state bound exceeded,
-# 3 step size underflow, 4 step budget exhausted.
+# 3 step size underflow, 4 step budget exhausted, 5 paused.
 #
 # stats layout: [steps, rhs evaluations, rejected steps, last step, t at failure,
-#                index of failing state, last grid index saved, status, last good t]
+#                index of failing state, last grid index saved, status, current t]
+#
+# Recording: at save point k the state columns ``ix`` and signal columns ``isg`` go to
+# X[k], S[k] (when ``store``). Reductions r (kinds: 0 max |a - b|, 1 sum (a - b)^2 (the
+# mean square is acc / cnt), 2 final a - b, 3 time with a != b, 4 integral |a - b| dt,
+# 5 max (a - b), 6 min (a - b)) run over the save points with rt0[r] <= t <= rt1[r];
+# column indices below nx are states, nx + j is signal j; rb[r] < 0 means b = 0.
 
 
 @njit(cache=True, error_model='numpy')
@@ -31,17 +44,66 @@ def _first_bad(xn, bounds):
     return -1
 
 
+@njit(cache=True, error_model='numpy', inline='always')
+def _column(xk, sig, c):
+    if c < xk.size:
+        return xk[c]
+    return sig[c - xk.size]
+
+
 @njit(cache=True, error_model='numpy')
-def _segment(x, tg, k0, k1, p, A, B, C, E, D, adaptive, h_in, rtol, atol, bounds,
-             X, S, stats, max_steps):
+def _save(k, t, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, acc, cnt):
+    _eval(t, xk, p, dxs, sig)
+    if store:
+        for j in range(ix.size):
+            X[k, j] = xk[ix[j]]
+        for j in range(isg.size):
+            S[k, j] = sig[isg[j]]
+    for r in range(rk.size):
+        if not (t >= rt0[r] and t <= rt1[r]):
+            continue
+        va = _column(xk, sig, ra[r])
+        vb = 0.0
+        if rb[r] >= 0:
+            vb = _column(xk, sig, rb[r])
+        kind = rk[r]
+        dt = t - tprev
+        if kind == 3:
+            if va != vb:
+                acc[r] += dt
+        else:
+            v = va - vb
+            if kind == 0:
+                av = abs(v)
+                if cnt[r] == 0 or not (av <= acc[r]):
+                    acc[r] = av
+            elif kind == 1:
+                acc[r] += v * v
+            elif kind == 2:
+                acc[r] = v
+            elif kind == 4:
+                acc[r] += abs(v) * dt
+            elif kind == 5:
+                if cnt[r] == 0 or not (v <= acc[r]):
+                    acc[r] = v
+            elif kind == 6:
+                if cnt[r] == 0 or not (v >= acc[r]):
+                    acc[r] = v
+        cnt[r] += 1
+
+
+@njit(cache=True, error_model='numpy')
+def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, bounds,
+             X, S, ix, isg, store, rk, ra, rb, rt0, rt1, acc, cnt, stats, max_steps,
+             call_steps):
     nx = x.size
     ns = B.size
     K = np.empty((ns, nx))
     xs = np.empty(nx)
     xn = np.empty(nx)
+    xk = np.empty(nx)
+    dxs = np.empty(nx)
     sig = np.empty(NSIG)
-    t = tg[k0]
-    h = h_in
     nsteps = 0
     nfev = 0
     nrej = 0
@@ -49,13 +111,18 @@ def _segment(x, tg, k0, k1, p, A, B, C, E, D, adaptive, h_in, rtol, atol, bounds
     status = 0
     t_fail = 0.0
     i_fail = -1
-    k = k0
-    while k < k1 and status == 0:
-        t_start = t
-        t_end = tg[k + 1]
-        if not adaptive:
+    done0 = stats[0]
+    # the error exponent follows the method: 1 / (order of the error estimator + 1)
+    expo = -1.0 / order
+    fac_max = 5.0
+    fac_min = 0.2
+    err_small = (fac_max / 0.9) ** (1.0 / expo)
+    if not adaptive:
+        while k < k1 and status == 0:
+            t_start = t
+            t_end = tg[k + 1]
             span = t_end - t_start
-            nsub = int(math.ceil(span / h_in - 1e-9))
+            nsub = int(math.ceil(span / h - 1e-9))
             if nsub < 1:
                 nsub = 1
             hh = span / nsub
@@ -63,16 +130,16 @@ def _segment(x, tg, k0, k1, p, A, B, C, E, D, adaptive, h_in, rtol, atol, bounds
                 _eval(t, x, p, K[0], sig)
                 for s in range(1, ns):
                     for i in range(nx):
-                        acc = x[i]
+                        acc_ = x[i]
                         for r in range(s):
-                            acc += hh * A[s, r] * K[r, i]
-                        xs[i] = acc
+                            acc_ += hh * A[s, r] * K[r, i]
+                        xs[i] = acc_
                     _eval(t + C[s] * hh, xs, p, K[s], sig)
                 for i in range(nx):
-                    acc = 0.0
+                    acc_ = 0.0
                     for s in range(ns):
-                        acc += B[s] * K[s, i]
-                    xn[i] = x[i] + hh * acc
+                        acc_ += B[s] * K[s, i]
+                    xn[i] = x[i] + hh * acc_
                 nfev += ns
                 nsteps += 1
                 t_new = t_end if j == nsub - 1 else t_start + (j + 1) * hh
@@ -85,95 +152,100 @@ def _segment(x, tg, k0, k1, p, A, B, C, E, D, adaptive, h_in, rtol, atol, bounds
                 for i in range(nx):
                     x[i] = xn[i]
                 t = t_new
-                if nsteps >= max_steps:
+                if done0 + nsteps >= max_steps:
                     status = 4
                     t_fail = t
                     break
-        else:
-            # adaptive: step freely up to the chunk's end and fill the save points in
-            # between from the method's dense output (Hairer, Norsett, Wanner II.6)
-            t_stop = tg[k1]
-            while k < k1 and status == 0:
-                hit = h >= t_stop - t
-                hh = t_stop - t if hit else h
-                if not have_k0:
-                    _eval(t, x, p, K[0], sig)
-                    nfev += 1
-                    have_k0 = True
-                for s in range(1, ns):
-                    for i in range(nx):
-                        acc = x[i]
-                        for r in range(s):
-                            acc += hh * A[s, r] * K[r, i]
-                        xs[i] = acc
-                    _eval(t + C[s] * hh, xs, p, K[s], sig)
-                nfev += ns - 1
-                err = 0.0
+            if status != 0:
+                break
+            k += 1
+            _save(k, t, tg[k - 1], x, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1,
+                  acc, cnt)
+            if nsteps >= call_steps and k < k1:
+                status = 5
+    else:
+        # adaptive: step freely up to the chunk's end and fill the save points in between
+        # from the method's dense output (Hairer, Norsett, Wanner II.6)
+        t_stop = tg[k1]
+        while k < k1 and status == 0:
+            hit = h >= t_stop - t
+            hh = t_stop - t if hit else h
+            if not have_k0:
+                _eval(t, x, p, K[0], sig)
+                nfev += 1
+                have_k0 = True
+            for s in range(1, ns):
                 for i in range(nx):
-                    acc = 0.0
-                    eacc = 0.0
-                    for s in range(ns):
-                        acc += B[s] * K[s, i]
-                        eacc += E[s] * K[s, i]
-                    xn[i] = x[i] + hh * acc
-                    ax = abs(x[i])
-                    axn = abs(xn[i])
-                    sc = atol + rtol * (ax if ax > axn else axn)
-                    err += (hh * eacc / sc) ** 2
-                err = math.sqrt(err / nx)
-                if err <= 1.0:
-                    bad = _first_bad(xn, bounds)
-                    if bad >= 0:
-                        status = 1 if not math.isfinite(xn[bad]) else 2
-                        t_fail = t + hh
-                        i_fail = bad
-                        break
-                    t_new = t_stop if hit else t + hh
-                    # K[ns-1] = f(t_new, xn) (FSAL): the interpolant below needs it
-                    while k < k1 and tg[k + 1] <= t_new:
-                        th = (tg[k + 1] - t) / hh
-                        th1 = 1.0 - th
-                        for i in range(nx):
-                            dy = xn[i] - x[i]
-                            bsp = hh * K[0, i] - dy
-                            r4 = dy - hh * K[ns - 1, i] - bsp
-                            r5 = 0.0
-                            for s in range(ns):
-                                r5 += D[s] * K[s, i]
-                            r5 *= hh
-                            X[k + 1, i] = x[i] + th * (dy + th1 * (bsp + th * (r4 + th1 * r5)))
-                        _eval(tg[k + 1], X[k + 1], p, xs, S[k + 1])
-                        k += 1
+                    acc_ = x[i]
+                    for r in range(s):
+                        acc_ += hh * A[s, r] * K[r, i]
+                    xs[i] = acc_
+                _eval(t + C[s] * hh, xs, p, K[s], sig)
+            nfev += ns - 1
+            err = 0.0
+            for i in range(nx):
+                acc_ = 0.0
+                eacc = 0.0
+                for s in range(ns):
+                    acc_ += B[s] * K[s, i]
+                    eacc += E[s] * K[s, i]
+                xn[i] = x[i] + hh * acc_
+                ax = abs(x[i])
+                axn = abs(xn[i])
+                sc = atol + rtol * (ax if ax > axn else axn)
+                err += (hh * eacc / sc) ** 2
+            err = math.sqrt(err / nx)
+            if err <= 1.0:
+                bad = _first_bad(xn, bounds)
+                if bad >= 0:
+                    status = 1 if not math.isfinite(xn[bad]) else 2
+                    t_fail = t + hh
+                    i_fail = bad
+                    break
+                t_new = t_stop if hit else t + hh
+                # K[ns-1] = f(t_new, xn) (FSAL): the interpolant below needs it
+                while k < k1 and tg[k + 1] <= t_new:
+                    th = (tg[k + 1] - t) / hh
+                    th1 = 1.0 - th
                     for i in range(nx):
-                        K[0, i] = K[ns - 1, i]
-                        x[i] = xn[i]
-                    t = t_new
-                    nsteps += 1
-                    fac = 5.0 if err < 1.6e-4 else 0.9 * err ** -0.2  # 0.9 err^-1/5 <= 5
-                    if hit:
-                        h = h * fac if fac < 1.0 else h
-                    else:
-                        h = hh * fac
-                    if nsteps >= max_steps:
-                        status = 4
-                        t_fail = t
+                        dy = xn[i] - x[i]
+                        bsp = hh * K[0, i] - dy
+                        r4 = dy - hh * K[ns - 1, i] - bsp
+                        r5 = 0.0
+                        for s in range(ns):
+                            r5 += D[s] * K[s, i]
+                        r5 *= hh
+                        xk[i] = x[i] + th * (dy + th1 * (bsp + th * (r4 + th1 * r5)))
+                    k += 1
+                    _save(k, tg[k], tg[k - 1], xk, p, sig, dxs, X, S, ix, isg, store, rk, ra,
+                          rb, rt0, rt1, acc, cnt)
+                for i in range(nx):
+                    K[0, i] = K[ns - 1, i]
+                    x[i] = xn[i]
+                t = t_new
+                nsteps += 1
+                fac = fac_max if err < err_small else 0.9 * err ** expo
+                if hit:
+                    h = h * fac if fac < 1.0 else h
                 else:
-                    nrej += 1
-                    # NaN error estimates shrink the step hard
-                    fac = 0.9 * err ** -0.2 if math.isfinite(err) else 0.2
-                    if fac < 0.2:
-                        fac = 0.2
                     h = hh * fac
-                    if h < 1e-14 * max(1.0, abs(t)):
-                        status = 3
-                        t_fail = t
-            break
-        if status != 0:
-            break
-        k += 1
-        for i in range(nx):
-            X[k, i] = x[i]
-        _eval(t, x, p, xs, S[k])
+                if done0 + nsteps >= max_steps:
+                    status = 4
+                    t_fail = t
+                elif nsteps + nrej >= call_steps and k < k1:
+                    status = 5
+            else:
+                nrej += 1
+                # NaN error estimates shrink the step hard
+                fac = 0.9 * err ** expo if math.isfinite(err) else fac_min
+                if fac < fac_min:
+                    fac = fac_min
+                h = hh * fac
+                if h < 1e-14 * max(1.0, abs(t)):
+                    status = 3
+                    t_fail = t
+                elif nsteps + nrej >= call_steps:
+                    status = 5
     stats[0] += nsteps
     stats[1] += nfev
     stats[2] += nrej

@@ -1,304 +1,750 @@
-"""The closed loop: plant | reference | observer | estimates, one compiled vector field.
+"""The closed loop: components wired by the names of the signals they read and write.
 
-References
-----------
-[K] Khalil, Lecture 4: state feedback (slides 9-16), output feedback (slide 21: replace
-    ``e`` by the high-gain observer's ``e_hat`` in ``psi^s`` and ``phi^s``).
+A :class:`ClosedLoop` takes components (see :mod:`adaptctl.sim.contract`), reads their
+declarations and fixes, once per structure:
 
-State layout (fixed once per structure)::
+- the state vector ``x``: the components' states, in the order the components are given;
+- the parameter vector ``p``: their parameter groups, in the same order; every entry has a
+  public name ``<component>.<local name>`` (:meth:`ClosedLoop.param_index`,
+  :meth:`ClosedLoop.params`), so a sweep changes values without rebuilding or recompiling;
+- the signal buffer ``sig``: one slot per buffered signal entry; views of states and of
+  other signals cost nothing;
+- the order of the kernel calls: a topological order of their data dependences (a call runs
+  after the calls writing what it reads); a cycle is an algebraic loop and is refused;
+- the glue ``_eval(t, x, p, dx, sig)``: generated source calling each kernel with its
+  arguments as constant slices, compiled by numba together with the one driver loop
+  (:mod:`adaptctl.sim.codegen`).
 
-    x = [ plant (nx) | reference (nr) | observer e_hat (n) | integrators z (m) | theta_hat (p) ]
-
-For ``m > 0`` the controller's integrators of the dynamic extension (slide 5; spec A.2)
-hold ``z = (u, ..., u^(m-1))``: the plant gets ``u = z_1`` and ``v = psi^s`` drives
-``z_m' = v``. For ``m = 0``, ``u = v = psi^s``. An optional bounded disturbance
-``d(t)`` enters the plant as ``x' = f(t, x, u) + b_d d(t)`` (slides 46-47).
-
-Parameters travel as one flat array ``p`` made of the components' blocks, so a new value
-of eps, gamma or a plant parameter reuses the compiled module.
-
-Output feedback is enforced by construction: in ``feedback="output"`` the generated glue
-passes the controller only ``e_hat``, ``Y_R`` and ``theta_hat``; the plant state reaches
-nothing but the plant's own kernels and, for recording only, the true-error signals
-``e.i``. ``feedback="state"`` is the explicit comparison mode of slides 9-20.
+Checks at build time, each an :class:`~adaptctl.errors.AdaptctlError` naming the component
+and the signal: duplicate names, a signal read that nobody writes, two writers of one
+signal, a kernel whose arity differs from its declared arguments, a component with states
+but no derivative, and, in output feedback, a controller, observer, law or approximator
+reading a privileged signal (one derived from an unmeasured plant state). Type errors in a
+kernel surface on the first compile and are traced back to the offending call.
 """
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from functools import cached_property
 
 import numpy as np
 
-from adaptctl.components._base import kernel_ref
-from adaptctl.components.adaptation import ProjectionLaw
-from adaptctl.components.controller import CertaintyEquivalenceController
-from adaptctl.components.disturbance import Disturbance
-from adaptctl.components.observer import HighGainObserver
-from adaptctl.components.plant import Plant
 from adaptctl.errors import ParameterError
 from adaptctl.sim import codegen
+from adaptctl.sim.contract import (
+    OUTPUT_FEEDBACK_KINDS,
+    Call,
+    Component,
+    Declaration,
+    check_name,
+    is_number,
+    labels_for,
+    parse_source,
+)
+from adaptctl.sim.kernels import kernel_ref
 
-Feedback = Literal["output", "state"]
+FEEDBACK_MODES = ("output", "state")
+
+
+@dataclass(frozen=True)
+class SignalSlot:
+    """Where a signal lives: ``buffer`` is ``"sig"`` or ``"x"``; ``[start, stop)``; scalar or not."""
+
+    name: str
+    owner: str
+    buffer: str
+    start: int
+    stop: int
+    scalar: bool
+    labels: tuple[str, ...]
+    privileged: bool = False
+
+    def expr(self, buf_names=("sig", "x")) -> str:
+        if self.scalar:
+            return f"{self.buffer}[{self.start}]"
+        return f"{self.buffer}[{self.start}:{self.stop}]"
+
+
+@dataclass
+class _Layout:
+    decls: dict
+    x_ranges: dict
+    p_ranges: dict
+    p_groups: dict
+    param_names: tuple
+    pvec: np.ndarray
+    x0: np.ndarray
+    state_names: tuple
+    bounds: np.ndarray
+    slots: dict
+    nsig: int
+    labels: dict          # label -> (buffer, index)
+    order: list           # [(component name, Call)]
+    reads: dict           # component -> set of signals read
 
 
 @dataclass(frozen=True)
 class ClosedLoop:
-    """An adaptive closed loop assembled from components.
+    """A closed loop of components wired by signal name.
 
     Parameters
     ----------
-    plant : Plant
-    reference : LinearReferenceModel or SinusoidReference
-    observer : HighGainObserver
-        Used in output feedback; in state feedback it still runs (so that its estimate
-        can be compared) but the controller does not see it.
-    controller : CertaintyEquivalenceController
-    adaptation : ProjectionLaw
+    components : sequence of Component
+        In the order their states and parameters are laid out.
     feedback : {"output", "state"}
-    disturbance : Disturbance, optional
-        Bounded disturbance added to the plant's vector field.
+        ``"output"``: no controller, observer, law or approximator may read a privileged
+        signal. ``"state"``: the explicit state-feedback comparison mode; reads listed in a
+        component's ``state_feedback`` map are swapped for their true counterparts.
+    context : mapping, optional
+        Passed to every component's ``declare`` (the Khalil assembly passes ``n``, ``m``).
+    record : sequence of str, optional
+        Signal labels recorded by default (all states are always recorded by default);
+        ``None``: every signal.
+
+    Examples
+    --------
+    >>> loop = ClosedLoop((plant, controller))              # doctest: +SKIP
+    >>> loop.param_index("plant.a")                          # doctest: +SKIP
+    >>> p = loop.params(**{"observer.eps": 1e-3})           # doctest: +SKIP
     """
 
-    plant: Plant
-    reference: object
-    observer: HighGainObserver
-    controller: CertaintyEquivalenceController
-    adaptation: ProjectionLaw
-    feedback: Feedback = "output"
-    disturbance: Disturbance | None = None
-    _blocks: dict = field(init=False, repr=False, compare=False)
+    components: tuple
+    feedback: str = "output"
+    context: Mapping = field(default_factory=dict)
+    record: tuple[str, ...] | None = None
 
     def __post_init__(self):
-        model = self.controller.model
-        n, q = model.n, model.p
-        if self.feedback not in ("output", "state"):
+        comps = tuple(self.components)
+        object.__setattr__(self, "components", comps)
+        object.__setattr__(self, "context", dict(self.context))
+        if self.record is not None:
+            object.__setattr__(self, "record", tuple(self.record))
+        if self.feedback not in FEEDBACK_MODES:
             raise ParameterError(f"feedback must be 'output' or 'state', got {self.feedback!r}")
-        if self.observer.n != n:
-            raise ParameterError(f"observer has order {self.observer.n}, the model needs {n}")
-        if self.adaptation.p != q:
-            raise ParameterError(f"adaptive law has {self.adaptation.p} parameters, the model "
-                                 f"has {q}")
-        if tuple(self.adaptation.names) != tuple(model.theta_names):
-            raise ParameterError(f"adaptive-law names {self.adaptation.names} differ from the "
-                                 f"model's {model.theta_names}")
-        if self.reference.max_derivative < n:
-            raise ParameterError(f"the reference provides derivatives up to "
-                                 f"{self.reference.max_derivative}, the controller needs y_r^({n})",
-                                 hint="use a reference model of order >= n")
-        if self.feedback == "state" and self.plant.output_derivatives is None:
-            raise ParameterError("state feedback needs a plant with output_derivatives",
-                                 hint="use --feedback output, or give the plant that kernel")
-        if self.disturbance is not None and len(self.disturbance.direction) != len(self.plant.states):
-            raise ParameterError(f"disturbance direction has {len(self.disturbance.direction)} "
-                                 f"entries, the plant has {len(self.plant.states)} states")
-        model.check_gain(self.adaptation.omega_delta)
-        object.__setattr__(self, "_blocks", self._layout())
+        if not comps:
+            raise ParameterError("a closed loop needs at least one component")
+        seen = set()
+        for c in comps:
+            if not isinstance(c, Component):
+                raise ParameterError(f"{c!r} is not a Component",
+                                     hint="subclass adaptctl.sim.contract.Component")
+            check_name(getattr(c, "name", None), f"component {type(c).__name__}")
+            if c.name in seen:
+                raise ParameterError(f"two components are named {c.name!r}",
+                                     hint="give each component a unique name=")
+            seen.add(c.name)
+        object.__setattr__(self, "_cache_layout", self._build_layout())
 
-    # -- layout -------------------------------------------------------------------------
-    def _layout(self) -> dict:
-        nxp = len(self.plant.states)
-        nr = len(self.reference.states)
-        n = self.controller.model.n
-        m = self.controller.model.m
-        q = self.controller.model.p
-        xs = {}
-        off = 0
-        for key, size in (("plant", nxp), ("ref", nr), ("obs", n), ("ext", m), ("theta", q)):
-            xs[key] = (off, off + size)
-            off += size
-        cmd = self.reference.command
-        pblocks = [("plant", self.plant.param_vector()),
-                   ("cmd", cmd.param_vector() if cmd is not None else np.zeros(1)),
-                   ("ref", self.reference.param_vector()),
-                   ("obs", self.observer.param_vector()),
-                   ("model", self.controller.model.param_vector()),
-                   ("ctrl", self.controller.param_vector()),
-                   ("adapt", self.adaptation.param_vector())]
-        if self.disturbance is not None:
-            pblocks += [("dist", self.disturbance.param_vector()),
-                        ("dist_dir", np.asarray(self.disturbance.direction, dtype=float))]
-        ps = {}
-        poff = 0
-        for key, v in pblocks:
-            ps[key] = (poff, poff + v.size)
-            poff += v.size
-        names = ["u", "v", "y", "yr", "r", "d", "f0", "psi", "psi_s"]
-        th = self.controller.model.theta_names
-        names += [f"phi.{t}" for t in th] + [f"phi_s.{t}" for t in th]
-        names += [f"yr.d{i}" for i in range(n + 1)]
-        names += [f"X.d{i}" for i in range(n)]
-        names += [f"f.{t}" for t in th]
-        names += [f"Y.d{i}" for i in range(n)] + [f"e.{i + 1}" for i in range(n)]
-        sig = {nm: i for i, nm in enumerate(names)}
-        return {"x": xs, "nx": off, "p": ps, "np": poff,
-                "pvec": np.concatenate([v for _, v in pblocks]), "sig": sig}
+    # -- pickling: the components (kernels by reference) and the settings; layout rebuilt --
+    def __getstate__(self):
+        return {"components": self.components, "feedback": self.feedback,
+                "context": dict(self.context), "record": self.record}
 
+    def __setstate__(self, state):
+        for k, v in state.items():
+            object.__setattr__(self, k, v)
+        self.__post_init__()
+
+    # -- layout -----------------------------------------------------------------------
+    def _build_layout(self) -> _Layout:
+        decls: dict[str, Declaration] = {}
+        kinds = {}
+        for c in self.components:
+            d = c.declare(dict(self.context))
+            if not isinstance(d, Declaration):
+                raise ParameterError(f"component {c.name!r}: declare() returned "
+                                     f"{type(d).__name__}, not a Declaration")
+            decls[c.name] = d
+            kinds[c.name] = c.kind
+        # states and parameters
+        x_ranges, p_ranges, p_groups = {}, {}, {}
+        state_names, x0, bounds, pnames, pvals = [], [], [], [], []
+        for name, d in decls.items():
+            a = len(state_names)
+            state_names += d.states
+            x0 += d.x0
+            b = d.bounds if d.bounds is not None else (np.inf,) * len(d.states)
+            if len(b) != len(d.states):
+                raise ParameterError(f"component {name!r}: {len(b)} bounds for "
+                                     f"{len(d.states)} states")
+            bounds += list(b)
+            x_ranges[name] = (a, len(state_names))
+            pa = len(pnames)
+            groups = {}
+            for g in d.params:
+                ga = len(pnames)
+                pnames += [f"{name}.{n}" for n in g.names]
+                pvals += g.values
+                if g.name in groups:
+                    raise ParameterError(f"component {name!r}: two parameter groups named "
+                                         f"{g.name!r}")
+                groups[g.name] = (ga, len(pnames))
+            p_ranges[name] = (pa, len(pnames))
+            p_groups[name] = groups
+        _unique(state_names, "state")
+        _unique(pnames, "parameter")
+        # signals
+        slots: dict[str, SignalSlot] = {}
+        nsig = 0
+        for name, d in decls.items():
+            own = {}
+            for s in d.signals:
+                if s.name in slots:
+                    raise ParameterError(f"signal {s.name!r} is written by both "
+                                         f"{slots[s.name].owner!r} and {name!r}")
+                if s.measured and kinds[name] != "plant":
+                    raise ParameterError(f"component {name!r}: only a plant declares measured "
+                                         f"signals ({s.name})")
+                if s.source is None:
+                    slot = SignalSlot(s.name, name, "sig", nsig, nsig + s.width,
+                                      s.shape is None, labels_for(s))
+                    nsig += s.width
+                else:
+                    base, i, j, one = parse_source(s.source)
+                    if base == "x":
+                        lo, hi = x_ranges[name]
+                        buf, start, stop = "x", lo, hi
+                        lab_src = state_names[lo:hi]
+                    elif base in own and own[base].buffer == "sig":
+                        buf, start, stop = "sig", own[base].start, own[base].stop
+                        lab_src = ()
+                    else:
+                        raise ParameterError(f"component {name!r}: signal {s.name} views "
+                                             f"{s.source!r}, which is neither its state 'x' "
+                                             "nor one of its buffered signals declared before")
+                    if i is not None:
+                        if j > stop - start:
+                            raise ParameterError(f"component {name!r}: signal {s.name} views "
+                                                 f"{s.source!r}, past the end ({stop - start} "
+                                                 "entries)")
+                        lab_src = lab_src[i:j] if lab_src else ()
+                        start, stop = start + i, start + j
+                    scalar = s.shape is None
+                    if scalar and stop - start != 1:
+                        raise ParameterError(f"component {name!r}: scalar signal {s.name} "
+                                             f"views {stop - start} entries",
+                                             hint="index one entry, e.g. 'x[0]'")
+                    if not scalar and stop - start != s.width:
+                        raise ParameterError(f"component {name!r}: signal {s.name} has shape "
+                                             f"{s.shape} but views {stop - start} entries")
+                    slot = SignalSlot(s.name, name, buf, start, stop, scalar,
+                                      labels_for(s, lab_src if buf == "x" else ()))
+                slots[s.name] = own[s.name] = slot
+        # calls: arguments, reads, arity
+        reads = {n: set() for n in decls}
+        call_list = []
+        for name, d in decls.items():
+            dx_calls = 0
+            for call in d.calls:
+                if not isinstance(call, Call):
+                    raise ParameterError(f"component {name!r}: {call!r} is not a Call")
+                kernel_ref(call.kernel, f"component {name!r} kernel")
+                for a in call.args:
+                    r = self._read_of(name, a, d)
+                    if r is not None:
+                        reads[name].add(r)
+                if "dx" in call.args:
+                    dx_calls += 1
+                npar = _arity(call.kernel)
+                if npar is not None and npar != len(call.args):
+                    raise ParameterError(
+                        f"component {name!r}: kernel {_kname(call.kernel)} takes {npar} "
+                        f"arguments but the call declares {len(call.args)}: "
+                        f"({', '.join(call.args)})")
+                if call.guard is not None and call.guard not in d.param_names:
+                    raise ParameterError(f"component {name!r}: guard {call.guard!r} is not one "
+                                         "of its parameters")
+                if call.returns is not None:
+                    sl = slots.get(call.returns)
+                    if sl is None or sl.owner != name or not sl.scalar or sl.buffer != "sig":
+                        raise ParameterError(f"component {name!r}: returns={call.returns!r} "
+                                             "must name one of its own buffered scalar "
+                                             "signals")
+                call_list.append((name, call))
+            nxc = x_ranges[name][1] - x_ranges[name][0]
+            if nxc and dx_calls != 1:
+                raise ParameterError(f"component {name!r} has {nxc} states and {dx_calls} "
+                                     "calls writing its derivative 'dx'; it needs exactly one")
+        for name, rs in reads.items():
+            for r in sorted(rs):
+                if r not in slots:
+                    raise ParameterError(
+                        f"component {name!r} reads signal {r!r}, which no component writes",
+                        hint="signals written: " + ", ".join(sorted(slots)))
+        order = self._order(call_list, slots, decls)
+        privileged = self._privileged(order, slots, decls, kinds)
+        slots = {k: (SignalSlot(**{**v.__dict__, "privileged": True}) if k in privileged else v)
+                 for k, v in slots.items()}
+        if self.feedback == "output":
+            for name, rs in reads.items():
+                if kinds[name] in OUTPUT_FEEDBACK_KINDS:
+                    bad = sorted(r for r in rs if r in privileged)
+                    if bad:
+                        raise ParameterError(
+                            f"output feedback: {kinds[name]} {name!r} reads {', '.join(bad)}, "
+                            "derived from the plant's unmeasured state",
+                            hint="read what is measured (e.g. y), or use feedback='state' "
+                            "for the explicit comparison mode")
+        labels = {}
+        for i, sname in enumerate(state_names):
+            labels[sname] = ("x", i)
+        for s in slots.values():
+            for i, lab in enumerate(s.labels):
+                where = (s.buffer, s.start + i)
+                if lab in labels and labels[lab] != where:
+                    raise ParameterError(f"label {lab!r} of signal {s.name} ({s.owner}) names "
+                                         "another value already")
+                labels[lab] = where
+        return _Layout(decls=decls, x_ranges=x_ranges, p_ranges=p_ranges, p_groups=p_groups,
+                       param_names=tuple(pnames), pvec=np.array(pvals, dtype=float),
+                       x0=np.array(x0, dtype=float), state_names=tuple(state_names),
+                       bounds=np.array(bounds, dtype=float), slots=slots, nsig=nsig,
+                       labels=labels, order=order, reads=reads)
+
+    def _read_of(self, comp: str, arg: str, d: Declaration) -> str | None:
+        """The signal an argument reads (after the state-feedback swap), or ``None``."""
+        if (arg in ("t", "x", "dx", "p", "empty") or arg.startswith(("p.", "out:", "dx:"))
+                or is_number(arg)):
+            return None
+        if self.feedback == "state":
+            return d.state_feedback.get(arg, arg)
+        return arg
+
+    def _order(self, call_list, slots, decls):
+        writer = {}
+        for idx, (name, call) in enumerate(call_list):
+            for a in call.args:
+                if a.startswith("out:"):
+                    s = a[4:]
+                    sl = slots.get(s)
+                    if sl is None or sl.owner != name or sl.buffer != "sig" or sl.scalar:
+                        raise ParameterError(f"component {name!r}: argument {a!r} must name "
+                                             "one of its own buffered vector signals")
+                    writer.setdefault(s, idx)
+            if call.returns:
+                writer.setdefault(call.returns, idx)
+        # a view of a buffered signal is written by the call that writes its base
+        base_writer = {}
+        for s, sl in slots.items():
+            if sl.buffer == "sig":
+                for s2, sl2 in slots.items():
+                    if (sl2.owner == sl.owner and sl2.buffer == "sig" and s2 in writer
+                            and sl2.start <= sl.start and sl.stop <= sl2.stop):
+                        base_writer[s] = writer[s2]
+        dx_call = {name: idx for idx, (name, call) in enumerate(call_list) if "dx" in call.args}
+        deps = {i: set() for i in range(len(call_list))}
+        for idx, (name, call) in enumerate(call_list):
+            d = decls[name]
+            for a in call.args:
+                if a.startswith("dx:"):
+                    target = a[3:]
+                    if target not in decls:
+                        raise ParameterError(f"component {name!r} adds into the derivative of "
+                                             f"{target!r}, which is not in the loop")
+                    if target in dx_call:
+                        deps[idx].add(dx_call[target])
+                    continue
+                r = self._read_of(name, a, d)
+                if r is None:
+                    continue
+                w = writer.get(r, base_writer.get(r))
+                if w is not None and w != idx:
+                    deps[idx].add(w)
+        done, order, state = set(), [], {}
+
+        def visit(i, path):
+            if i in done:
+                return
+            if state.get(i) == "open":
+                cyc = [f"{call_list[j][0]}:{_kname(call_list[j][1].kernel)}" for j in path]
+                raise ParameterError("algebraic loop: the calls " + " -> ".join(cyc)
+                                     + " depend on each other",
+                                     hint="break the loop with a state (a filter or an "
+                                     "integrator) in one of the components")
+            state[i] = "open"
+            for j in sorted(deps[i]):
+                visit(j, path + [j])
+            state[i] = "closed"
+            done.add(i)
+            order.append(call_list[i])
+
+        for i in range(len(call_list)):
+            visit(i, [i])
+        return order
+
+    def _privileged(self, order, slots, decls, kinds) -> set[str]:
+        def with_views(names):
+            # a view of a privileged buffered signal is privileged too
+            out = set(names)
+            for s, sl in slots.items():
+                if sl.buffer != "sig":
+                    continue
+                for s2 in names:
+                    sl2 = slots[s2]
+                    if (sl2.buffer == "sig" and sl.owner == sl2.owner
+                            and sl2.start <= sl.start and sl.stop <= sl2.stop):
+                        out.add(s)
+            return out
+
+        priv = with_views({s for s, sl in slots.items()
+                           if kinds[sl.owner] == "plant"
+                           and not any(sig.measured for sig in decls[sl.owner].signals
+                                       if sig.name == s)})
+        for name, call in order:  # topological order: inputs are settled before outputs
+            d = decls[name]
+            r = {self._read_of(name, a, d) for a in call.args} - {None}
+            if r & priv:
+                new = {a[4:] for a in call.args if a.startswith("out:")}
+                if call.returns:
+                    new.add(call.returns)
+                priv |= with_views(new)
+        return priv
+
+    # -- names ------------------------------------------------------------------------
     @property
-    def state_names(self) -> tuple[str, ...]:
-        return (tuple(f"plant.{s}" for s in self.plant.states)
-                + tuple(f"reference.{s}" for s in self.reference.states)
-                + self.observer.states + self.controller.states + self.adaptation.states)
-
-    @property
-    def signal_names(self) -> tuple[str, ...]:
-        return tuple(self._blocks["sig"])
+    def _L(self) -> _Layout:
+        return self._cache_layout
 
     @property
     def nx(self) -> int:
-        return self._blocks["nx"]
+        return len(self._L.state_names)
 
-    def state_slice(self, block: str) -> slice:
-        a, b = self._blocks["x"][block]
-        return slice(a, b)
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return self._L.state_names
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return self._L.param_names
+
+    @property
+    def signal_names(self) -> tuple[str, ...]:
+        """Every signal label (views of states are listed under :attr:`state_names`)."""
+        return tuple(lab for lab, (buf, _) in self._L.labels.items() if buf == "sig")
+
+    @property
+    def nsig(self) -> int:
+        return self._L.nsig
+
+    def component(self, name: str) -> Component:
+        for c in self.components:
+            if c.name == name:
+                return c
+        raise ParameterError(f"no component named {name!r}",
+                             hint="components: " + ", ".join(c.name for c in self.components))
+
+    def declaration(self, name: str) -> Declaration:
+        self.component(name)
+        return self._L.decls[name]
+
+    def param_index(self, name: str) -> int:
+        """Flat index of the parameter ``name`` (e.g. ``"observer.eps"``)."""
+        try:
+            return self._L.param_names.index(name)
+        except ValueError:
+            raise ParameterError(f"the loop has no parameter {name!r}",
+                                 hint=_closest(name, self._L.param_names)) from None
+
+    def param_slice(self, name: str) -> slice:
+        """Slice of a component's parameters (``"observer"``), a group (``"controller.model"``) or one name."""
+        if name in self._L.p_ranges:
+            a, b = self._L.p_ranges[name]
+            return slice(a, b)
+        comp, _, group = name.partition(".")
+        if comp in self._L.p_groups and group in self._L.p_groups[comp]:
+            a, b = self._L.p_groups[comp][group]
+            return slice(a, b)
+        i = self.param_index(name)
+        return slice(i, i + 1)
 
     def param_vector(self) -> np.ndarray:
-        """The flat parameter array ``p`` (a fresh copy)."""
-        return self._blocks["pvec"].copy()
+        """The flat parameter array ``p`` of the defaults (a fresh copy)."""
+        return self._L.pvec.copy()
 
-    def initial_state(self) -> np.ndarray:
-        return np.concatenate([self.plant.x0, self.reference.x0, self.observer.x0,
-                               self.controller.z0, self.adaptation.x0]).astype(float)
+    def params(self, base: np.ndarray | None = None, **values: float) -> np.ndarray:
+        """A new parameter array: ``base`` (default: the defaults) with named entries replaced.
 
-    # -- code generation ----------------------------------------------------------------
-    def _imports(self) -> dict[str, tuple[str, str]]:
-        imp = {
-            "plant_rhs": kernel_ref(self.plant.rhs),
-            "plant_out": kernel_ref(self.plant.output),
-            "ref_rhs": kernel_ref(self.reference.rhs),
-            "ref_sig": kernel_ref(self.reference.signals),
-            "obs_rhs": kernel_ref(self.observer.rhs),
-            "mdl_f0": kernel_ref(self.controller.model.f0),
-            "mdl_f": kernel_ref(self.controller.model.f),
-            "ctl": kernel_ref(self.controller.control),
-            "adp": kernel_ref(self.adaptation.rhs),
-        }
-        if self.plant.output_derivatives is not None:
-            imp["plant_der"] = kernel_ref(self.plant.output_derivatives)
-        if self.reference.command is not None:
-            imp["cmd_val"] = kernel_ref(self.reference.command.value)
-        if self.disturbance is not None:
-            imp["dist_val"] = kernel_ref(self.disturbance.signal.value)
-        return imp
+        Examples
+        --------
+        >>> p = loop.params(**{"observer.eps": 1e-3, "plant.a": 0.5})   # doctest: +SKIP
+        """
+        p = self.param_vector() if base is None else self.check_params(base).copy()
+        for k, v in values.items():
+            try:
+                fv = float(v)
+            except (TypeError, ValueError):
+                raise ParameterError(f"parameter {k}: {v!r} is not a number") from None
+            if not np.isfinite(fv):
+                raise ParameterError(f"parameter {k} must be finite, got {v!r}")
+            p[self.param_index(k)] = fv
+        return p
 
-    def _glue(self) -> str:
-        B = self._blocks
-        x, p, s = B["x"], B["p"], B["sig"]
-        n = self.controller.model.n
-        m = self.controller.model.m
-        q = self.controller.model.p
+    def check_params(self, params) -> np.ndarray:
+        p = np.asarray(params, dtype=float)
+        if p.shape != (len(self._L.param_names),):
+            raise ParameterError(f"params must have shape ({len(self._L.param_names)},), got "
+                                 f"{p.shape}", hint="build it with loop.params(...)")
+        return np.ascontiguousarray(p)
 
-        def sl(rng):
-            return f"{rng[0]}:{rng[1]}"
+    def check_state(self, x) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.nx,):
+            raise ParameterError(f"state must have shape ({self.nx},), got {x.shape}",
+                                 hint="build it with loop.initial_state(...)")
+        return np.array(x, dtype=float)
 
-        def ss(prefix, count):
-            a = s[f"{prefix}0"] if f"{prefix}0" in s else s[f"{prefix}1"]
-            return f"{a}:{a + count}"
+    def state_index(self, name: str) -> int:
+        try:
+            return self._L.state_names.index(name)
+        except ValueError:
+            raise ParameterError(f"the loop has no state {name!r}",
+                                 hint=_closest(name, self._L.state_names)) from None
 
-        has_der = self.plant.output_derivatives is not None
-        L = [f"NSIG = {len(s)}", "", "",
+    def state_slice(self, name: str) -> slice:
+        """Slice of a component's states (``"observer"``) or of one state label."""
+        if name in self._L.x_ranges:
+            a, b = self._L.x_ranges[name]
+            return slice(a, b)
+        i = self.state_index(name)
+        return slice(i, i + 1)
+
+    def signal_slot(self, name: str) -> SignalSlot:
+        """Where the signal ``name`` (wiring name, e.g. ``"e_hat"``) lives."""
+        try:
+            return self._L.slots[name]
+        except KeyError:
+            raise ParameterError(f"the loop has no signal {name!r}",
+                                 hint="signals: " + ", ".join(sorted(self._L.slots))) from None
+
+    def column(self, label: str) -> int:
+        """Index of a state or signal label in the combined vector ``[x | sig]``."""
+        try:
+            buf, i = self._L.labels[label]
+        except KeyError:
+            raise ParameterError(f"the loop has no state or signal {label!r}",
+                                 hint=_closest(label, tuple(self._L.labels))) from None
+        return i if buf == "x" else self.nx + i
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return tuple(self._L.labels)
+
+    def initial_state(self, **values: float) -> np.ndarray:
+        """The initial state ``x(0)``, with named entries replaced (``**{"plant.y": 1.0}``)."""
+        x = self._L.x0.copy()
+        for k, v in values.items():
+            x[self.state_index(k)] = float(v)
+        return x
+
+    @property
+    def bounds(self) -> np.ndarray:
+        return self._L.bounds.copy()
+
+    @property
+    def default_record(self) -> tuple[str, ...]:
+        """Labels recorded by default: every state, then ``record`` (or every signal)."""
+        sigs = self.signal_names if self.record is None else self.record
+        return self.state_names + tuple(s for s in sigs if s not in self.state_names)
+
+    def fastest_rate(self, params=None) -> float:
+        """Max over components of :meth:`Component.fastest_rate` for ``params``."""
+        p = self.param_vector() if params is None else self.check_params(params)
+        rate = 0.0
+        for c in self.components:
+            a, b = self._L.p_ranges[c.name]
+            rate = max(rate, float(c.fastest_rate(p[a:b])))
+        return rate
+
+    # -- code generation --------------------------------------------------------------
+    def _arg_expr(self, comp: str, arg: str) -> str:
+        L = self._L
+        if arg == "t":
+            return arg
+        if arg == "empty":
+            return "x[0:0]"
+        if is_number(arg):
+            return repr(float(arg))
+        if arg == "x":
+            a, b = L.x_ranges[comp]
+            return f"x[{a}:{b}]"
+        if arg == "dx":
+            a, b = L.x_ranges[comp]
+            return f"dx[{a}:{b}]"
+        if arg.startswith("dx:"):
+            a, b = L.x_ranges[arg[3:]]
+            return f"dx[{a}:{b}]"
+        if arg == "p":
+            a, b = L.p_ranges[comp]
+            return f"p[{a}:{b}]"
+        if arg.startswith("p."):
+            g = arg[2:]
+            if g not in L.p_groups[comp]:
+                raise ParameterError(f"component {comp!r}: argument {arg!r} names no parameter "
+                                     "group", hint="groups: " + ", ".join(L.p_groups[comp]))
+            a, b = L.p_groups[comp][g]
+            return f"p[{a}:{b}]"
+        if arg.startswith("out:"):
+            return L.slots[arg[4:]].expr()
+        r = self._read_of(comp, arg, L.decls[comp])
+        return L.slots[r].expr()
+
+    def _call_stmt(self, comp: str, call: Call, alias: str) -> list[str]:
+        args = ", ".join(self._arg_expr(comp, a) for a in call.args)
+        inv = f"{alias}({args})"
+        stmt = f"{self._L.slots[call.returns].expr()} = {inv}" if call.returns else inv
+        if call.guard is None:
+            return [f"    {stmt}  # {comp}"]
+        gi = self.param_index(f"{comp}.{call.guard}")
+        zero = []
+        if call.returns:
+            zero.append(f"        {self._L.slots[call.returns].expr()} = 0.0")
+        for a in call.args:
+            if a.startswith("out:"):
+                sl = self._L.slots[a[4:]]
+                zero.append(f"        for _i in range({sl.start}, {sl.stop}):")
+                zero.append("            sig[_i] = 0.0")
+        lines = [f"    if p[{gi}] != 0.0:  # {comp}: skipped while {call.guard} = 0",
+                 f"        {stmt}"]
+        if zero:
+            lines += ["    else:"] + zero
+        return lines
+
+    def _aliases(self) -> dict[str, tuple[str, str]]:
+        aliases, seen = {}, {}
+        for comp, call in self._L.order:
+            ref = kernel_ref(call.kernel)
+            if ref not in seen:
+                seen[ref] = f"k{len(seen)}_{ref[1].lstrip('_')}"
+                aliases[seen[ref]] = ref
+        return aliases
+
+    @cached_property
+    def _cache_source(self) -> tuple[str, str]:
+        aliases = self._aliases()
+        by_ref = {v: k for k, v in aliases.items()}
+        L = [f"NSIG = {max(self._L.nsig, 1)}", "", "",
              "# _nrt=False: the glue only takes views of x, p, dx and sig; without the runtime's",
              "# reference counting those views are free (with it, ~4 ns each, ~20 per call).",
              "@njit(cache=True, _nrt=False, error_model='numpy')",
-             "def _eval(t, x, p, dx, sig):",
-             f"    xp = x[{sl(x['plant'])}]",
-             f"    xr = x[{sl(x['ref'])}]",
-             f"    xo = x[{sl(x['obs'])}]",
-             f"    th = x[{sl(x['theta'])}]",
-             f"    zc = x[{sl(x['ext'])}]",
-             f"    pp = p[{sl(p['plant'])}]",
-             f"    pr = p[{sl(p['ref'])}]",
-             f"    po = p[{sl(p['obs'])}]",
-             f"    pm = p[{sl(p['model'])}]",
-             f"    pk = p[{sl(p['ctrl'])}]",
-             f"    pa = p[{sl(p['adapt'])}]",
-             "    yv = plant_out(t, xp, pp)"]
-        if self.reference.command is not None:
-            L.append(f"    r = cmd_val(t, p[{sl(p['cmd'])}])")
-        else:
-            L.append("    r = 0.0")
-        L += [f"    YR = sig[{ss('yr.d', n + 1)}]",
-              "    ref_sig(t, xr, r, pr, YR)",
-              "    e1 = yv - YR[0]",
-              f"    Y = sig[{ss('Y.d', n)}]",
-              f"    Et = sig[{ss('e.', n)}]"]
-        if has_der:
-            L += ["    plant_der(t, xp, zc, pp, Y)",
-                  f"    for i in range({n}):",
-                  "        Et[i] = Y[i] - YR[i]"]
-        else:
-            L += [f"    for i in range({n}):",
-                  "        Y[i] = np.nan",
-                  "        Et[i] = np.nan"]
-        if self.feedback == "output":
-            L.append("    E = xo  # output feedback: the controller sees e_hat only")
-        else:
-            L.append("    E = Et  # explicit state-feedback comparison mode")
-        L += [f"    X = sig[{ss('X.d', n)}]",
-              f"    for i in range({n}):",
-              "        X[i] = E[i] + YR[i]",
-              f"    fv = sig[{s['f.' + self.controller.model.theta_names[0]]}:"
-              f"{s['f.' + self.controller.model.theta_names[0]] + q}]",
-              "    f0v = mdl_f0(X, zc, pm)",
-              "    mdl_f(X, zc, pm, fv)",
-              f"    co = sig[{s['psi']}:{s['psi'] + 2 + 2 * q}]",
-              "    ctl(E, YR, th, f0v, fv, pk, co)",
-              "    v = co[1]",
-              "    u = zc[0]  # dynamic extension: the plant input is the first integrator"
-              if m > 0 else "    u = v",
-              f"    adp(th, co[{2 + q}:{2 + 2 * q}], pa, dx[{sl(x['theta'])}])",
-              f"    plant_rhs(t, xp, u, pp, dx[{sl(x['plant'])}])"]
-        if m > 0:
-            a = x["ext"][0]
-            if m > 1:
-                L += [f"    for i in range({m - 1}):",
-                      f"        dx[{a} + i] = zc[i + 1]"]
-            L += [f"    dx[{a + m - 1}] = v"]
-        if self.disturbance is not None:
-            a0, a1 = p["dist"]
-            L += ["    dv = 0.0",
-                  f"    if p[{a0}] != 0.0:  # gain 0: no disturbance, and no cost",
-                  f"        dv = p[{a0}] * dist_val(t, p[{a0 + 1}:{a1}])",
-                  f"        dd = p[{sl(p['dist_dir'])}]",
-                  f"        for i in range({len(self.plant.states)}):",
-                  f"            dx[{x['plant'][0]} + i] += dd[i] * dv",
-                  f"    sig[{s['d']}] = dv"]
-        else:
-            L += [f"    sig[{s['d']}] = 0.0"]
-        L += [f"    ref_rhs(t, xr, r, pr, dx[{sl(x['ref'])}])",
-              f"    obs_rhs(xo, e1, po, dx[{sl(x['obs'])}])",
-              f"    sig[{s['u']}] = u",
-              f"    sig[{s['v']}] = v",
-              f"    sig[{s['y']}] = yv",
-              f"    sig[{s['yr']}] = YR[0]",
-              f"    sig[{s['r']}] = r",
-              f"    sig[{s['f0']}] = f0v"]
-        return "\n".join(L)
-
-    def compile(self):
-        """The generated, compiled module for this structure (cached on disk and in-process)."""
-        key, src = codegen.build_source(self._imports(), self._glue())
-        return codegen.load(key, src)
+             "def _eval(t, x, p, dx, sig):"]
+        for comp, call in self._L.order:
+            L += self._call_stmt(comp, call, by_ref[kernel_ref(call.kernel)])
+        if not self._L.order:
+            L.append("    pass")
+        return codegen.build_source(aliases, "\n".join(L))
 
     @property
     def source(self) -> str:
-        return codegen.build_source(self._imports(), self._glue())[1]
+        """The generated module's source (glue + driver)."""
+        return self._cache_source[1]
 
-    # -- checked public path ------------------------------------------------------------
+    @property
+    def key(self) -> str:
+        """Content key of the generated module (same structure, same key, in any process)."""
+        return self._cache_source[0]
+
+    def compile(self):
+        """The generated, compiled module for this structure (cached on disk and in-process).
+
+        The first call compiles the glue (or loads it from the disk cache); a kernel that
+        does not accept its declared arguments is reported with its component's name.
+        """
+        mod = self.__dict__.get("_cache_module")
+        if mod is not None:
+            return mod
+        key, src = self._cache_source
+        mod = codegen.load(key, src)
+        sig = np.zeros(max(self._L.nsig, 1))
+        try:
+            mod._eval_at(0.0, self._L.x0.copy(), self._L.pvec.copy(), sig)
+        except Exception as exc:  # numba's TypingError and friends: trace them to a call
+            from numba.core.errors import NumbaError
+
+            if not isinstance(exc, NumbaError):
+                raise
+            raise self._diagnose(exc) from None
+        object.__setattr__(self, "_cache_module", mod)
+        return mod
+
+    def _diagnose(self, exc) -> ParameterError:
+        """Compile each call alone to find the one whose kernel rejects its arguments."""
+        from numba import njit
+
+        nx, nsig = self.nx, max(self._L.nsig, 1)
+        for comp, call in self._L.order:
+            ref = kernel_ref(call.kernel)
+            body = "\n".join(["@njit(cache=False, error_model='numpy')",
+                              "def _probe(t, x, p, dx, sig):"]
+                             + self._call_stmt(comp, call, "kk"))
+            probe = codegen.load_kernels(body, prefix="adaptctl_probe", imports={"kk": ref})
+            try:
+                probe._probe(0.0, np.zeros(nx), self._L.pvec.copy(), np.zeros(nx),
+                             np.zeros(nsig))
+            except Exception as e2:
+                msg = str(e2).strip().splitlines()
+                first = next((ln for ln in msg if ln.strip()), "")
+                return ParameterError(
+                    f"component {comp!r}: kernel {ref[0]}.{ref[1]} does not accept its declared "
+                    f"arguments ({', '.join(call.args)}): {first}",
+                    hint="check the kernel's signature against item 6 of "
+                    "adaptctl.sim.contract (scalars are floats, vectors 1-D float arrays)")
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        return ParameterError(f"the generated closed loop does not compile: {first}")
+
+    # -- checked public path ----------------------------------------------------------
     def dynamics(self, t: float, x, params=None) -> tuple[np.ndarray, dict[str, float]]:
-        """Checked closed-loop vector field and the signals at ``(t, x)``.
+        """Checked closed-loop vector field and every signal at ``(t, x)``.
 
         Returns
         -------
         dx : ndarray, shape (nx,)
-        signals : dict name -> float
+        signals : dict label -> float
         """
-        x = np.asarray(x, dtype=float)
-        if x.shape != (self.nx,):
-            raise ParameterError(f"state must have shape ({self.nx},), got {x.shape}")
-        p = self.param_vector() if params is None else np.asarray(params, dtype=float)
+        x = self.check_state(x)
+        p = self.param_vector() if params is None else self.check_params(params)
         mod = self.compile()
-        sig = np.empty(len(self.signal_names))
+        sig = np.zeros(max(self._L.nsig, 1))
         dx = np.empty(self.nx)
         mod._eval(float(t), x, p, dx, sig)
-        return dx, dict(zip(self.signal_names, sig))
+        out = {}
+        for lab, (buf, i) in self._L.labels.items():
+            out[lab] = float(sig[i] if buf == "sig" else x[i])
+        return dx, out
+
+
+def _unique(names: Sequence[str], what: str) -> None:
+    seen = set()
+    for n in names:
+        if n in seen:
+            raise ParameterError(f"two {what}s are named {n!r}",
+                                 hint="give the components distinct names")
+        seen.add(n)
+
+
+def _arity(fn) -> int | None:
+    try:
+        sig = inspect.signature(fn.py_func)
+    except (TypeError, ValueError):
+        return None
+    ps = list(sig.parameters.values())
+    if any(p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD) for p in ps):
+        return None
+    return len(ps)
+
+
+def _kname(fn) -> str:
+    py = getattr(fn, "py_func", fn)
+    return f"{getattr(py, '__module__', '?')}.{getattr(py, '__name__', '?')}"
+
+
+def _closest(name: str, names: Sequence[str]) -> str:
+    import difflib
+
+    near = difflib.get_close_matches(name, names, n=5, cutoff=0.5)
+    if near:
+        return "did you mean: " + ", ".join(near)
+    shown = list(names)[:40]
+    return "valid names: " + ", ".join(shown) + (" ..." if len(names) > 40 else "")

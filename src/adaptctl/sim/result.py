@@ -29,6 +29,17 @@ class SimulationResult:
         Seconds spent in the compiled integrator (excludes compilation and I/O).
     stats : dict
         ``steps``, ``rhs_evaluations``, ``rejected_steps``, ``method``, ``h``.
+    reductions : dict
+        The running reductions asked for (:mod:`adaptctl.sim.recording`), by name.
+    final_state : ndarray, shape (nx,)
+        The whole state at the last time reached (recorded or not).
+    all_state_names : tuple of str
+        Names of ``final_state``'s entries.
+    aliases : dict
+        Labels recorded under another label (same value), e.g. ``u -> z.1`` for ``m > 0``.
+
+    Naming conventions the views rely on: estimates are states ``theta_hat.<name>``,
+    observer estimates ``e_hat.<i>``, the output ``y`` and the reference ``yr``.
     """
 
     t: np.ndarray
@@ -41,6 +52,16 @@ class SimulationResult:
     wall_time: float = 0.0
     stats: dict = field(default_factory=dict)
     theta_names: tuple[str, ...] = ()
+    reductions: dict = field(default_factory=dict)
+    final_state: np.ndarray | None = None
+    all_state_names: tuple[str, ...] = ()
+    aliases: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not self.theta_names:
+            th = tuple(s[len("theta_hat."):] for s in self.state_names
+                       if s.startswith("theta_hat."))
+            object.__setattr__(self, "theta_names", th)
 
     @property
     def ok(self) -> bool:
@@ -48,19 +69,24 @@ class SimulationResult:
 
     def state(self, name: str) -> np.ndarray:
         """Trajectory of one state, shape (N,)."""
+        name = self.aliases.get(name, name)
         try:
             return self.states[:, self.state_names.index(name)]
         except ValueError:
+            if name in self.all_state_names:
+                raise ParameterError(f"state {name!r} was not recorded in this run",
+                                     hint="pass record=[...] including it to simulate") from None
             raise ParameterError(f"unknown state {name!r}",
                                  hint="valid: " + ", ".join(self.state_names)) from None
 
     def signal(self, name: str) -> np.ndarray:
         """Trajectory of a signal (``u``, ``y``, ``yr``, ``e.1``, ...) or a state, shape (N,)."""
+        name = self.aliases.get(name, name)
         if name in self.signal_names:
             return self.signals[:, self.signal_names.index(name)]
-        if name in self.state_names:
+        if name in self.state_names or name in self.all_state_names:
             return self.state(name)
-        raise ParameterError(f"unknown signal {name!r}",
+        raise ParameterError(f"unknown or unrecorded signal {name!r}",
                              hint="valid: " + ", ".join(self.signal_names + self.state_names))
 
     @property

@@ -1,8 +1,9 @@
 """Run a compiled closed loop on a save grid.
 
-The compiled driver integrates one chunk of the grid per call; this Python loop only
-hands it chunks, so that progress can be shown and an interrupt (Ctrl-C) between chunks
-returns everything computed so far instead of losing it.
+The compiled driver integrates towards the end of a chunk of the grid and returns after a
+bounded number of steps; this Python loop hands it chunks, so that progress is shown, a
+wall-time budget is honoured and an interrupt (Ctrl-C) returns everything computed so far
+within a fraction of a second, however long a chunk or however small the step.
 """
 
 from __future__ import annotations
@@ -14,38 +15,81 @@ from collections.abc import Callable
 import numpy as np
 
 from adaptctl.errors import ParameterError
-from adaptctl.sim.closed_loop import ClosedLoop
+from adaptctl.sim.recording import Reduction, compile_reductions, resolve_record
 from adaptctl.sim.result import SimulationResult
 from adaptctl.sim.tableaus import METHODS
 
 _STATUS = {0: "ok", 1: "nonfinite", 2: "bound", 3: "step_underflow", 4: "max_steps"}
 
-#: RK4 step as a fraction of the fastest observer time constant, ``h = STEP_FACTOR / |lambda|_max``.
+#: RK4 step as a fraction of the fastest time constant, ``h = STEP_FACTOR / |lambda|_max``.
 #: RK4 is stable up to |h lambda| ~ 2.8 on the real axis; 0.1 keeps the fast observer
 #: transient accurate to ~1e-6 relative (checked in tests/unit/test_integrators.py).
 STEP_FACTOR = 0.1
 
+#: Step when no component declares a time scale.
+FALLBACK_STEP = 1e-3
 
-def default_step(loop: ClosedLoop) -> float:
-    """Fixed RK4 step from the fastest observer pole: ``STEP_FACTOR * eps / max|roots(alpha)|``."""
-    return STEP_FACTOR / loop.observer.fastest_pole
+#: Largest trajectory (bytes) a run allocates unless ``max_memory`` says otherwise.
+MEMORY_BUDGET = 2 * 1024**3
+
+#: Target seconds per compiled call: short enough for Ctrl-C and progress, long enough that
+#: the Python round trip (~5 us) is negligible.
+CALL_SECONDS = 0.1
+
+
+def _engine(loop):
+    """The :class:`~adaptctl.sim.ClosedLoop` behind ``loop`` (an assembly may wrap one)."""
+    eng = getattr(loop, "engine", loop)
+    from adaptctl.sim.closed_loop import ClosedLoop
+
+    if not isinstance(eng, ClosedLoop):
+        raise ParameterError(f"simulate needs a ClosedLoop, got {type(loop).__name__}")
+    return eng
+
+
+def default_step(loop, params=None) -> float:
+    """Fixed RK4 step ``STEP_FACTOR / rate``, ``rate`` the fastest declared time scale.
+
+    For a high-gain observer the rate is ``max|roots(alpha)| / eps``, so ``h = 0.1 eps /
+    max|roots(alpha)|``; it follows ``params`` (e.g. a new eps) without rebuilding.
+    """
+    rate = _engine(loop).fastest_rate(params)
+    return STEP_FACTOR / rate if rate > 0 else FALLBACK_STEP
 
 
 def make_grid(t_final: float, dt_save: float, t0: float = 0.0) -> np.ndarray:
-    if not (np.isfinite(t_final) and t_final > t0):
-        raise ParameterError(f"horizon must be a finite number > {t0:g}, got {t_final}",
+    if not (isinstance(t_final, (int, float, np.floating, np.integer))
+            and np.isfinite(t_final) and t_final > t0):
+        raise ParameterError(f"horizon must be a finite number > {t0:g}, got {t_final!r}",
                              hint="e.g. --set T=50")
-    if not (np.isfinite(dt_save) and dt_save > 0):
-        raise ParameterError(f"save interval dt_save must be > 0, got {dt_save}")
-    n = int(math.floor((t_final - t0) / dt_save + 1e-9))
+    if not (isinstance(dt_save, (int, float, np.floating, np.integer))
+            and np.isfinite(dt_save) and dt_save > 0):
+        raise ParameterError(f"save interval dt_save must be a number > 0, got {dt_save!r}")
+    n = (t_final - t0) / dt_save
+    if n > 1e12:
+        raise ParameterError(f"T / dt_save = {n:.3g} save points is more than any run can hold",
+                             hint="use a larger dt_save")
+    n = int(math.floor(n + 1e-9))
     grid = t0 + dt_save * np.arange(n + 1)
     if t_final - grid[-1] > 1e-12 * max(1.0, t_final):
         grid = np.append(grid, t_final)
     return grid
 
 
+def _positive(name, v, allow_none=False, integer=False):
+    if v is None and allow_none:
+        return None
+    ok = isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
+    if ok:
+        ok = np.isfinite(v) and v > 0 and (not integer or float(v).is_integer())
+    if not ok:
+        raise ParameterError(f"{name} must be a finite number > 0"
+                             + (" (an integer)" if integer else "") + f", got {v!r}")
+    return int(v) if integer else float(v)
+
+
 def simulate(
-    loop: ClosedLoop,
+    loop,
     t_final: float | None = None,
     *,
     dt_save: float = 1e-3,
@@ -58,7 +102,11 @@ def simulate(
     x0: np.ndarray | None = None,
     bounds: float | np.ndarray = 1e8,
     max_steps: int = 10**9,
+    max_wall: float | None = None,
     chunk: int = 20000,
+    record=None,
+    reductions: tuple[Reduction, ...] = (),
+    max_memory: float = MEMORY_BUDGET,
     progress: Callable[[float, float], None] | None = None,
 ) -> SimulationResult:
     """Simulate ``loop`` and return the trajectory on a save grid.
@@ -66,6 +114,7 @@ def simulate(
     Parameters
     ----------
     loop : ClosedLoop
+        Or an assembly with an ``engine`` attribute (e.g. :class:`adaptctl.loops.KhalilLoop`).
     t_final : float
         Horizon (> 0). Ignored if ``t_eval`` is given.
     dt_save : float
@@ -73,21 +122,37 @@ def simulate(
     t_eval : ndarray, shape (N,), optional
         Strictly increasing save times (overrides ``t_final``/``dt_save``).
     method : {"rk4", "dopri5"}
-        Fixed-step classical RK4 (default; step from the fastest observer pole; it steps
+        Fixed-step classical RK4 (step from the fastest declared time scale; it steps
         exactly onto every save time) or the adaptive Dormand-Prince 5(4) pair, which
         steps freely and fills the save times from its 4th-order dense output.
     h : float, optional
         RK4 step, or the initial step of dopri5 (default :func:`default_step`).
     rtol, atol : float
-        Tolerances of dopri5.
-    params, x0 : ndarray, optional
-        Override the loop's parameter array / initial state (same layout); used by sweeps.
+        Tolerances of dopri5 (> 0).
+    params : ndarray, shape (np,), optional
+        Parameter array (default the loop's; build one with ``loop.params(**names)``).
+    x0 : ndarray, shape (nx,), optional
+        Initial state (default ``loop.initial_state()``).
     bounds : float or ndarray, shape (nx,)
-        The run stops when ``|x_i| > bounds_i`` (or a state is not finite).
+        The run stops when ``|x_i| > bounds_i`` (or a state is not finite); a component's
+        declared bound applies where it is tighter.
+    max_steps : int
+        Step budget; the run stops with status ``"max_steps"`` when it is spent.
+    max_wall : float, optional
+        Wall-time budget in seconds; the run stops with status ``"wall_time"`` naming the
+        state that forced the smallest steps.
     chunk : int
-        Save points integrated per compiled call.
+        Save points integrated per compiled call at most (>= 1).
+    record : None, "all", "none" or sequence of str
+        Labels to record (see :meth:`ClosedLoop.column`); ``None``: the loop's
+        ``default_record``; ``"none"``: no trajectory, only the final state and signals and
+        the ``reductions`` (memory independent of the horizon).
+    reductions : sequence of Reduction
+        Running reductions computed in the compiled loop (:mod:`adaptctl.sim.recording`).
+    max_memory : float
+        Refuse a trajectory larger than this many bytes (default 2 GiB).
     progress : callable(t, t_final), optional
-        Called after each chunk.
+        Called after each compiled call.
 
     Returns
     -------
@@ -95,86 +160,162 @@ def simulate(
         Its ``status`` is ``"ok"`` or says why the run stopped; the trajectory up to the
         stop is kept.
     """
-    h0 = default_step(loop) if h is None else h
-    p = loop.param_vector() if params is None else params
-    x = loop.initial_state() if x0 is None else x0
-    return run_compiled(loop.compile(), x, p, t_final, dt_save=dt_save, t_eval=t_eval,
-                        method=method, h=h0, rtol=rtol, atol=atol, bounds=bounds,
-                        max_steps=max_steps, chunk=chunk, progress=progress,
-                        state_names=loop.state_names, signal_names=loop.signal_names,
-                        theta_names=loop.controller.model.theta_names)
+    eng = _engine(loop)
+    p = eng.param_vector() if params is None else eng.check_params(params)
+    x = eng.initial_state() if x0 is None else eng.check_state(x0)
+    h0 = default_step(eng, p) if h is None else h
+    bnd = np.broadcast_to(np.asarray(bounds, dtype=float), (eng.nx,)).copy() \
+        if np.ndim(bounds) == 0 or np.shape(bounds) == (eng.nx,) else None
+    if bnd is None:
+        raise ParameterError(f"bounds must be a number or have shape ({eng.nx},), got shape "
+                             f"{np.shape(bounds)}")
+    bnd = np.minimum(bnd, eng.bounds)
+    return run_compiled(eng.compile(), x, p, t_final, dt_save=dt_save, t_eval=t_eval,
+                        method=method, h=h0, rtol=rtol, atol=atol, bounds=bnd,
+                        max_steps=max_steps, max_wall=max_wall, chunk=chunk, progress=progress,
+                        loop=eng, record=record, reductions=reductions, max_memory=max_memory)
 
 
-def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, method="rk4",
-                 h=1e-3, rtol=1e-6, atol=1e-9, bounds=1e8, max_steps=10**9, chunk=20000,
-                 progress=None, state_names=(), signal_names=(), theta_names=()):
-    """Integrate a generated module (``_eval`` + driver) on a save grid; see :func:`simulate`."""
-    if method not in METHODS:
-        raise ParameterError(f"unknown method {method!r}", hint="choose one of: " +
-                             ", ".join(METHODS))
-    tab = METHODS[method]
+def _check_grid(t_final, dt_save, t_eval):
     if t_eval is None:
         if t_final is None:
             raise ParameterError("give t_final or t_eval")
-        grid = make_grid(float(t_final), float(dt_save))
-    else:
-        grid = np.asarray(t_eval, dtype=float)
-        if grid.ndim != 1 or grid.size < 2 or np.any(np.diff(grid) <= 0) or not np.all(np.isfinite(grid)):
-            raise ParameterError("t_eval must be a finite, strictly increasing array of >= 2 times")
-    h0 = float(h)
-    if not (np.isfinite(h0) and h0 > 0):
-        raise ParameterError(f"step h must be > 0, got {h}")
+        return make_grid(t_final, dt_save)
+    grid = np.asarray(t_eval, dtype=float)
+    if (grid.ndim != 1 or grid.size < 2 or not np.all(np.isfinite(grid))
+            or np.any(np.diff(grid) <= 0)):
+        raise ParameterError("t_eval must be a finite, strictly increasing array of >= 2 times")
+    return grid
+
+
+def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, method="rk4",
+                 h=1e-3, rtol=1e-6, atol=1e-9, bounds=1e8, max_steps=10**9, max_wall=None,
+                 chunk=20000, progress=None, loop=None, record=None, reductions=(),
+                 max_memory=MEMORY_BUDGET):
+    """Integrate a generated module (``_eval`` + driver) on a save grid; see :func:`simulate`."""
+    if not isinstance(method, str) or method not in METHODS:
+        raise ParameterError(f"unknown method {method!r}", hint="choose one of: " +
+                             ", ".join(METHODS))
+    tab = METHODS[method]
+    grid = _check_grid(t_final, dt_save, t_eval)
+    h0 = _positive("step h", h)
+    rtol = _positive("rtol", rtol)
+    atol = _positive("atol", atol)
+    chunk = _positive("chunk", chunk, integer=True)
+    max_steps = _positive("max_steps", max_steps, integer=True)
+    max_wall = _positive("max_wall", max_wall, allow_none=True)
     p = np.ascontiguousarray(params, dtype=float)
     x = np.array(x0, dtype=float).copy()
     nx = x.size
     bnd = np.broadcast_to(np.asarray(bounds, dtype=float), (nx,)).copy()
     nsig = int(mod.NSIG)
     N = grid.size
-    X = np.full((N, nx), np.nan)
-    S = np.full((N, nsig), np.nan)
-    X[0] = x
-    mod._eval_at(grid[0], x, p, S[0])
-    stats = np.zeros(9)
+    if loop is not None:
+        xs_lab, ss_lab, store, aliases = resolve_record(loop, record)
+        ix = np.array([loop.column(s) for s in xs_lab], dtype=np.int64)
+        isg = np.array([loop.column(s) - nx for s in ss_lab], dtype=np.int64)
+        rk, ra, rb, rt0, rt1 = compile_reductions(loop, reductions)
+    else:  # a plain ODE (adaptctl.sim.ode): every state and signal
+        xs_lab = [f"x{i}" for i in range(nx)]
+        ss_lab = [f"s{i}" for i in range(nsig)]
+        store = True
+        aliases = {}
+        ix = np.arange(nx, dtype=np.int64)
+        isg = np.arange(nsig, dtype=np.int64)
+        rk = ra = rb = np.zeros(0, dtype=np.int64)
+        rt0 = rt1 = np.zeros(0)
+        reductions = ()
+    rows = N if store else 1
+    need = 8.0 * rows * (ix.size + isg.size)
+    if need > max_memory:
+        raise ParameterError(
+            f"the trajectory would need {need / 1024**3:.3g} GiB ({N} save points x "
+            f"{ix.size + isg.size} columns), over the budget of {max_memory / 1024**3:.3g} GiB",
+            hint="use a larger dt_save, record fewer signals (record=[...]), "
+            "record='none' for a summary only, or raise max_memory")
+    X = np.full((rows, ix.size), np.nan)
+    S = np.full((rows, isg.size), np.nan)
+    acc = np.zeros(rk.size)
+    cnt = np.zeros(rk.size)
     E = tab.e if tab.e is not None else np.zeros(tab.stages)
     D = tab.d if tab.d is not None else np.zeros(tab.stages)
+    order = float(tab.error_estimator_order + 1) if tab.adaptive else 1.0
+    stats = np.zeros(9)
+
+    def seg(t, xx, hh, k, k1, st, call_steps):
+        return mod._segment(t, xx, hh, grid, k, k1, p, tab.A, tab.b, tab.c, E, D, tab.adaptive,
+                            order, rtol, atol, bnd, X, S, ix, isg, store, rk, ra, rb, rt0, rt1,
+                            acc, cnt, st, max_steps, call_steps)
+
     # compile (or load from the disk cache) before the clock starts: a zero-length segment
-    mod._segment(x.copy(), grid, 0, 0, p, tab.A, tab.b, tab.c, E, D, tab.adaptive, h0,
-                 rtol, atol, bnd, X, S, np.zeros(9), max_steps)
+    seg(grid[0], x.copy(), h0, 0, 0, np.zeros(9), 1)
+    sig0 = np.empty(max(nsig, 1))
+    mod._save(0, grid[0], grid[0], x, p, sig0, np.empty(nx), X, S, ix, isg, store, rk, ra, rb,
+              rt0, rt1, acc, cnt)
     k = 0
+    t = float(grid[0])
     status = 0
     interrupted = False
+    out_of_time = False
     wall = 0.0
     hcur = h0
+    call_steps = 20000
+    w_start = time.perf_counter()
     try:
         while k < N - 1:
             k1 = min(N - 1, k + chunk)
             w0 = time.perf_counter()
-            status = mod._segment(x, grid, k, k1, p, tab.A, tab.b, tab.c, E, D, tab.adaptive,
-                                  hcur, rtol, atol, bnd, X, S, stats, max_steps)
-            wall += time.perf_counter() - w0
+            status = seg(t, x, hcur, k, k1, stats, call_steps)
+            dw = time.perf_counter() - w0
+            wall += dw
             k = int(stats[6])
-            if tab.adaptive:
-                hcur = stats[3]
+            t = float(stats[8])
+            hcur = stats[3] if tab.adaptive else h0
+            # results do not depend on where a call stops; tune the stops to ~CALL_SECONDS
+            if dw < 0.25 * CALL_SECONDS and call_steps < 10**8:
+                call_steps *= 2
+            elif dw > 2 * CALL_SECONDS and call_steps > 16:
+                call_steps //= 2
             if progress is not None:
-                progress(float(grid[k]), float(grid[-1]))
+                progress(float(t), float(grid[-1]))
+            if status == 5:
+                status = 0
             if status != 0:
+                break
+            if max_wall is not None and time.perf_counter() - w_start > max_wall and k < N - 1:
+                out_of_time = True
                 break
     except KeyboardInterrupt:
         interrupted = True
-    names = tuple(state_names) or tuple(f"x{i}" for i in range(nx))
-    t_keep = grid[: k + 1].copy()
-    Xk, Sk = X[: k + 1], S[: k + 1]
-    if status != 0:
-        t_good = float(stats[8])
-        if t_good > t_keep[-1]:
-            # keep the last good state reached between two save times
-            sig = np.empty(nsig)
-            mod._eval_at(t_good, x, p, sig)
+    names = tuple(xs_lab)
+    if store:
+        t_keep = grid[: k + 1].copy()
+        Xk, Sk = X[: k + 1], S[: k + 1]
+    else:
+        t_keep = grid[k: k + 1].copy()
+        Xk, Sk = X, S
+    t_good = t
+    full_x = x.copy()
+    if t_good > t_keep[-1] or not store:
+        # keep the last state reached (between two save times, or the only row of a
+        # summary-only run)
+        sig = np.empty(max(nsig, 1))
+        mod._eval_at(t_good, x, p, sig)
+        if store:
             t_keep = np.append(t_keep, t_good)
-            Xk = np.vstack([Xk, x])
-            Sk = np.vstack([Sk, sig])
+            Xk = np.vstack([Xk, x[ix][None, :]])
+            Sk = np.vstack([Sk, sig[isg][None, :]])
+        else:
+            # summary only: one row, the final value of every state and signal
+            ss_lab = list(loop.signal_names)
+            isg_all = np.array([loop.column(s) - nx for s in ss_lab], dtype=np.int64)
+            names = tuple(loop.state_names)
+            t_keep = np.array([t_good])
+            Xk, Sk = x[None, :].copy(), sig[isg_all][None, :]
+    state_names = tuple(loop.state_names) if loop is not None else tuple(xs_lab)
+    if status != 0:
         i_fail = int(stats[5])
-        what = names[i_fail] if 0 <= i_fail < nx else "?"
+        what = state_names[i_fail] if 0 <= i_fail < nx else "?"
         if status == 1:
             msg = (f"state {what} became non-finite at t = {stats[4]:.6g}; the trajectory up to "
                    f"t = {t_good:.6g} is kept")
@@ -182,20 +323,41 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
             msg = (f"state {what} left its bound |{what}| <= {bnd[i_fail]:g} at t = {stats[4]:.6g}; "
                    f"the trajectory up to t = {t_good:.6g} is kept")
         elif status == 3:
-            msg = f"step size underflow at t = {stats[4]:.6g} (the problem may be too stiff)"
+            msg = (f"step size underflow at t = {stats[4]:.6g} (the problem may be too stiff; "
+                   f"fastest state: {_stiffest(mod, t_good, x, p, rtol, atol, state_names)})")
         else:
-            msg = f"step budget of {max_steps} steps exhausted at t = {stats[4]:.6g}"
+            msg = (f"step budget of {max_steps} steps exhausted at t = {stats[4]:.6g}; fastest "
+                   f"state: {_stiffest(mod, t_good, x, p, rtol, atol, state_names)}")
         st = _STATUS[status]
     elif interrupted:
-        st, msg = "interrupted", f"interrupted at t = {t_keep[-1]:.6g}; trajectory so far is kept"
+        st, msg = "interrupted", f"interrupted at t = {t_good:.6g}; trajectory so far is kept"
+    elif out_of_time:
+        st = "wall_time"
+        msg = (f"wall-time budget of {max_wall:g} s spent at t = {t_good:.6g} after "
+               f"{int(stats[0])} steps; fastest state: "
+               f"{_stiffest(mod, t_good, x, p, rtol, atol, state_names)}")
     else:
         st, msg = "ok", f"completed t = {grid[-1]:g} s"
+    reds = {r.name: r.value(acc[i], cnt[i]) for i, r in enumerate(reductions)}
     return SimulationResult(
         t=t_keep, states=Xk, signals=Sk, state_names=names,
-        signal_names=tuple(signal_names) or tuple(f"s{i}" for i in range(nsig)),
+        signal_names=tuple(ss_lab),
         status=st, message=msg, wall_time=wall,
         stats={"steps": int(stats[0]), "rhs_evaluations": int(stats[1]),
                "rejected_steps": int(stats[2]), "method": method,
                "h": h0 if not tab.adaptive else float(stats[3])},
-        theta_names=tuple(theta_names),
+        reductions=reds, final_state=full_x, all_state_names=state_names, aliases=aliases,
     )
+
+
+def _stiffest(mod, t, x, p, rtol, atol, names) -> str:
+    """The state whose derivative is largest against its tolerance scale at ``(t, x)``."""
+    try:
+        sig = np.empty(max(int(mod.NSIG), 1))
+        dx = mod._eval_at(t, x, p, sig)
+        score = np.abs(dx) / (atol + rtol * np.abs(x))
+        score[~np.isfinite(score)] = np.inf
+        i = int(np.argmax(score))
+        return f"{names[i]} (|dx/dt| = {abs(dx[i]):.3g})"
+    except Exception:  # diagnostics only: never mask the run's own message
+        return "?"

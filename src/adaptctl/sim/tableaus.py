@@ -31,6 +31,9 @@ class ButcherTableau:
         ``b - b_hat``, the weights of the embedded error estimate (adaptive methods).
     order : int
         Order of the propagated solution.
+    error_estimator_order : int, optional
+        Order of the embedded error estimate (adaptive methods); the step-size controller's
+        exponent is ``-1 / (error_estimator_order + 1)`` (as in scipy's ``RungeKutta``).
     fsal : bool
         First-same-as-last: the last stage is the derivative at the new point.
     d : ndarray, shape (s,) or None
@@ -47,10 +50,13 @@ class ButcherTableau:
     order: int
     fsal: bool = False
     d: np.ndarray | None = None
+    error_estimator_order: int | None = None
 
     def __post_init__(self):
         if self.e is not None and (self.d is None or not self.fsal):
             raise ValueError(f"{self.name}: adaptive tableaus need FSAL and dense-output weights")
+        if self.e is not None and self.error_estimator_order is None:
+            raise ValueError(f"{self.name}: adaptive tableaus need error_estimator_order")
 
     @property
     def adaptive(self) -> bool:
@@ -88,6 +94,7 @@ DOPRI5 = ButcherTableau(
     c=np.array([0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1, 1]),
     e=_dp_b - _dp_bhat,
     order=5,
+    error_estimator_order=4,
     fsal=True,
     # Hairer's dopri5.f, CONTD5 (dense output of order 4)
     d=np.array([-12715105075 / 11282082432, 0, 87487479700 / 32700410799,

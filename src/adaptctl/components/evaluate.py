@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from adaptctl.components._base import kernel_ref
+from adaptctl.sim.kernels import kernel_ref
 from adaptctl.errors import ParameterError
 from adaptctl.sim import codegen
 

@@ -1,0 +1,197 @@
+"""Khalil's adaptive output-feedback loop assembled from components (Lecture 4, slides 9-21).
+
+    plant --y--> observer (e_hat) --> controller (psi^s, phi^s) --u--> plant
+                    ^                     |  ^                  (u = z_1 for m > 0)
+    reference --YR--+---------------------+  +-- theta_hat -- law (Proj, phi^s)
+
+The assembly checks what the lecture's design needs (observer order = model order ``n``,
+the law's names = the model's unknowns, a reference with ``y_r^(n)``, ``g0 + theta'g != 0``
+on ``Omega_delta``, a plant with ``output_derivatives`` for state feedback) and hands the
+components to the generic :class:`adaptctl.sim.ClosedLoop`, adding a
+:class:`~adaptctl.components.monitor.TrackingError` when the plant gives its true output
+derivatives, so that the true error ``e.i`` is recorded (and read by the controller in the
+explicit state-feedback mode only).
+
+State layout (from the component order)::
+
+    x = [ plant (nx) | reference (nr) | observer e_hat (n) | integrators z (m) | theta_hat (p) ]
+
+Parameters are named ``plant.<name>``, ``reference.cmd.<name>``, ``observer.eps``,
+``controller.S``, ``law.gamma.<theta>``, ``disturbance.gain``, ... (``loop.param_names``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Literal
+
+from adaptctl.components.adaptation import ProjectionLaw
+from adaptctl.components.controller import CertaintyEquivalenceController
+from adaptctl.components.disturbance import Disturbance
+from adaptctl.components.monitor import TrackingError
+from adaptctl.components.observer import HighGainObserver
+from adaptctl.components.plant import Plant
+from adaptctl.errors import ParameterError
+from adaptctl.sim.closed_loop import ClosedLoop
+from adaptctl.sim.recording import Reduction
+
+Feedback = Literal["output", "state"]
+
+
+@dataclass(frozen=True)
+class KhalilLoop:
+    """Khalil's certainty-equivalence adaptive loop with a high-gain observer.
+
+    Parameters
+    ----------
+    plant : Plant
+    reference : LinearReferenceModel, SinusoidReference or MultiSineReference
+    observer : HighGainObserver
+        Used in output feedback; in state feedback it still runs (so that its estimate
+        can be compared) but the controller does not see it.
+    controller : CertaintyEquivalenceController
+    adaptation : ProjectionLaw
+    feedback : {"output", "state"}
+    disturbance : Disturbance, optional
+        Bounded disturbance added to the plant's vector field.
+
+    Attributes
+    ----------
+    engine : adaptctl.sim.ClosedLoop
+        The generic loop; every name-based lookup (``param_index``, ``params``,
+        ``state_slice``, ``column``, ...) is delegated to it.
+    """
+
+    plant: Plant
+    reference: object
+    observer: HighGainObserver
+    controller: CertaintyEquivalenceController
+    adaptation: ProjectionLaw
+    feedback: Feedback = "output"
+    disturbance: Disturbance | None = None
+    _cache_engine: ClosedLoop = field(init=False, repr=False, compare=False, default=None)
+
+    #: Signals recorded by default besides every state: the columns of ``trajectory.csv``
+    #: and what the scenario figures and summaries read.
+    RECORD = ("y", "yr", "u", "v", "r", "d", "psi", "psi_s", "e.1", "e.2", "e.3", "e.4", "e.5",
+              "e.6", "e.7", "e.8")
+
+    def __post_init__(self):
+        for what, obj, cls in (("plant", self.plant, Plant),
+                               ("observer", self.observer, HighGainObserver),
+                               ("controller", self.controller, CertaintyEquivalenceController),
+                               ("adaptation", self.adaptation, ProjectionLaw)):
+            if not isinstance(obj, cls):
+                raise ParameterError(f"{what} must be a {cls.__name__}, got "
+                                     f"{type(obj).__name__}")
+        if self.disturbance is not None and not isinstance(self.disturbance, Disturbance):
+            raise ParameterError(f"disturbance must be a Disturbance, got "
+                                 f"{type(self.disturbance).__name__}")
+        model = self.controller.model
+        n, q = model.n, model.p
+        if self.feedback not in ("output", "state"):
+            raise ParameterError(f"feedback must be 'output' or 'state', got {self.feedback!r}")
+        if self.observer.n != n:
+            raise ParameterError(f"observer has order {self.observer.n}, the model needs {n}")
+        if self.adaptation.p != q:
+            raise ParameterError(f"adaptive law has {self.adaptation.p} parameters, the model "
+                                 f"has {q}")
+        if tuple(self.adaptation.names) != tuple(model.theta_names):
+            raise ParameterError(f"adaptive-law names {self.adaptation.names} differ from the "
+                                 f"model's {model.theta_names}")
+        if getattr(self.reference, "max_derivative", -1) < n:
+            raise ParameterError(f"the reference provides derivatives up to "
+                                 f"{getattr(self.reference, 'max_derivative', None)}, the "
+                                 f"controller needs y_r^({n})",
+                                 hint="use a reference model of order >= n")
+        if self.feedback == "state" and self.plant.output_derivatives is None:
+            raise ParameterError("state feedback needs a plant with output_derivatives",
+                                 hint="use --feedback output, or give the plant that kernel")
+        if self.disturbance is not None and len(self.disturbance.direction) != len(self.plant.states):
+            raise ParameterError(f"disturbance direction has {len(self.disturbance.direction)} "
+                                 f"entries, the plant has {len(self.plant.states)} states")
+        model.check_gain(self.adaptation.omega_delta)
+        comps = [self.plant, self.reference, self.observer, self.controller, self.adaptation]
+        if self.plant.output_derivatives is not None:
+            comps.append(TrackingError(n))
+        if self.disturbance is not None:
+            comps.append(self.disturbance)
+        eng = ClosedLoop(tuple(comps), feedback=self.feedback,
+                         context={"n": n, "m": model.m}, record=self._record(comps))
+        object.__setattr__(self, "_cache_engine", eng)
+
+    def _record(self, comps) -> tuple[str, ...]:
+        n = self.controller.model.n
+        rec = [s for s in self.RECORD if not s.startswith("e.")]
+        if self.plant.output_derivatives is not None:
+            rec += [f"e.{i + 1}" for i in range(n)]
+        if self.disturbance is None:
+            rec.remove("d")
+        return tuple(rec)
+
+    def __getstate__(self):
+        return {k: getattr(self, k) for k in ("plant", "reference", "observer", "controller",
+                                              "adaptation", "feedback", "disturbance")}
+
+    def __setstate__(self, state):
+        for k, v in state.items():
+            object.__setattr__(self, k, v)
+        self.__post_init__()
+
+    @property
+    def engine(self) -> ClosedLoop:
+        return self._cache_engine
+
+    # -- the engine's interface -------------------------------------------------------
+    def __getattr__(self, name):
+        # only reached for names KhalilLoop lacks; never for private ones (pickle, copy)
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._cache_engine, name)
+
+    @property
+    def nx(self) -> int:
+        return self.engine.nx
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return self.engine.state_names
+
+    @property
+    def signal_names(self) -> tuple[str, ...]:
+        return self.engine.signal_names
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return self.engine.param_names
+
+    def param_vector(self):
+        return self.engine.param_vector()
+
+    def initial_state(self, **values):
+        return self.engine.initial_state(**values)
+
+    def compile(self):
+        return self.engine.compile()
+
+    def dynamics(self, t, x, params=None):
+        return self.engine.dynamics(t, x, params)
+
+    @cached_property
+    def theta_names(self) -> tuple[str, ...]:
+        return tuple(self.controller.model.theta_names)
+
+    def summary_reductions(self, t_final: float, last: float = 10.0) -> tuple[Reduction, ...]:
+        """The reductions behind ``summary.json`` for a summary-only run (``record="none"``).
+
+        ``rms_e`` and ``max_abs_e`` (``e = y - y_r``) over ``[t_final - last, t_final]``,
+        ``max_abs_u`` over the run, and ``time_saturated`` (time with ``psi != psi^s``).
+        Final estimates are the run's final state.
+        """
+        t0 = float(t_final) - float(last)
+        return (Reduction("rms_e", "rms", "y", "yr", t0=t0),
+                Reduction("max_abs_e", "max_abs", "y", "yr", t0=t0),
+                Reduction("max_abs_u", "max_abs", "u"),
+                Reduction("time_saturated", "time_ne", "psi", "psi_s"))
+

@@ -1,0 +1,299 @@
+"""The component contract: what every block of a closed loop declares, and the kernels it brings.
+
+A closed loop (:class:`adaptctl.sim.ClosedLoop`) is a set of components. It knows nothing
+about what they compute: it reads their :class:`Declaration` (states, parameters, the
+signals they write, the kernel calls that compute them and the signals those calls read),
+orders the calls by data dependence, lays out one state vector, one parameter vector and one
+signal buffer, and generates the glue that calls the kernels (cf. python-control's named
+``inputs/outputs/states`` and ``interconnect``; scipy's ``OdeSolver`` implementer checklist).
+
+Implementer's checklist (one line per item; checked when the loop is built)
+--------------------------------------------------------------------------
+1. Subclass :class:`Component`; set the class attribute ``kind`` (see :data:`KINDS`) and give
+   the instance a ``name`` (unique in the loop; it prefixes the parameter names).
+2. ``declare(context) -> Declaration``. ``context`` is a read-only mapping the loop's assembler
+   passes to every component (the Khalil assembly passes ``n`` and ``m``); do not keep it.
+3. ``Declaration.states``: the recorded names of the component's states (e.g. ``e_hat.1``),
+   with ``x0``, their initial values (same length).
+4. ``Declaration.params``: :class:`ParamGroup` blocks. A parameter's public name is
+   ``<component name>.<local name>`` (``observer.eps``); local names are unique in a
+   component. Values are floats; the loop concatenates all blocks into one flat array.
+5. ``Declaration.signals``: the :class:`Signal` s the component writes, each a scalar
+   (``shape=None``) or a vector (``shape=k``), either in the loop's signal buffer or a *view*
+   (``source``) of the component's own state (``"x"``, ``"x[i]"``, ``"x[i:j]"``) or of another
+   of its own signals (``"ce[1]"``, ``"ce[2:4]"``). A signal name is global in the loop: exactly
+   one component writes it.
+6. ``Declaration.calls``: :class:`Call` s of module-level ``@njit`` kernels. Each argument is
+   one of ``"t"``; ``"x"`` / ``"dx"`` (own state / own derivative, arrays); ``"p"`` or
+   ``"p.<group>"`` (own parameters, arrays); ``"<signal>"`` (read: a float for a scalar signal,
+   an array view for a vector); ``"out:<signal>"`` (write an own vector signal in place);
+   ``"dx:<component>"`` (add into another component's derivative; runs after that component's
+   own ``dx`` call); a numeric literal; ``"empty"`` (an empty float array, for an array
+   argument a kernel does not use in this loop). ``returns="<signal>"`` stores a kernel's float return
+   value in an own scalar signal. ``guard="<param>"`` runs the call only while that parameter
+   is non-zero (its signals are 0 otherwise), so an unused feature costs nothing.
+7. A component with states has exactly one call taking ``"dx"``; it must write every entry.
+8. Kernels must accept the declared arguments: the loop checks the arity by inspection when it
+   is built, and the types when it is first compiled; a failure is an :class:`AdaptctlError`
+   naming the component and the call.
+9. ``Declaration.state_feedback``: ``{signal: substitute}``, reads swapped in the explicit
+   state-feedback mode (the Khalil controller reads ``e_hat`` in output feedback and the true
+   error ``e`` in state feedback).
+10. Output feedback is enforced by the loop: a signal is *privileged* if a plant writes it and
+    does not declare it ``measured``, or if a call that reads a privileged signal writes it. In
+    output feedback no ``controller``, ``observer``, ``law`` or ``approximator`` reads one.
+11. Optional: ``fastest_rate(block) -> float``, the fastest time constant's inverse (rad/s)
+    given the component's flat parameter block; fixed-step integration takes its default
+    step from the loop's maximum.
+12. Components are immutable (frozen dataclasses); they pickle with their kernels by
+    reference (module and name; a kernel in a generated module travels with the module's
+    source), so a loop simulates in another process bit for bit (:mod:`adaptctl.sim.kernels`).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from adaptctl.errors import ParameterError
+from adaptctl.sim.kernels import pickle_state, unpickle_state
+
+#: Component kinds. The loop treats them alike except for the output-feedback check (item 10).
+KINDS = ("plant", "reference", "observer", "controller", "law", "approximator", "disturbance",
+         "noise", "monitor", "system")
+
+#: Kinds that must not read privileged (plant-state) signals in output feedback.
+OUTPUT_FEEDBACK_KINDS = frozenset({"controller", "observer", "law", "approximator"})
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_LOCAL = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*$")
+_SOURCE = re.compile(r"^(?P<base>[A-Za-z_][A-Za-z0-9_]*)(\[(?P<a>\d+)(?P<colon>:(?P<b>\d+))?\])?$")
+
+
+@dataclass(frozen=True)
+class Signal:
+    """A named signal a component writes.
+
+    Parameters
+    ----------
+    name : str
+        The wiring name (an identifier), global in the loop: ``"y"``, ``"YR"``, ``"e_hat"``.
+    shape : int or None
+        ``None`` for a scalar (passed to kernels as a float), ``k >= 0`` for a vector of ``k``
+        entries (passed as an array view, even when ``k == 1``).
+    labels : tuple of str
+        Recorded names, one per entry (``("yr.d0", "yr.d1")``); default ``name`` for a scalar
+        and ``name.1 .. name.k`` for a vector. A view of the component's states defaults to
+        the state labels.
+    source : str, optional
+        ``None``: the signal has its own place in the signal buffer. Otherwise a view:
+        ``"x"``, ``"x[i]"`` or ``"x[i:j]"`` of the component's state, or ``"<signal>[i]"`` /
+        ``"<signal>[i:j]"`` of another of its own buffered signals.
+    measured : bool
+        Only for plants: the signal is a measurement, readable in output feedback.
+    """
+
+    name: str
+    shape: int | None = None
+    labels: tuple[str, ...] = ()
+    source: str | None = None
+    measured: bool = False
+
+    def __post_init__(self):
+        if not (isinstance(self.name, str) and _NAME.match(self.name)):
+            raise ParameterError(f"signal name {self.name!r} is not an identifier")
+        if self.shape is not None and not (isinstance(self.shape, (int, np.integer))
+                                           and self.shape >= 0):
+            raise ParameterError(f"signal {self.name}: shape must be None (scalar) or an "
+                                 f"integer >= 0, got {self.shape!r}")
+        object.__setattr__(self, "labels", tuple(self.labels))
+
+    @property
+    def width(self) -> int:
+        return 1 if self.shape is None else int(self.shape)
+
+
+@dataclass(frozen=True)
+class ParamGroup:
+    """A block of a component's parameters.
+
+    Parameters
+    ----------
+    name : str
+        Group name, used in call arguments as ``"p.<name>"`` (``""``: the whole block is
+        addressed as ``"p"`` only).
+    names : tuple of str
+        Local parameter names (unique within the component).
+    values : tuple of float
+        Default values, same length.
+    """
+
+    name: str
+    names: tuple[str, ...]
+    values: tuple[float, ...]
+
+    def __post_init__(self):
+        names = tuple(self.names)
+        vals = np.asarray(self.values, dtype=float).ravel()
+        if len(names) != vals.size:
+            raise ParameterError(f"parameter group {self.name!r}: {len(names)} names for "
+                                 f"{vals.size} values")
+        for n in names:
+            if not (isinstance(n, str) and _LOCAL.match(n)):
+                raise ParameterError(f"parameter name {n!r} is not a dotted identifier")
+        object.__setattr__(self, "names", names)
+        object.__setattr__(self, "values", tuple(float(v) for v in vals))
+
+
+@dataclass(frozen=True)
+class Call:
+    """One kernel call of a component, with its arguments named by the contract.
+
+    Parameters
+    ----------
+    kernel : numba dispatcher
+        A module-level ``@njit`` function.
+    args : tuple of str
+        See item 6 of the module docstring.
+    returns : str, optional
+        An own scalar signal receiving the kernel's return value.
+    guard : str, optional
+        Local name of one of the component's parameters; the call runs only while it is != 0.
+    """
+
+    kernel: object
+    args: tuple[str, ...]
+    returns: str | None = None
+    guard: str | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "args", tuple(self.args))
+
+    def __getstate__(self):
+        return pickle_state(self.__dict__)
+
+    def __setstate__(self, state):
+        for k, v in unpickle_state(state).items():
+            object.__setattr__(self, k, v)
+
+
+@dataclass(frozen=True)
+class Declaration:
+    """Everything a component tells the loop (see the module docstring's checklist).
+
+    Attributes
+    ----------
+    states : tuple of str, shape (nx_c,)
+    x0 : tuple of float, shape (nx_c,)
+    params : tuple of ParamGroup
+    signals : tuple of Signal
+    calls : tuple of Call
+    state_feedback : mapping signal -> signal
+    bounds : tuple of float, shape (nx_c,), optional
+        The run stops when ``|x_i|`` exceeds its bound (default: the simulator's).
+    """
+
+    states: tuple[str, ...] = ()
+    x0: tuple[float, ...] = ()
+    params: tuple[ParamGroup, ...] = ()
+    signals: tuple[Signal, ...] = ()
+    calls: tuple[Call, ...] = ()
+    state_feedback: Mapping[str, str] = field(default_factory=dict)
+    bounds: tuple[float, ...] | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "states", tuple(self.states))
+        x0 = np.asarray(self.x0, dtype=float).ravel()
+        if x0.size != len(self.states):
+            raise ParameterError(f"{len(self.states)} states declared with {x0.size} initial "
+                                 "values")
+        object.__setattr__(self, "x0", tuple(float(v) for v in x0))
+        object.__setattr__(self, "params", tuple(self.params))
+        object.__setattr__(self, "signals", tuple(self.signals))
+        object.__setattr__(self, "calls", tuple(self.calls))
+        object.__setattr__(self, "state_feedback", dict(self.state_feedback))
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return tuple(n for g in self.params for n in g.names)
+
+    @property
+    def param_values(self) -> np.ndarray:
+        return np.array([v for g in self.params for v in g.values], dtype=float)
+
+
+class Component(ABC):
+    """Base class of every closed-loop component (see the module docstring's checklist).
+
+    Subclasses are frozen dataclasses with a ``name`` field; they set ``kind``.
+    """
+
+    kind: ClassVar[str] = "system"
+    name: str
+
+    @abstractmethod
+    def declare(self, context: Mapping[str, object]) -> Declaration:
+        """The component's states, parameters, signals and kernel calls."""
+
+    def fastest_rate(self, block: np.ndarray) -> float:
+        """Inverse of the fastest time constant (rad/s) for the parameter block; 0: none."""
+        return 0.0
+
+    # kernels travel by reference (module, name), never as pickled code objects
+    def __getstate__(self):
+        return pickle_state(self.__dict__)
+
+    def __setstate__(self, state):
+        for k, v in unpickle_state(state).items():
+            object.__setattr__(self, k, v)
+
+
+def parse_source(source: str) -> tuple[str, int | None, int | None, bool]:
+    """``"x[2:4]" -> ("x", 2, 4, False)``; ``"ce[1]" -> ("ce", 1, 2, True)``; ``"x" -> ("x", None, None, False)``.
+
+    The last item is true for a single-entry index (a scalar view).
+    """
+    m = _SOURCE.match(source or "")
+    if m is None:
+        raise ParameterError(f"signal source {source!r} is not 'name', 'name[i]' or 'name[i:j]'")
+    base = m.group("base")
+    if m.group("a") is None:
+        return base, None, None, False
+    a = int(m.group("a"))
+    if m.group("colon"):
+        return base, a, int(m.group("b")), False
+    return base, a, a + 1, True
+
+
+def is_number(text: str) -> bool:
+    try:
+        return math.isfinite(float(text))
+    except ValueError:
+        return False
+
+
+def check_name(name: object, what: str) -> str:
+    if not (isinstance(name, str) and _NAME.match(name)):
+        raise ParameterError(f"{what} name {name!r} is not an identifier",
+                             hint="use letters, digits and underscores")
+    return name
+
+
+def labels_for(sig: Signal, state_labels: Sequence[str] = ()) -> tuple[str, ...]:
+    """Recorded labels of a signal (explicit, or the defaults of :class:`Signal`)."""
+    if sig.labels:
+        if len(sig.labels) != sig.width:
+            raise ParameterError(f"signal {sig.name}: {len(sig.labels)} labels for "
+                                 f"{sig.width} entries")
+        return sig.labels
+    if state_labels:
+        return tuple(state_labels)
+    if sig.shape is None:
+        return (sig.name,)
+    return tuple(f"{sig.name}.{i + 1}" for i in range(sig.width))
