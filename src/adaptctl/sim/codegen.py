@@ -20,7 +20,10 @@ Environment
 -----------
 ADAPTCTL_CACHE_DIR
     Where generated modules and numba's machine code are kept (default:
-    ``$XDG_CACHE_HOME/adaptctl`` or ``~/.cache/adaptctl``).
+    ``$XDG_CACHE_HOME/adaptctl`` or ``~/.cache/adaptctl``; when that is not writable,
+    ``$TMPDIR/adaptctl-<uid>``). Every such directory is checked for its owner and mode
+    before use, and a damaged cache entry is deleted and rebuilt: see
+    :mod:`adaptctl._cache` for the rules and the reasons.
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ from types import ModuleType
 import numba
 import numpy as np
 
-from adaptctl import __version__
+from adaptctl import __version__, _cache
 
 _LOADED: dict[str, ModuleType] = {}
 
@@ -52,21 +55,13 @@ from numba import njit
 
 
 def cache_dir() -> Path:
-    """The directory holding generated modules (created on first use)."""
-    env = os.environ.get("ADAPTCTL_CACHE_DIR")
-    if env:
-        d = Path(env)
-    else:
-        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-        d = Path(base) / "adaptctl"
-    d = d / "kernels"
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        # read-only home (some CI runners): fall back to the temporary directory
-        d = Path(tempfile.gettempdir()) / "adaptctl" / "kernels"
-        d.mkdir(parents=True, exist_ok=True)
-    return d
+    """The directory holding generated modules (created on first use).
+
+    ``kernels/`` inside the private cache directory that :func:`adaptctl._cache.private_dir`
+    chooses and checks (owned by the user, writable by no one else; a per-user 0700
+    fallback in the temporary directory).
+    """
+    return _cache.private_dir("kernels")
 
 
 @lru_cache(maxsize=None)
@@ -124,6 +119,7 @@ def load(key: str, source: str, prefix: str = "adaptctl_cl") -> ModuleType:
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
     spec.loader.exec_module(mod)
+    _cache.repair_module(mod)  # a damaged .nbi/.nbc is deleted and rebuilt, not fatal
     _LOADED[name] = mod
     return mod
 
