@@ -162,7 +162,8 @@ def _ancestors_reason(p: str, uid: int) -> str | None:
             if st.st_uid not in (0, uid):
                 return f"inside {parent}, owned by uid {st.st_uid}"
             if st.st_mode & 0o022 and not st.st_mode & stat.S_ISVTX:
-                return f"inside {parent}, which others may write (mode {stat.S_IMODE(st.st_mode):04o})"
+                mode = stat.S_IMODE(st.st_mode)
+                return f"inside {parent}, which others may write (mode {mode:04o})"
             cur = parent
     return None
 
@@ -316,6 +317,8 @@ class _RepairingCache:
         self._inner = inner
 
     def __getattr__(self, name):
+        if name == "_inner":  # not yet set (copy, unpickling): no endless recursion
+            raise AttributeError(name)
         return getattr(self._inner, name)
 
     def _files(self) -> list[str]:
