@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import hashlib
 import keyword
+import math
+import numbers
 from collections.abc import Sequence
 
 import sympy as sp
@@ -19,6 +21,7 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from adaptctl.errors import ParameterError
 from adaptctl.sim import codegen
+from adaptctl.symbolic import safe_parse
 
 _PRINTER = PythonCodePrinter({"fully_qualified_modules": True, "standard": "python3"})
 
@@ -32,23 +35,31 @@ def check_name(name: str, what: str) -> str:
 
 
 def to_expr(value, symbols: dict[str, sp.Symbol], what: str) -> sp.Expr:
-    """Parse ``value`` (a string or SymPy expression) and check its free symbols.
+    """Parse ``value`` (text, a number or a SymPy expression) and check its free symbols.
+
+    Text is parsed by :func:`adaptctl.symbolic.safe_parse.parse_expression`, which never
+    evaluates it; a SymPy expression is checked against the same whitelist of functions
+    and limits (:func:`~adaptctl.symbolic.safe_parse.check_expression`).
 
     Raises
     ------
     ParameterError
-        For a syntax error or a symbol outside ``symbols`` (the message lists the valid names).
+        For a syntax error (``cannot parse``), anything outside the expression grammar
+        (``not allowed: ...``) or a symbol outside ``symbols`` (the message lists the
+        valid names).
     """
     if isinstance(value, str):
-        try:
-            expr = sp.parse_expr(value, local_dict=dict(symbols))
-        except Exception as exc:  # SymPy raises SyntaxError, TokenError, TypeError, ...
-            raise ParameterError(f"{what}: cannot parse {value!r} ({exc})") from None
+        expr = safe_parse.parse_expression(value, symbols, what)
+    elif isinstance(value, numbers.Real) and not isinstance(value, bool):
+        if not math.isfinite(float(value)):
+            raise ParameterError(f"{what}: not allowed: the number {value} (not finite)")
+        expr = sp.Integer(int(value)) if isinstance(value, numbers.Integral) else sp.Float(float(value))
+        safe_parse.check_expression(expr, what)
+    elif isinstance(value, sp.Basic):
+        expr = safe_parse.check_expression(value, what)
     else:
-        try:
-            expr = sp.sympify(value)
-        except sp.SympifyError as exc:
-            raise ParameterError(f"{what}: not an expression: {value!r} ({exc})") from None
+        raise ParameterError(f"{what}: not an expression: {type(value).__name__} {value!r:.60}",
+                             hint='write it as text, e.g. "-a0*sin(q)", or as a SymPy expression')
     known = set(symbols.values())
     unknown = sorted(str(s) for s in expr.free_symbols if s not in known)
     if unknown:
@@ -91,7 +102,8 @@ def kernel_source(name: str, args: Sequence[tuple[str, Sequence[sp.Symbol]]],
             loc = f"_s{len(rename)}"
             rename[s] = sp.Symbol(loc)
             lines.append(f"    {loc} = {arg}[{i}]")
-    exprs = [sp.sympify(e).xreplace(rename) for e in exprs]
+    # strict: never turn a string into code here (expressions arrive checked by to_expr)
+    exprs = [sp.sympify(e, strict=True).xreplace(rename) for e in exprs]
     subs, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
     for sym, val in subs:
         lines.append(f"    {sym} = {_PRINTER.doprint(val)}")
