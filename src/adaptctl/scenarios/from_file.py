@@ -50,7 +50,7 @@ overridden with ``--set`` (``eps``, ``gamma``, ``delta``, ``T``, ``dt_save``, ``
 
 from __future__ import annotations
 
-import tomllib
+from contextlib import contextmanager
 from functools import lru_cache, wraps
 from pathlib import Path
 
@@ -70,11 +70,8 @@ from adaptctl.components import (
 from adaptctl.design import Box, gain_for_polynomial, lyapunov_P, observer_gains, tracking_matrix
 from adaptctl.errors import AdaptctlError, DesignError, ParameterError
 from adaptctl.scenarios.base import Param, Scenario, Setup
+from adaptctl.scenarios.file_schema import check_document, read_document
 from adaptctl.sim import ClosedLoop
-
-_SECTIONS = {"name", "summary", "citation", "model", "plant", "design", "observer",
-             "reference", "simulation", "disturbance"}
-
 
 def _need(tab: dict, key: str, where: str):
     if key not in tab:
@@ -112,24 +109,25 @@ def _vector(tab: dict, key: str, where: str, size: int | None = None) -> list[fl
     return out
 
 
-def _reference(r: dict):
+def _reference(r: dict, path: Path):
     kind = r.get("type", "sinusoid")
     if kind == "sinusoid":
         return SinusoidReference(float(r.get("amplitude", 1.0)), float(r.get("frequency", 1.0)),
                                  float(r.get("phase", 0.0)), float(r.get("offset", 0.0)))
     if kind == "multisine":
-        return MultiSineReference(tuple(_need(r, "amplitudes", "[reference]")),
-                                  tuple(_need(r, "frequencies", "[reference]")),
+        return MultiSineReference(tuple(_need(r, "amplitudes", f"{path}: [reference]")),
+                                  tuple(_need(r, "frequencies", f"{path}: [reference]")),
                                   tuple(r.get("phases", ())), float(r.get("offset", 0.0)))
     if kind == "model":
         cmd = r.get("command", {"type": "sine"})
         if cmd.get("type", "sine") == "sine":
             c = SineCommand(float(cmd.get("amplitude", 1.0)), float(cmd.get("frequency", 1.0)))
         else:
-            c = MultiSineCommand(tuple(cmd["amplitudes"]), tuple(cmd["frequencies"]))
-        return LinearReferenceModel(tuple(_need(r, "den", "[reference]")),
-                                    float(_need(r, "gain", "[reference]")), c)
-    raise ParameterError(f"[reference] type = {kind!r} is not one of sinusoid, multisine, model")
+            c = MultiSineCommand(tuple(_need(cmd, "amplitudes", f"{path}: [reference] command")),
+                                 tuple(_need(cmd, "frequencies", f"{path}: [reference] command")))
+        return LinearReferenceModel(tuple(_need(r, "den", f"{path}: [reference]")),
+                                    float(_need(r, "gain", f"{path}: [reference]")), c)
+    raise ParameterError(f"{path}: [reference] type = {kind!r} is not one of sinusoid, multisine, model")
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -160,70 +158,99 @@ def _friendly(path: Path, fn):
     return call
 
 
+@contextmanager
+def _in(path: Path, section: str):
+    """Prefix the file and the section to an error raised while building that section."""
+    try:
+        yield
+    except (ParameterError, DesignError) as exc:
+        if str(path) in exc.message:
+            raise
+        raise type(exc)(f"{path}: {section} {exc.message}", hint=exc.hint) from None
+
+
+def _check_lengths(path: Path, doc: dict, n: int, p: int, nx: int) -> None:
+    """List lengths that follow from the model (n, p unknowns) and the plant (nx states)."""
+    want = [("design", "K", n), ("design", "K_poly", n), ("design", "E0", n),
+            ("design", "yr_bounds", n + 1), ("observer", "alpha", n), ("plant", "x0", nx),
+            ("simulation", "theta_hat0", p), ("disturbance", "direction", nx)]
+    for sec, key, size in want:
+        val = doc.get(sec, {}).get(key)
+        if isinstance(val, list) and len(val) != size:
+            raise ParameterError(f"{path}: [{sec}] {key} has {len(val)} entries, expected {size}")
+    alpha = doc["observer"].get("alpha")
+    if alpha is not None and not isinstance(alpha, list) and n != 1:
+        raise ParameterError(f"{path}: [observer] alpha must be a list of {n} numbers")
+    q = doc["design"].get("Q")
+    if q is not None and (len(q) != n or any(len(row) != n for row in q)):
+        raise ParameterError(f"{path}: [design] Q must be an {n} x {n} matrix (a list of {n} "
+                             f"lists of {n} numbers)")
+
+
 def _load(path: Path) -> Scenario:
     from adaptctl.symbolic import SymbolicIOModel, SymbolicPlant
 
-    try:
-        doc = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ParameterError(f"scenario file {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"{path}: not valid TOML ({exc})") from None
-    unknown = set(doc) - _SECTIONS
-    if unknown:
-        raise ParameterError(f"{path}: unknown section(s) {sorted(unknown)}",
-                             hint="valid: " + ", ".join(sorted(_SECTIONS)))
-    md = _need(doc, "model", path.name)
-    pl = _need(doc, "plant", path.name)
-    de = _need(doc, "design", path.name)
-    ob = _need(doc, "observer", path.name)
+    doc = read_document(path)
+    check_document(doc, path)
+    at = {sec: f"{path}: [{sec}]" for sec in ("model", "plant", "design", "observer",
+                                                "simulation", "disturbance")}
+    md, pl, de, ob = doc["model"], doc["plant"], doc["design"], doc["observer"]
     sim = doc.get("simulation", {})
-    n, m = int(_need(md, "n", "[model]")), int(md.get("m", 0))
-    sym_model = SymbolicIOModel(n, m, f0=md.get("f0", "0"), f=_need(md, "f", "[model]"),
-                                g0=float(md.get("g0", 0.0)), g=md.get("g"),
-                                params=md.get("params"), description=md.get("description", ""))
+    n, m = _need(md, "n", at["model"]), md.get("m", 0)
+    if not m < n:
+        raise ParameterError(f"{at['model']} needs 0 <= m < n, got n = {n}, m = {m}")
+    f_tab = _need(md, "f", at["model"])
+    with _in(path, "[model]"):
+        sym_model = SymbolicIOModel(n, m, f0=md.get("f0", "0"), f=f_tab,
+                                    g0=float(md.get("g0", 0.0)), g=md.get("g"),
+                                    params=md.get("params"), description=md.get("description", ""))
     theta_names = sym_model.theta_names
-    sym_plant = SymbolicPlant(_need(pl, "states", "[plant]"), _need(pl, "rhs", "[plant]"),
-                              _need(pl, "output", "[plant]"), pl.get("params", {}),
-                              input=pl.get("input", "u"))
-    theta_expr = _need(pl, "theta", "[plant]")
+    p = len(theta_names)
+    states, rhs, output = (_need(pl, k, at["plant"]) for k in ("states", "rhs", "output"))
+    theta_expr = _need(pl, "theta", at["plant"])
+    with _in(path, "[plant]"):
+        sym_plant = SymbolicPlant(states, rhs, output, pl.get("params", {}),
+                                  input=pl.get("input", "u"))
+    _check_lengths(path, doc, n, p, len(sym_plant.state_names))
     from adaptctl.symbolic import check_io_form
 
-    chk = check_io_form(sym_plant, sym_model, theta_expr, simplify=False)
+    with _in(path, "[plant]"):
+        chk = check_io_form(sym_plant, sym_model, theta_expr, simplify=False)
     tol = 1e-8 * (1.0 + max((abs(v) for v in sym_plant.params.values()), default=0.0)) ** n
     if not chk["max_residual"] < tol:
         raise DesignError(f"{path}: the plant does not satisfy the model's input-output form: "
                           f"residual up to {chk['max_residual']:.3g} at random points",
                           hint="check [model] f0, f, g against [plant] rhs and theta")
-    omega_tab = _need(de, "Omega", "[design]")
+    omega_tab = _need(de, "Omega", at["design"])
     missing = [k for k in theta_names if k not in omega_tab]
     if missing:
-        raise ParameterError(f"[design] Omega has no interval for {missing}")
+        raise ParameterError(f"{at['design']} Omega has no interval for {missing}")
     lo = tuple(float(omega_tab[k][0]) for k in theta_names)
     hi = tuple(float(omega_tab[k][1]) for k in theta_names)
-    compiled_plant = sym_plant.plant(n, m)
+    with _in(path, "[plant]"):
+        compiled_plant = sym_plant.plant(n, m)
     plant_params = dict(sym_plant.params)
-    p = len(theta_names)
-    alpha = _vector(ob, "alpha", "[observer]", n)
+    alpha = _vector(ob, "alpha", at["observer"], n)
     if alpha is None:
-        raise ParameterError("[observer]: missing key 'alpha' (the observer polynomial's "
-                             f"{n} coefficients)")
-    gamma_vec = _vector(de, "gamma", "[design]", p) if isinstance(de.get("gamma"), list) else None
-    delta_vec = _vector(de, "delta", "[design]", p) if isinstance(de.get("delta"), list) else None
+        raise ParameterError(f"{at['observer']}: missing key 'alpha' (the observer "
+                             f"polynomial's {n} coefficients)")
+    gamma_vec = _vector(de, "gamma", at["design"], p) if isinstance(de.get("gamma"), list) else None
+    delta_vec = _vector(de, "delta", at["design"], p) if isinstance(de.get("delta"), list) else None
     dist = doc.get("disturbance", {})
-    numeric = {"eps": _num(ob, "eps", "[observer]"), "T": _num(sim, "T", "[simulation]", 20.0),
-               "dt_save": _num(sim, "dt_save", "[simulation]", 0.01),
-               "h": _num(sim, "h", "[simulation]", 0.0),
-               "d": _num(dist, "bound", "[disturbance]", 0.0),
-               "d_freq": _num(dist, "frequency", "[disturbance]", 1.0)}
+    numeric = {"eps": _num(ob, "eps", at["observer"]),
+               "T": _num(sim, "T", at["simulation"], 20.0),
+               "dt_save": _num(sim, "dt_save", at["simulation"], 0.01),
+               "h": _num(sim, "h", at["simulation"], 0.0),
+               "d": _num(dist, "bound", at["disturbance"], 0.0),
+               "d_freq": _num(dist, "frequency", at["disturbance"], 1.0)}
     if gamma_vec is None:
-        numeric["gamma"] = _num(de, "gamma", "[design]", 10.0)
+        numeric["gamma"] = _num(de, "gamma", at["design"], 10.0)
     if delta_vec is None:
-        numeric["delta"] = _num(de, "delta", "[design]", 0.1)
+        numeric["delta"] = _num(de, "delta", at["design"], 0.1)
     clash = set(plant_params) & (set(numeric) | {"method", "saturation"})
     if clash:
-        raise ParameterError(f"plant parameter name(s) {sorted(clash)} clash with scenario "
-                             "settings; rename them")
+        raise ParameterError(f"{at['plant']} parameter name(s) {sorted(clash)} clash with "
+                             "scenario settings; rename them")
     params = [Param(k, v, f"from {path.name}", "U") for k, v in numeric.items()]
     params.append(Param("method", sim.get("method", "dopri5"), "integrator", "U",
                         choices=("rk4", "dopri5")))
@@ -234,16 +261,20 @@ def _load(path: Path) -> Scenario:
         need = ["S"] + [f"S_{i + 1}" for i in range(p)]
         missing = [k for k in need if k not in sat]
         if missing:
-            raise ParameterError(f"[design] saturation levels miss {missing}",
+            raise ParameterError(f"{at['design']} saturation levels miss {missing}",
                                  hint='give all of ' + ", ".join(need) + ' or saturation = "computed"')
     elif sat != "computed":
-        raise ParameterError(f"[design] saturation = {sat!r}: use \"computed\" or a table "
+        raise ParameterError(f"{at['design']} saturation = {sat!r}: use \"computed\" or a table "
                              "{S = .., S_1 = .., ...}")
+    if "K" not in de and "K_poly" not in de:
+        raise ParameterError(f"{at['design']}: missing key 'K' (or 'K_poly')",
+                             hint=f"give the {n} gains K of A_m = A - bK, or the coefficients "
+                             "K_poly of its characteristic polynomial")
 
     def K_of():
         if "K" in de:
             return np.asarray(de["K"], dtype=float)
-        return gain_for_polynomial(_need(de, "K_poly", "[design]"))
+        return gain_for_polynomial(de["K_poly"])
 
     def true_theta(v):
         import sympy as sp
@@ -252,13 +283,28 @@ def _load(path: Path) -> Scenario:
 
         sy = {k: sp.Symbol(k, real=True) for k in plant_params}
         vals = {sy[k]: v[k] for k in plant_params}
-        return np.array([float(to_expr(theta_expr[k], sy, f"theta[{k}]").xreplace(vals))
-                         for k in theta_names])
+        out = []
+        for k in theta_names:
+            with _in(path, "[plant]"):
+                val = to_expr(theta_expr[k], sy, f"theta.{k}").xreplace(vals)
+            try:
+                out.append(float(val))
+            except TypeError:  # complex, or not a number
+                out.append(float("nan"))
+            if not np.isfinite(out[-1]):
+                raise ParameterError(f"{path}: [plant] theta.{k} = {theta_expr[k]!r} is "
+                                     f"{val} at the plant's parameter values, not a finite "
+                                     "real number")
+        return np.array(out)
+
+    # the true theta at the file's parameter values: refuse a complex or infinite one now,
+    # not at the first run
+    true_theta(dict(plant_params))
 
     def report(v, explain_printed=False, excitation=True):
         from adaptctl.analysis import khalil_design, reference_bounds
 
-        ref = _reference(doc.get("reference", {}))
+        ref = _reference(doc.get("reference", {}), path)
         yb = de.get("yr_bounds") or list(reference_bounds(ref, n, max(v["T"], 20.0)))
         omega = Box(lo, hi, theta_names)
         printed = {k: de["saturation"][k] for k in de["saturation"]} if isinstance(sat, dict) else {}
@@ -303,7 +349,7 @@ def _load(path: Path) -> Scenario:
                         x0=tuple(pl.get("x0", [0.0] * len(sym_plant.state_names))))
         dvec = doc.get("disturbance", {}).get("direction", [0.0] * (len(sym_plant.state_names) - 1) + [1.0])
         dist = Disturbance.sine(v["d"], v["d_freq"], tuple(dvec))
-        loop = ClosedLoop(plant, _reference(doc.get("reference", {})), obs, ctrl, law,
+        loop = ClosedLoop(plant, _reference(doc.get("reference", {}), path), obs, ctrl, law,
                           feedback=feedback, disturbance=dist)
         h = v["h"] if v["h"] > 0 else None
         return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], method=v["method"], h=h,

@@ -92,6 +92,13 @@ class SymbolicPlant:
             d += sum(sp.diff(cur, xi) * Fi for xi, Fi in zip(self.x, self.F))
             d += sum(sp.diff(cur, U[j]) * U[j + 1] for j in range(m))
             d = d.xreplace({self.u: U[0]}) if U[0] != self.u else d
+            if d.has(sp.DiracDelta, sp.Heaviside, sp.Derivative, sp.Subs):
+                # e.g. the derivative of sign() or Abs(): no kernel can be printed for it
+                raise DesignError(f"y^({k + 1}) is not a function that can be computed: it "
+                                  "differentiates a sign(), Abs() or another non-smooth term",
+                                  hint="the output and its first n-1 derivatives must be "
+                                  "smooth in the state; move the non-smooth term into the "
+                                  "last equations")
             out.append(sp.expand(d))
         for k in range(n):
             if out[k].has(U[m]):
@@ -161,10 +168,25 @@ def check_io_form(plant: SymbolicPlant, model, theta: Mapping[str, object], *,
     syms = list(plant.x) + list(U) + [plant.t]
     f = sp.lambdify(syms + list(plant.param_symbols), residual, "numpy")
     pv = list(plant.params.values())
-    worst = 0.0
-    for _ in range(n_points):
-        pt = rng.uniform(-2.0, 2.0, len(syms))
-        worst = max(worst, abs(float(f(*pt, *pv))))
+    worst, finite = 0.0, 0
+    with np.errstate(all="ignore"):
+        for _ in range(n_points):
+            pt = rng.uniform(-2.0, 2.0, len(syms))
+            try:
+                r = abs(float(f(*pt, *pv)))
+            except (ArithmeticError, TypeError, ValueError):
+                r = float("nan")
+            # a point where an expression is undefined (log, sqrt of a negative) says
+            # nothing; max() would silently drop the NaN, so count the points that do
+            if np.isfinite(r):
+                finite += 1
+                worst = max(worst, r)
+    if finite == 0:
+        raise DesignError(f"the input-output form cannot be checked: the residual is not a "
+                          f"finite number at any of {n_points} random points (states and "
+                          "inputs in [-2, 2], the parameters at their values)",
+                          hint="check that the expressions are defined there (log, sqrt, "
+                          "division) and that theta is real at the parameter values")
     return {"max_residual": worst,
             "symbolic_zero": (simplified == 0) if simplify else None,
             "residual": simplified}

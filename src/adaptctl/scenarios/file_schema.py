@@ -1,0 +1,312 @@
+"""Reading a scenario file safely, and the types of every key it may contain.
+
+A scenario path comes from the command line, so it may be anything: a FIFO (opening one
+blocks until a writer appears), a directory, a symlink loop, a device, a huge file, or a
+TOML document nested 50,000 levels deep (``tomllib`` recurses and raises
+``RecursionError``). :func:`read_document` refuses each of these with a
+:class:`~adaptctl.errors.ParameterError` before or instead of blocking.
+
+:func:`check_document` then checks the type of every key against :data:`SCHEMA`, so that
+a wrong type is reported by file, section and key (``pendulum.toml: [observer] eps =
+'abc' is not a number``) instead of surfacing later as a bare ``TypeError``. Unknown keys
+are refused too: a misspelt ``gama = 10`` would otherwise be silently ignored. The
+expressions themselves are checked later by :mod:`adaptctl.symbolic.safe_parse`.
+"""
+
+from __future__ import annotations
+
+import errno
+import math
+import os
+import stat
+import tomllib
+from pathlib import Path
+
+from adaptctl.errors import ParameterError
+
+#: largest scenario file read, in bytes
+MAX_FILE_BYTES = 1 << 20
+#: largest entry count of any list or table in a scenario file
+MAX_ENTRIES = 64
+#: largest system order n
+MAX_ORDER = 10
+
+
+def read_document(path: Path) -> dict:
+    """The TOML document at ``path``, refusing anything that is not a small regular file.
+
+    The file is checked with ``stat`` before it is opened, and opened non-blocking (a FIFO
+    swapped in between the two calls is still refused, not waited on).
+
+    Raises
+    ------
+    ParameterError
+        Missing, unreadable, not a regular file, a symlink loop, over
+        :data:`MAX_FILE_BYTES`, not UTF-8, not valid TOML, or nested too deeply.
+    """
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise ParameterError(f"scenario file {path} does not exist",
+                             hint="check the path, or run `adaptctl list` for the built-in "
+                             "scenarios") from None
+    except (OSError, ValueError) as exc:
+        raise ParameterError(f"cannot read scenario file {path}: {_why(exc)}") from None
+    _check_kind(path, st)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    except (OSError, ValueError) as exc:
+        raise ParameterError(f"cannot read scenario file {path}: {_why(exc)}") from None
+    try:
+        with os.fdopen(fd, "rb") as fh:
+            _check_kind(path, os.fstat(fh.fileno()))
+            data = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ParameterError(f"cannot read scenario file {path}: {_why(exc)}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ParameterError(f"scenario file {path} is larger than {MAX_FILE_BYTES} bytes")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"{path}: not UTF-8 text (byte {exc.start})",
+                             hint="TOML files are UTF-8") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{path}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise ParameterError(f"{path}: not valid TOML (arrays or tables nested too deeply)") from None
+    except (ValueError, MemoryError) as exc:  # e.g. an integer of more than 4300 digits
+        why = str(exc).split(":")[0][:120] or type(exc).__name__
+        raise ParameterError(f"{path}: not valid TOML (a value it cannot represent: {why})") from None
+
+
+def _check_kind(path: Path, st: os.stat_result) -> None:
+    if stat.S_ISDIR(st.st_mode):
+        raise ParameterError(f"scenario file {path} is a directory",
+                             hint="give the path of a .toml file inside it")
+    if not stat.S_ISREG(st.st_mode):
+        raise ParameterError(f"scenario file {path} is not a regular file (a FIFO, device "
+                             "or socket)", hint="give the path of a .toml file")
+    if st.st_size > MAX_FILE_BYTES:
+        raise ParameterError(f"scenario file {path} has {st.st_size} bytes; the limit is "
+                             f"{MAX_FILE_BYTES}")
+
+
+def _why(exc: Exception) -> str:
+    if isinstance(exc, ValueError):
+        return "not a valid path (it contains a NUL byte)"
+    if getattr(exc, "errno", None) == errno.ELOOP:
+        return "a symbolic link loop"
+    if isinstance(exc, PermissionError):
+        return "permission denied"
+    return exc.strerror or str(exc)
+
+
+# -- the types of the keys -------------------------------------------------------------------
+def _short(value) -> str:
+    r = repr(value)
+    return r if len(r) <= 80 else r[:77] + "..."
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+class _Num:
+    desc = "a number"
+
+    def check(self, v, where, path):
+        if not _is_number(v):
+            raise ParameterError(f"{path}: {where} = {_short(v)} is not a number")
+        if not math.isfinite(v):
+            raise ParameterError(f"{path}: {where} = {v} is not a finite number")
+
+
+class _Int:
+    def __init__(self, lo, hi):
+        self.lo, self.hi = lo, hi
+        self.desc = f"an integer from {lo} to {hi}"
+
+    def check(self, v, where, path):
+        if not (isinstance(v, int) and not isinstance(v, bool) and self.lo <= v <= self.hi):
+            raise ParameterError(f"{path}: {where} = {_short(v)} must be {self.desc}")
+
+
+class _Str:
+    desc = "a string"
+
+    def check(self, v, where, path):
+        if not isinstance(v, str):
+            raise ParameterError(f"{path}: {where} = {_short(v)} must be a string")
+
+
+class _Choice:
+    def __init__(self, *choices):
+        self.choices = choices
+        self.desc = "one of " + ", ".join(map(repr, choices))
+
+    def check(self, v, where, path):
+        if v not in self.choices or not isinstance(v, str):
+            raise ParameterError(f"{path}: {where} = {_short(v)} must be {self.desc}")
+
+
+class _Expr:
+    desc = "an expression (a string such as \"-a0*sin(q)\") or a number"
+
+    def check(self, v, where, path):
+        if isinstance(v, str):
+            return
+        if _is_number(v) and math.isfinite(v):
+            return
+        raise ParameterError(f"{path}: malformed entry {where} = {_short(v)}: expected {self.desc}")
+
+
+class _List:
+    def __init__(self, item, lo=0, hi=MAX_ENTRIES):
+        self.item, self.lo, self.hi = item, lo, hi
+        self.desc = f"a list of {hi if lo == hi else f'{lo} to {hi}'} entries, each {item.desc}"
+
+    def check(self, v, where, path):
+        if not isinstance(v, list) or not self.lo <= len(v) <= self.hi:
+            raise ParameterError(f"{path}: malformed entry {where} = {_short(v)}: expected {self.desc}")
+        for i, x in enumerate(v):
+            try:
+                self.item.check(x, f"{where}[{i}]", path)
+            except ParameterError:
+                raise ParameterError(f"{path}: malformed entry {where} = {_short(v)}: expected "
+                                     f"{self.desc} (entry {i + 1} is {_short(x)})") from None
+
+
+class _Map:
+    """A table of names to values of one kind (the names are checked where they are used)."""
+
+    def __init__(self, item, lo=0, hi=MAX_ENTRIES):
+        self.item, self.lo, self.hi = item, lo, hi
+        self.desc = f"a table of names to {item.desc}"
+
+    def check(self, v, where, path):
+        if not isinstance(v, dict) or not self.lo <= len(v) <= self.hi:
+            size = f"at least {self.lo} and " if self.lo else ""
+            raise ParameterError(f"{path}: malformed entry {where} = {_short(v)}: expected "
+                                 f"{self.desc} ({size}at most {self.hi} entries)")
+        for k, x in v.items():
+            self.item.check(x, f"{where}.{k}", path)
+
+
+class _Table:
+    """A table with fixed keys, each of its own kind; other keys are refused."""
+
+    def __init__(self, keys: dict):
+        self.keys = keys
+        self.desc = "a table"
+
+    def check(self, v, where, path):
+        if not isinstance(v, dict):
+            raise ParameterError(f"{path}: {where or 'the document'} = {_short(v)} must be a "
+                                 "table (a [section] or { key = value, ... })")
+        unknown = sorted(set(v) - set(self.keys))
+        if unknown:
+            raise ParameterError(f"{path}: {where or 'the document'}: unknown key(s) "
+                                 f"{', '.join(map(repr, unknown))}",
+                                 hint="valid keys: " + ", ".join(self.keys))
+        for k, x in v.items():
+            self.keys[k].check(x, f"{where}.{k}", path)
+
+
+class _AnyOf:
+    def __init__(self, *kinds):
+        self.kinds = kinds
+        self.desc = " or ".join(k.desc for k in kinds)
+
+    def check(self, v, where, path):
+        for kind in self.kinds:
+            try:
+                kind.check(v, where, path)
+                return
+            except ParameterError:
+                continue
+        if not isinstance(v, (list, dict)):
+            for kind in self.kinds:
+                if isinstance(kind, _Num):
+                    kind.check(v, where, path)  # "is not a number" / "is not finite"
+        raise ParameterError(f"{path}: malformed entry {where} = {_short(v)}: expected {self.desc}")
+
+
+class _Section(_Table):
+    """A top-level ``[section]``: its keys are reported as ``[section] key``."""
+
+    def __init__(self, name, keys):
+        super().__init__(keys)
+        self.name = name
+
+    def check(self, v, where, path):
+        if not isinstance(v, dict):
+            raise ParameterError(f"{path}: {self.name} = {_short(v)} must be a table ([{self.name}])")
+        unknown = sorted(set(v) - set(self.keys))
+        if unknown:
+            raise ParameterError(f"{path}: [{self.name}] unknown key(s) "
+                                 f"{', '.join(map(repr, unknown))}",
+                                 hint="valid keys: " + ", ".join(self.keys))
+        for k, x in v.items():
+            self.keys[k].check(x, f"[{self.name}] {k}", path)
+
+
+_NUM = _Num()
+_NUMS = _List(_NUM)
+_NUM_OR_NUMS = _AnyOf(_NUM, _List(_NUM, 1))
+_EXPR = _Expr()
+_PAIR = _List(_NUM, 2, 2)
+
+_COMMAND = _Table({"type": _Choice("sine", "multisine"), "amplitude": _NUM, "frequency": _NUM,
+                   "amplitudes": _List(_NUM, 1), "frequencies": _List(_NUM, 1)})
+
+#: the sections and the kind of each key
+SCHEMA: dict[str, object] = {
+    "name": _Str(), "summary": _Str(), "citation": _Str(),
+    "model": _Section("model", {
+        "n": _Int(1, MAX_ORDER), "m": _Int(0, MAX_ORDER - 1), "f0": _EXPR,
+        "f": _Map(_EXPR, 1), "g0": _NUM, "g": _Map(_NUM), "params": _Map(_NUM),
+        "description": _Str()}),
+    "plant": _Section("plant", {
+        "states": _List(_Str(), 1), "rhs": _AnyOf(_Map(_EXPR, 1), _List(_EXPR, 1)),
+        "output": _EXPR, "params": _Map(_NUM), "theta": _Map(_EXPR, 1), "x0": _NUMS,
+        "input": _Str()}),
+    "design": _Section("design", {
+        "K": _List(_NUM, 1), "K_poly": _List(_NUM, 1), "Q": _List(_List(_NUM, 1), 1),
+        "Omega": _Map(_PAIR, 1), "delta": _NUM_OR_NUMS, "gamma": _NUM_OR_NUMS,
+        "E0": _NUMS, "c1": _NUM, "c4": _NUM, "Z0": _NUMS, "z0": _NUMS, "yr_bounds": _NUMS,
+        "saturation": _AnyOf(_Choice("computed"), _Map(_NUM, 1))}),
+    "observer": _Section("observer", {"alpha": _NUM_OR_NUMS, "eps": _NUM}),
+    "reference": _Section("reference", {
+        "type": _Choice("sinusoid", "multisine", "model"), "amplitude": _NUM,
+        "frequency": _NUM, "phase": _NUM, "offset": _NUM, "amplitudes": _List(_NUM, 1),
+        "frequencies": _List(_NUM, 1), "phases": _NUMS, "den": _List(_NUM, 1), "gain": _NUM,
+        "command": _COMMAND}),
+    "simulation": _Section("simulation", {
+        "T": _NUM, "dt_save": _NUM, "h": _NUM, "method": _Choice("rk4", "dopri5"),
+        "theta_hat0": _NUMS}),
+    "disturbance": _Section("disturbance", {"bound": _NUM, "frequency": _NUM,
+                                            "direction": _NUMS}),
+}
+
+
+def check_document(doc: dict, path: Path) -> None:
+    """Check the sections, the keys and the type of every value of a scenario document.
+
+    Raises
+    ------
+    ParameterError
+        Naming the file, the section and the key, and what was expected.
+    """
+    unknown = sorted(set(doc) - set(SCHEMA))
+    if unknown:
+        raise ParameterError(f"{path}: unknown section(s) {unknown}",
+                             hint="valid: " + ", ".join(sorted(SCHEMA)))
+    for key, value in doc.items():
+        kind = SCHEMA[key]
+        kind.check(value, f"[{key}]" if isinstance(kind, _Section) else key, path)
+    for sec in ("model", "plant", "design", "observer"):
+        if sec not in doc:
+            raise ParameterError(f"{path}: missing section [{sec}]",
+                                 hint="compare with examples/pendulum.toml")
