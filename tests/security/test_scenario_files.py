@@ -54,8 +54,11 @@ def test_a_fifo_swapped_in_after_the_check_is_not_waited_on(tmp_path, monkeypatc
     fifo = tmp_path / "fifo.toml"
     os.mkfifo(fifo)
     real_stat = os.stat
-    monkeypatch.setattr(file_schema.os, "stat",
-                        lambda p, *a, **k: real_stat(EXAMPLE) if Path(p) == fifo else real_stat(p, *a, **k))
+
+    def stat(p, *args, **kwargs):
+        return real_stat(EXAMPLE) if Path(p) == fifo else real_stat(p, *args, **kwargs)
+
+    monkeypatch.setattr(file_schema.os, "stat", stat)
     with pytest.raises(ParameterError, match="not a regular file"):
         load_scenario(fifo)
 

@@ -75,10 +75,12 @@ def read_document(path: Path) -> dict:
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{path}: not valid TOML ({exc})") from None
     except RecursionError:
-        raise ParameterError(f"{path}: not valid TOML (arrays or tables nested too deeply)") from None
+        raise ParameterError(f"{path}: not valid TOML (arrays or tables nested too "
+                             "deeply)") from None
     except (ValueError, MemoryError) as exc:  # e.g. an integer of more than 4300 digits
         why = str(exc).split(":")[0][:120] or type(exc).__name__
-        raise ParameterError(f"{path}: not valid TOML (a value it cannot represent: {why})") from None
+        raise ParameterError(f"{path}: not valid TOML (a value it cannot represent: "
+                             f"{why})") from None
 
 
 def _check_kind(path: Path, st: os.stat_result) -> None:
@@ -169,7 +171,8 @@ class _List:
 
     def check(self, v, where, path):
         if not isinstance(v, list) or not self.lo <= len(v) <= self.hi:
-            raise ParameterError(f"{path}: malformed entry {where} = {_short(v)}: expected {self.desc}")
+            raise ParameterError(f"{path}: malformed entry {where} = {_short(v)}: "
+                                 f"expected {self.desc}")
         for i, x in enumerate(v):
             try:
                 self.item.check(x, f"{where}[{i}]", path)
@@ -242,7 +245,8 @@ class _Section(_Table):
 
     def check(self, v, where, path):
         if not isinstance(v, dict):
-            raise ParameterError(f"{path}: {self.name} = {_short(v)} must be a table ([{self.name}])")
+            raise ParameterError(f"{path}: {self.name} = {_short(v)} must be a table "
+                                 f"([{self.name}])")
         unknown = sorted(set(v) - set(self.keys))
         if unknown:
             raise ParameterError(f"{path}: [{self.name}] unknown key(s) "

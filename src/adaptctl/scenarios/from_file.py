@@ -43,6 +43,10 @@ K's check, P, c1..c4, Z, the saturation levels) and the run. Example
     [simulation]
     T = 30.0
 
+The file is read by :mod:`adaptctl.scenarios.file_schema` (only a small regular file; the
+type of every key checked) and every expression is parsed, never evaluated, by
+:mod:`adaptctl.symbolic.safe_parse`; every error names the file, the section and the key.
+
 Numbers in ``[design]``, ``[observer]``, ``[simulation]`` and the plant's ``params`` can be
 overridden with ``--set`` (``eps``, ``gamma``, ``delta``, ``T``, ``dt_save``, ``method``,
 ``h``, ``d`` and each plant parameter by its name).
@@ -127,7 +131,8 @@ def _reference(r: dict, path: Path):
                                  tuple(_need(cmd, "frequencies", f"{path}: [reference] command")))
         return LinearReferenceModel(tuple(_need(r, "den", f"{path}: [reference]")),
                                     float(_need(r, "gain", f"{path}: [reference]")), c)
-    raise ParameterError(f"{path}: [reference] type = {kind!r} is not one of sinusoid, multisine, model")
+    raise ParameterError(f"{path}: [reference] type = {kind!r} is not one of sinusoid, "
+                         "multisine, model")
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -286,13 +291,13 @@ def _load(path: Path) -> Scenario:
         out = []
         for k in theta_names:
             with _in(path, "[plant]"):
-                val = to_expr(theta_expr[k], sy, f"theta.{k}").xreplace(vals)
+                val = to_expr(theta_expr[k], sy, f"theta[{k}]").xreplace(vals)
             try:
                 out.append(float(val))
             except TypeError:  # complex, or not a number
                 out.append(float("nan"))
             if not np.isfinite(out[-1]):
-                raise ParameterError(f"{path}: [plant] theta.{k} = {theta_expr[k]!r} is "
+                raise ParameterError(f"{path}: [plant] theta[{k}] = {theta_expr[k]!r} is "
                                      f"{val} at the plant's parameter values, not a finite "
                                      "real number")
         return np.array(out)

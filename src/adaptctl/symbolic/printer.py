@@ -53,7 +53,10 @@ def to_expr(value, symbols: dict[str, sp.Symbol], what: str) -> sp.Expr:
     elif isinstance(value, numbers.Real) and not isinstance(value, bool):
         if not math.isfinite(float(value)):
             raise ParameterError(f"{what}: not allowed: the number {value} (not finite)")
-        expr = sp.Integer(int(value)) if isinstance(value, numbers.Integral) else sp.Float(float(value))
+        if isinstance(value, numbers.Integral):
+            expr = sp.Integer(int(value))
+        else:
+            expr = sp.Float(float(value))
         safe_parse.check_expression(expr, what)
     elif isinstance(value, sp.Basic):
         expr = safe_parse.check_expression(value, what)

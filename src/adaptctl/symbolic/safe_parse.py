@@ -102,7 +102,8 @@ def _short(text: str, limit: int = 60) -> str:
 
 
 def _refuse(what: str, detail: str, node: ast.AST | None = None, hint: str = _HINT):
-    where = f" (column {node.col_offset + 1})" if node is not None and hasattr(node, "col_offset") else ""
+    col = getattr(node, "col_offset", None)
+    where = f" (column {col + 1})" if col is not None else ""
     raise ParameterError(f"{what}: not allowed: {detail}{where}", hint=hint)
 
 
