@@ -143,6 +143,21 @@ def test_size_and_depth_are_bounded():
     assert safe_parse.parse_expression(ok, S, "f0").has(sp.sin)
 
 
+def test_the_expanded_size_is_bounded():
+    # 28 characters that SymPy would expand into 96 million terms (the Lie derivatives
+    # of the plant are expanded), and their relatives
+    for text in ["(q + dq + u + a0 + b0 + c0)**100", "(q + dq + u + a0 + b0 + c0)**20",
+                 "sin((q + dq + u + a0 + b0 + c0)**20)", "1/(q + dq + u + a0 + b0 + c0)**20",
+                 "(q + dq + u)**30*(a0 + b0 + c0)**30"]:
+        with pytest.raises(ParameterError, match="expands to more than 2000 terms"):
+            safe_parse.parse_expression(text, S, "rhs")
+    # the bound is exact for these, and they stay accepted
+    for text, n in [("(q + dq + u + a0 + b0 + c0)**6", 462), ("(q + dq)**100", 101),
+                    ("((q + dq)*(u + a0))**10", 121), ("2*(y*dy + dy**2 + y*d2y)", 3)]:
+        e = safe_parse.parse_expression(text, S, "rhs")
+        assert safe_parse.expanded_terms_bound(e, 2000) == n == len(sp.expand(e).args)
+
+
 def test_syntax_errors_and_empty_text():
     with pytest.raises(ParameterError, match="cannot parse 'y \\+\\* 2'"):
         safe_parse.parse_expression("y +* 2", S, "f0")

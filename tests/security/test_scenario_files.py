@@ -165,6 +165,9 @@ def test_a_wrong_type_for_any_key_is_refused_naming_it(tmp_path, capsys, sec, ke
 
 
 @pytest.mark.parametrize("sec, key, value, what", [
+    (None, "name", "../../outside", "name = '../../outside' must be a name of letters"),
+    (None, "name", "/tmp/x", "name = '/tmp/x' must be a name"),
+    (None, "summary", "ok\x1b]0;title\x07", "summary = 'ok\\x1b]0;title\\x07' contains control"),
     ("model", "n", 0, "n = 0 must be an integer from 1 to"),
     ("model", "n", 1000000, "must be an integer from 1 to"),
     ("model", "m", 2, "needs 0 <= m < n"),
@@ -187,7 +190,10 @@ def test_a_wrong_type_for_any_key_is_refused_naming_it(tmp_path, capsys, sec, ke
 ])
 def test_bad_values_are_refused_naming_section_and_key(tmp_path, capsys, sec, key, value, what):
     doc = copy.deepcopy(GOOD)
-    doc.setdefault(sec, {})[key] = value
+    if sec is None:
+        doc[key] = value
+    else:
+        doc.setdefault(sec, {})[key] = value
     _cli_refuses(_write(tmp_path, doc), capsys, "case.toml", what)
 
 
@@ -200,6 +206,7 @@ def test_bad_values_are_refused_naming_section_and_key(tmp_path, capsys, sec, ke
     ("[1, 2]", "not allowed: a list"), ('Function("hh")(y)', "not allowed: calling a computed"),
     ("Integral(y, y)", "not allowed: calling 'Integral'"), ("lambda: 1", "not allowed: a lambda"),
     ("9**9**9", "not allowed: a power tower"),
+    ("(q + dq + u + a0 + b0 + c0)**100", "expands to more than"),
 ])
 def test_every_expression_field_refuses_attacks(tmp_path, capsys, sec, key, sub, text, what):
     marker = tmp_path / "pwned"

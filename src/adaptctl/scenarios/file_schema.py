@@ -18,6 +18,7 @@ from __future__ import annotations
 import errno
 import math
 import os
+import re
 import stat
 import tomllib
 from pathlib import Path
@@ -141,6 +142,30 @@ class _Str:
     def check(self, v, where, path):
         if not isinstance(v, str):
             raise ParameterError(f"{path}: {where} = {_short(v)} must be a string")
+
+
+class _Text(_Str):
+    """A string shown on the terminal: no control characters but tab and newline (no
+    terminal escape sequences)."""
+
+    desc = "a string without control characters"
+
+    def check(self, v, where, path):
+        super().check(v, where, path)
+        if any((ord(c) < 32 and c not in "\t\n") or ord(c) == 127 for c in v):
+            raise ParameterError(f"{path}: {where} = {_short(v)} contains control characters")
+
+
+class _Name(_Str):
+    """The scenario's name: it becomes a directory name (``results/NAME``)."""
+
+    desc = "a name of letters, digits, '.', '_' and '-' (at most 64, not starting with '.')"
+
+    def check(self, v, where, path):
+        super().check(v, where, path)
+        if not re.fullmatch(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,63}", v):
+            raise ParameterError(f"{path}: {where} = {_short(v)} must be {self.desc}",
+                                 hint="it names the default output directory results/NAME")
 
 
 class _Choice:
@@ -267,11 +292,11 @@ _COMMAND = _Table({"type": _Choice("sine", "multisine"), "amplitude": _NUM, "fre
 
 #: the sections and the kind of each key
 SCHEMA: dict[str, object] = {
-    "name": _Str(), "summary": _Str(), "citation": _Str(),
+    "name": _Name(), "summary": _Text(), "citation": _Text(),
     "model": _Section("model", {
         "n": _Int(1, MAX_ORDER), "m": _Int(0, MAX_ORDER - 1), "f0": _EXPR,
         "f": _Map(_EXPR, 1), "g0": _NUM, "g": _Map(_NUM), "params": _Map(_NUM),
-        "description": _Str()}),
+        "description": _Text()}),
     "plant": _Section("plant", {
         "states": _List(_Str(), 1), "rhs": _AnyOf(_Map(_EXPR, 1), _List(_EXPR, 1)),
         "output": _EXPR, "params": _Map(_NUM), "theta": _Map(_EXPR, 1), "x0": _NUMS,

@@ -36,7 +36,11 @@ overflow the stack (each one has its own message):
 - integers (written, or folded from constants such as ``10**20``) of magnitude at most
   :data:`MAX_INTEGER`: the kernels are printed for numba, whose integers have 64 bits;
   write larger constants as decimals (``1e20``);
-- no value that is not a finite real number: ``1/0``, ``log(0)``, ``sqrt(-1)``, ``1e999``.
+- no value that is not a finite real number: ``1/0``, ``log(0)``, ``sqrt(-1)``, ``1e999``;
+- at most :data:`MAX_EXPANDED_TERMS` terms once products and integer powers of sums are
+  multiplied out (:func:`expanded_terms_bound`). The plant's output derivatives are
+  expanded, and ``(q + dq + u + a0 + b0 + c0)**100``, 28 characters, would expand to
+  96 million terms: SymPy would run for days.
 """
 
 from __future__ import annotations
@@ -56,6 +60,7 @@ MAX_TREE_NODES = 5_000
 MAX_TREE_DEPTH = 60
 MAX_EXPONENT = 100
 MAX_INTEGER = 10**15
+MAX_EXPANDED_TERMS = 2_000
 
 #: name -> (SymPy function, allowed numbers of arguments)
 FUNCTIONS: dict[str, tuple[object, tuple[int, ...]]] = {
@@ -395,7 +400,53 @@ def check_expression(expr, what: str) -> sp.Expr:
             _refuse(what, f"{_describe(node)} (allowed: numbers, symbols, + - * / **, "
                     + ", ".join(FUNCTIONS) + ", pi, E)")
         stack.extend((a, depth + 1) for a in node.args)
+    terms = expanded_terms_bound(expr, MAX_EXPANDED_TERMS)
+    if terms > MAX_EXPANDED_TERMS:
+        _refuse(what, f"an expression that expands to more than {MAX_EXPANDED_TERMS} terms "
+                "(products and powers of sums multiplied out)",
+                hint="write the polynomial in fewer terms, or introduce a parameter for a "
+                "repeated factor")
     return expr
+
+
+def expanded_terms_bound(expr: sp.Expr, cap: int) -> int:
+    """An upper bound on the number of terms of ``sympy.expand(expr)``, capped at ``cap + 1``.
+
+    A sum has at most the sum of its terms' counts, a product the product, ``b**k`` with
+    an integer ``k > 0`` the multinomial count ``C(t + k - 1, k)`` for ``t`` terms of
+    ``b``; everything else is one term, but its arguments are expanded too (``expand`` is
+    deep), so they must stay under the cap as well. Computed bottom-up without
+    recursion, each shared subexpression once.
+    """
+    over = cap + 1
+    bound: dict = {}
+    stack = [(expr, False)]
+    while stack:
+        node, done = stack.pop()
+        if node in bound:
+            continue
+        if not done:
+            stack.append((node, True))
+            stack.extend((a, False) for a in node.args if a not in bound)
+            continue
+        args = [bound[a] for a in node.args]
+        if any(a >= over for a in args):
+            return over  # an argument alone is over the cap
+        if isinstance(node, sp.Add):
+            val = sum(args)
+        elif isinstance(node, sp.Mul):
+            val = 1
+            for a in args:
+                val = min(val * a, over)
+        elif isinstance(node, sp.Pow) and node.exp.is_Integer:
+            k, t = abs(int(node.exp)), args[0]
+            val = 1 if t == 1 else min(math.comb(t + k - 1, k), over)
+            if node.exp < 0 and val < over:
+                val = 1  # 1/(a + b)**2: the expanded denominator is one term
+        else:
+            val = 1
+        bound[node] = min(val, over)
+    return bound[expr]
 
 
 def _describe(node) -> str:
