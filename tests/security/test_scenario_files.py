@@ -23,8 +23,9 @@ GOOD = tomllib.loads(EXAMPLE.read_text())
 
 
 def _cli_refuses(path, capsys, *fragments):
-    """``params`` and ``run`` both exit 2 with every fragment in the message."""
-    for argv in (["params", str(path)], ["run", str(path), "--set", "T=0.01", "--quiet"]):
+    """``params``, ``run`` and ``design`` exit 2 with every fragment in the message."""
+    for argv in (["params", str(path)], ["run", str(path), "--set", "T=0.01", "--quiet"],
+                 ["design", str(path), "--quiet"]):
         assert main(argv) == 2, argv
         out, err = capsys.readouterr()
         assert "Traceback" not in out + err

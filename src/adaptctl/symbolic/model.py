@@ -42,6 +42,8 @@ class SymbolicIOModel:
         ``0 <= m < n``.
     f0 : str or sympy.Expr
         Known part of ``y^(n)``, in ``y, dy, ..., d{n-1}y, u, ..., d{m-1}u`` and ``params``.
+        Text is parsed, never evaluated, in the grammar of
+        :mod:`adaptctl.symbolic.safe_parse`; an expression is checked against it.
     f : mapping theta name -> str or sympy.Expr
         Regressor entry multiplying each unknown parameter; the keys name the parameters.
     g0 : float

@@ -33,7 +33,8 @@ class SymbolicPlant:
     ----------
     states : sequence of str, shape (nx,)
     rhs : mapping state -> expression, or sequence of expressions, shape (nx,)
-        In the state names, the input name, ``t`` and the parameter names.
+        In the state names, the input name, ``t`` and the parameter names. Text is
+        parsed, never evaluated (:mod:`adaptctl.symbolic.safe_parse`).
     output : str or sympy.Expr
         ``y = h(x)`` (the measured output).
     params : mapping str -> float
