@@ -16,7 +16,8 @@ def get(name: str) -> Scenario:
     """The scenario called ``name``, or loaded from ``name`` if it is a ``.toml`` file path."""
     if not isinstance(name, str):
         raise ParameterError(f"a scenario is named by a string, got {type(name).__name__}",
-                             hint="e.g. get(\"khalil-ex1-unknown\") or get(\"examples/pendulum.toml\")")
+                             hint='e.g. get("khalil-ex1-unknown") or '
+                             'get("examples/pendulum.toml")')
     if name.endswith(".toml"):
         from adaptctl.scenarios.from_file import load_scenario
 
