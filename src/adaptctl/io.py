@@ -1,4 +1,4 @@
-"""Writing results: ``trajectory.csv``, ``summary.json`` and figures.
+"""Writing results: ``trajectory.csv``, ``summary.json`` and figures, atomically and one writer at a time.
 
 Column contract of ``trajectory.csv`` (stable; users' scripts rely on it)::
 
@@ -6,17 +6,317 @@ Column contract of ``trajectory.csv`` (stable; users' scripts rely on it)::
 
 ``v = u^(m)`` (the controller's output, slide 5) is written only for models with ``m > 0``;
 for ``m = 0`` it equals ``u`` and the columns are those of the first release.
+
+Why the machinery below:
+
+- **Atomic files.** Every output file is written to a fresh temporary name in its own
+  directory (``.NAME.XXXXXX.tmp``), flushed to disk, then renamed over the target with
+  :func:`os.replace`. A reader sees either the old file or the whole new one, never half of
+  it; a crash, a full disk or Ctrl-C leaves the old file and no temporary behind. The
+  temporary name is unique (:func:`tempfile.mkstemp`), so two writers cannot tear each
+  other's file: with a fixed ``trajectory.csv.part`` two processes interleaved their rows.
+- **One writer per directory.** :class:`DirectoryLock` takes an exclusive ``flock`` on
+  ``DIR/.adaptctl.lock`` for a whole command (``run --out``, ``design --out``, ``study``),
+  so a second command on the same directory is refused at once with the first one's pid,
+  instead of both computing and then overwriting (or, for a study, appending every row
+  twice). The kernel drops the lock when the process ends, however it ends.
+- **Paths checked before work.** :func:`prepare_output_dir` refuses an ``--out`` that is a
+  file, a device or read-only before anything is compiled or simulated.
+
+Every failure here is an :class:`OutputError` (a :class:`~adaptctl.errors.ParameterError`:
+the output path is part of the user's input) that names the file.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
 import os
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+from adaptctl.errors import ParameterError
 
-from adaptctl.sim import SimulationResult
+try:  # POSIX; elsewhere the lock is a no-op (documented in DirectoryLock)
+    import fcntl
+except ImportError:  # pragma: no cover - Windows
+    fcntl = None
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from adaptctl.sim import SimulationResult
+
+LOCK_NAME = ".adaptctl.lock"
+
+
+class OutputError(ParameterError):
+    """An output file or directory cannot be written (bad path, full disk, another writer)."""
+
+
+# ---------------------------------------------------------------------------------------
+# atomic files
+
+
+_UMASK: int | None = None
+
+
+def _umask() -> int:
+    """The process umask (read once: ``os.umask`` can only be read by setting it)."""
+    global _UMASK
+    if _UMASK is None:
+        _UMASK = os.umask(0o022)
+        os.umask(_UMASK)
+    return _UMASK
+
+
+def _fsync_dir(directory: Path) -> None:
+    # the rename is durable only once the directory entry is on disk; best effort (some
+    # file systems refuse to open or fsync a directory)
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _write_failed(path: Path, exc: OSError) -> OutputError:
+    reason = exc.strerror or str(exc)
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        hint = "free some disk space (or raise the quota), or choose another --out directory"
+    elif exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        hint = "choose a directory you can write to with --out"
+    else:
+        hint = "check the path, or choose another --out directory"
+    return OutputError(f"cannot write {path}: {reason}; nothing was written to it", hint=hint)
+
+
+@contextlib.contextmanager
+def atomic_writer(path: str | os.PathLike, mode: str = "w", *, encoding: str | None = "utf-8",
+                  newline: str | None = None) -> Iterator:
+    """A file object whose contents replace ``path`` atomically when the block ends.
+
+    Parameters
+    ----------
+    path : path
+        The target; its directory must exist.
+    mode : {"w", "wb"}
+    encoding, newline : str, optional
+        As for :func:`open` (text mode only).
+
+    Yields
+    ------
+    file object
+        Writing to a unique temporary file ``.NAME.XXXXXX.tmp`` beside ``path``. When the
+        block ends normally it is flushed, fsynced, given the usual permissions
+        (``0o666 & ~umask``) and renamed over ``path``; when the block raises (Ctrl-C
+        included) the temporary is removed and ``path`` is untouched.
+
+    Raises
+    ------
+    OutputError
+        For any :class:`OSError` while creating, writing or renaming (full disk, read-only
+        directory, ...); the message names ``path``.
+    """
+    if mode not in ("w", "wb"):
+        raise ParameterError(f"atomic_writer mode must be 'w' or 'wb', got {mode!r}")
+    path = Path(path)
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise _write_failed(path, exc) from exc
+    kw = {} if "b" in mode else {"encoding": encoding, "newline": newline}
+    try:
+        with os.fdopen(fd, mode, **kw) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise _write_failed(path, exc) from exc
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    _fsync_dir(path.parent)
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically; see :func:`atomic_writer`."""
+    path = Path(path)
+    with atomic_writer(path, "w") as fh:
+        fh.write(text)
+    return path
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; see :func:`atomic_writer`."""
+    path = Path(path)
+    with atomic_writer(path, "wb") as fh:
+        fh.write(data)
+    return path
+
+
+# ---------------------------------------------------------------------------------------
+# output directories and the lock
+
+
+def prepare_output_dir(path: str | os.PathLike, option: str = "--out") -> Path:
+    """Check that ``path`` is, or can become, a writable directory, and create it.
+
+    Called before any work starts, so that a bad ``--out`` costs nothing.
+
+    Raises
+    ------
+    OutputError
+        If ``path`` exists and is not a directory (a file, ``/dev/null``), if it or the
+        directory it would be created in is not writable, or if it cannot be created (a
+        parent is a file, ...).
+    """
+    out = Path(path)
+    try:
+        return _prepare_output_dir(out, option)
+    except OSError as exc:  # e.g. a parent that cannot be searched
+        raise OutputError(f"{option} {out} cannot be used: {exc.strerror or exc}",
+                          hint=f"choose another location for {option}") from exc
+
+
+def _prepare_output_dir(out: Path, option: str) -> Path:
+    if out.exists() and not out.is_dir():
+        kind = "an existing file" if out.is_file() else "not a directory"
+        raise OutputError(f"{option} {out} is {kind}; it must name a directory",
+                          hint=f"give a directory for {option} (it is created if missing)")
+    if out.is_dir():
+        if not os.access(out, os.W_OK | os.X_OK):
+            raise OutputError(f"{option} {out}: the directory is read-only for you",
+                              hint=f"choose a writable directory for {option}")
+        return out
+    # walk up to the first existing ancestor: it must be a writable directory
+    anc = out.absolute().parent
+    while not anc.exists():
+        anc = anc.parent
+    if not anc.is_dir():
+        raise OutputError(f"{option} {out} cannot be created: {anc} is not a directory",
+                          hint=f"give a directory path for {option}")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise OutputError(f"{option} {out} cannot be created: {anc} is read-only for you",
+                          hint=f"choose a writable location for {option}")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{option} {out} cannot be created: {exc.strerror or exc}",
+                          hint=f"choose another location for {option}") from exc
+    return out
+
+
+# (directory, thread) -> [fd, depth]: the lock is re-entrant within one thread, so the CLI
+# and the library function it calls (epsilon_study) can both take it
+_HELD: dict[tuple[str, int], list[int]] = {}
+_HELD_GUARD = threading.Lock()
+
+
+class DirectoryLock:
+    """Exclusive right to write in a directory, for one command (a context manager).
+
+    ``with DirectoryLock(out, "run"):`` takes a non-blocking ``fcntl.flock`` on
+    ``out/.adaptctl.lock`` and writes the holder's pid, start time and command line into
+    it. If another process (or another thread) holds it, :class:`OutputError` is raised at
+    once with the holder's pid and command. The lock is re-entrant within one thread. The
+    lock file stays (removing it would race with a process that has just opened it); the
+    kernel releases the lock when the holder exits, even on a crash. On platforms without
+    ``fcntl`` the lock does nothing.
+
+    Parameters
+    ----------
+    directory : path
+        An existing directory (see :func:`prepare_output_dir`).
+    what : str
+        What the holder does, for the message (``"run"``, ``"study"``, ...).
+    """
+
+    def __init__(self, directory: str | os.PathLike, what: str = "run"):
+        self.directory = Path(directory)
+        self.what = what
+        self._key: tuple[str, int] | None = None
+
+    def __enter__(self) -> DirectoryLock:
+        if fcntl is None:  # pragma: no cover
+            return self
+        key = (os.path.realpath(self.directory), threading.get_ident())
+        with _HELD_GUARD:
+            if key in _HELD:
+                _HELD[key][1] += 1
+                self._key = key
+                return self
+        path = self.directory / LOCK_NAME
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+        except OSError as exc:
+            raise _write_failed(path, exc) from exc
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            holder = _read_holder(fd)
+            os.close(fd)
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise _write_failed(path, exc) from exc
+            raise OutputError(f"another adaptctl process ({holder}) is writing to {self.directory}",
+                              hint="wait for it or use another --out") from None
+        try:
+            info = {"pid": os.getpid(), "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+                    "what": self.what, "command": " ".join(["adaptctl"] + sys.argv[1:])}
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, (json.dumps(info) + "\n").encode(), 0)
+        except OSError as exc:
+            os.close(fd)
+            raise _write_failed(path, exc) from exc
+        with _HELD_GUARD:
+            _HELD[key] = [fd, 1]
+        self._key = key
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._key is None:
+            return
+        with _HELD_GUARD:
+            entry = _HELD[self._key]
+            entry[1] -= 1
+            if entry[1] > 0:
+                self._key = None
+                return
+            del _HELD[self._key]
+        self._key = None
+        fd = entry[0]
+        with contextlib.suppress(OSError):
+            os.ftruncate(fd, 0)  # still locked: nobody reads a stale holder
+        os.close(fd)  # releases the flock
+
+
+def _read_holder(fd: int) -> str:
+    try:
+        info = json.loads(os.pread(fd, 4096, 0).decode() or "{}")
+        return (f"pid {int(info['pid'])}, started {info['started']}, "
+                f"`{info.get('command', '?')}`")
+    except (OSError, ValueError, KeyError, TypeError):
+        return "pid unknown"
+
+
+# ---------------------------------------------------------------------------------------
+# the result files
 
 
 def trajectory_columns(result: SimulationResult) -> list[str]:
@@ -29,33 +329,41 @@ def trajectory_columns(result: SimulationResult) -> list[str]:
 
 def trajectory_table(result: SimulationResult) -> tuple[list[str], np.ndarray]:
     """The contract columns and their data, shape (N, ncols)."""
+    import numpy as np
+
     cols = trajectory_columns(result)
     data = np.column_stack([result.t] + [result.signal(c) for c in cols[1:]])
     return cols, data
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_suffix(path.suffix + ".part")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write_trajectory(result: SimulationResult, path: str | os.PathLike) -> Path:
+    """Write ``trajectory.csv`` (the column contract above) atomically."""
+    import numpy as np
+
     path = Path(path)
     cols, data = trajectory_table(result)
-    tmp = path.with_suffix(".csv.part")
-    np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
-    os.replace(tmp, path)
+    with atomic_writer(path, "w") as fh:
+        np.savetxt(fh, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
     return path
 
 
 def write_summary(summary: dict, path: str | os.PathLike) -> Path:
+    """Write ``summary.json`` atomically."""
+    return atomic_write_text(path, json.dumps(summary, indent=2, default=_jsonable) + "\n")
+
+
+def write_figure(fig, path: str | os.PathLike, dpi: int = 110) -> Path:
+    """Save a matplotlib figure as PNG atomically (the format is given, not guessed from the
+    temporary name)."""
     path = Path(path)
-    _atomic_write(path, json.dumps(summary, indent=2, default=_jsonable) + "\n")
+    with atomic_writer(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=dpi)
     return path
 
 
 def _jsonable(o):
+    import numpy as np
+
     if isinstance(o, np.generic):
         return o.item()
     if isinstance(o, np.ndarray):
