@@ -10,6 +10,7 @@ documents print and which were chosen here.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
@@ -23,9 +24,39 @@ TAGS = {"C": "certain (printed)", "V": "verified", "R": "reconstructed", "G": "g
         "U": "given in the scenario file"}
 
 
+#: No numeric parameter may exceed this in magnitude, whatever its own limits: no set-up of
+#: these designs needs more, and larger values only overflow far from any message that would
+#: explain it (``omega = 1e308`` gives ``omega^2 = inf`` inside the design).
+MAX_ABS = 1e12
+
+#: Limits of the parameters every scenario shares, with the physics behind them; the
+#: built-in tables use the same numbers, and scenario files get them by name.
+#:
+#: - ``eps`` in [1e-6, 1]: the observer is high-gain only for eps < 1; below 1e-6 the RK4
+#:   step rule (0.1 eps / max|root|) needs more than 1e9 steps over a 100 s horizon.
+#: - ``T`` in (0, 1e6] s: the documents' horizons are 10-150 s.
+#: - ``dt_save`` in [1e-6, 1e6] s: finer than 1e-6 s the save grid of even a 10 s run does
+#:   not fit in memory (``dt_save = 1e-9`` at T = 50 asked for 373 GiB).
+#: - ``h`` in [0, 10] s: 0 selects the pole rule; the rule itself gives at most 0.1 s for
+#:   eps <= 1, so a step above 10 s is far past any stable RK4 step here.
+#: - ``d`` in [0, 1e6]: a bound, so not negative; ``d_freq`` in (0, 1e4] rad/s.
+#: - ``gamma`` in (0, 1e8] and the projection margin ``delta`` in (0, 1e6]: the projection
+#:   law needs both > 0 (a zero gain or margin is refused by the builders anyway).
+COMMON_LIMITS: dict[str, dict] = {
+    "eps": {"lo": 1e-6, "hi": 1.0},
+    "T": {"positive": True, "hi": 1e6},
+    "dt_save": {"lo": 1e-6, "hi": 1e6},
+    "h": {"lo": 0.0, "hi": 10.0},
+    "d": {"lo": 0.0, "hi": 1e6},
+    "d_freq": {"positive": True, "hi": 1e4},
+    "gamma": {"positive": True, "hi": 1e8},
+    "delta": {"positive": True, "hi": 1e6},
+}
+
+
 @dataclass(frozen=True)
 class Param:
-    """One scenario parameter.
+    """One scenario parameter, with the limits its value must respect.
 
     Attributes
     ----------
@@ -37,6 +68,18 @@ class Param:
         Status tag (see :data:`TAGS`).
     choices : tuple of str, optional
         For string parameters.
+    lo, hi : float, optional
+        Inclusive bounds of a numeric value.
+    positive : bool
+        The value must be ``> 0`` (a bound that ``lo`` cannot say: 0 itself is excluded).
+    integer : bool
+        The value must be a whole number (it is returned as ``int``).
+
+    Every numeric value must also be finite and at most :data:`MAX_ABS` in magnitude. The
+    limits are checked by :meth:`check` for every value a scenario resolves (defaults
+    included, since a scenario file's defaults are input too), before anything is built,
+    so that an absurd value is refused with a message naming the limit instead of failing
+    deep in the design or the simulator.
     """
 
     name: str
@@ -44,20 +87,67 @@ class Param:
     doc: str
     tag: str = "C"
     choices: tuple[str, ...] | None = None
+    lo: float | None = None
+    hi: float | None = None
+    positive: bool = False
+    integer: bool = False
 
-    def parse(self, text: str) -> float | str:
+    def limits(self) -> str:
+        """The limits in words, e.g. ``"1e-06 <= eps <= 1"`` (``""`` for a string parameter)."""
         if self.choices is not None:
-            if text not in self.choices:
-                raise ParameterError(f"{self.name}={text!r} is not one of: " + ", ".join(self.choices))
-            return text
+            return ""
+        left = f"{self.lo:g} <= " if self.lo is not None else ""
+        if self.positive and (self.lo is None or self.lo <= 0):
+            left = "0 < "
+        right = f" <= {self.hi:g}" if self.hi is not None else ""
+        text = f"{left}{self.name}{right}" if left or right else f"|{self.name}| <= {MAX_ABS:g}"
+        return text + (", a whole number" if self.integer else "")
+
+    def parse(self, text: str) -> float | int | str:
+        """Parse a ``--set`` value and :meth:`check` it."""
+        if self.choices is not None:
+            return self.check(text)
         try:
             v = float(text)
         except ValueError:
             raise ParameterError(f"--set {self.name}={text!r}: not a number",
                                  hint=f"write e.g. --set {self.name}={self.default}") from None
-        if math.isnan(v):
-            raise ParameterError(f"--set {self.name}: NaN is not a valid value")
-        return v
+        return self.check(v)
+
+    def check(self, value) -> float | int | str:
+        """``value`` if it respects the limits (numbers as ``float``, or ``int`` if ``integer``).
+
+        Raises
+        ------
+        ParameterError
+            Naming the parameter, the value and the limit it breaks.
+        """
+        if self.choices is not None:
+            if not isinstance(value, str) or value not in self.choices:
+                raise ParameterError(f"{self.name}={value!r} is not one of: " + ", ".join(self.choices))
+            return value
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise ParameterError(f"{self.name} = {value!r}: not a number ({self.doc})",
+                                 hint=f"e.g. {self.name} = {self.default}")
+        v = float(value)
+        if not math.isfinite(v):
+            raise ParameterError(f"{self.name} = {v}: not a finite number ({self.doc})",
+                                 hint=f"allowed: {self.limits()}")
+        broken = None
+        if self.positive and not v > 0:
+            broken = f"{self.name} > 0"
+        elif self.lo is not None and not v >= self.lo:
+            broken = f"{self.name} >= {self.lo:g}"
+        elif self.hi is not None and not v <= self.hi:
+            broken = f"{self.name} <= {self.hi:g}"
+        elif not abs(v) <= MAX_ABS:
+            broken = f"|{self.name}| <= {MAX_ABS:g}"
+        elif self.integer and v != math.floor(v):
+            broken = f"{self.name} a whole number"
+        if broken is not None:
+            raise ParameterError(f"{self.name} = {v:g} is out of range: need {broken} ({self.doc})",
+                                 hint=f"allowed: {self.limits()}")
+        return int(v) if self.integer else v
 
 
 @dataclass(frozen=True)
@@ -108,22 +198,28 @@ class Scenario:
         return {p.name: p.default for p in self.params}
 
     def resolve(self, overrides: Mapping[str, str | float] | None = None) -> dict:
-        """Defaults updated by ``overrides``; string values are parsed.
+        """Defaults updated by ``overrides``; string values are parsed, every value is checked.
 
         Raises
         ------
         ParameterError
-            For an unknown name (the message lists the valid ones) or a malformed value.
+            For an unknown name (the message lists the valid ones), a malformed value or a
+            value outside its :class:`Param` limits (defaults included).
         """
         values = self.defaults()
         by_name = {p.name: p for p in self.params}
+        given = set()
         for k, v in (overrides or {}).items():
             if k not in by_name:
                 raise ParameterError(
                     f"scenario {self.name} has no parameter {k!r}",
                     hint="valid names: " + ", ".join(self.param_names),
                 )
-            values[k] = by_name[k].parse(v) if isinstance(v, str) else v
+            values[k] = by_name[k].parse(v) if isinstance(v, str) else by_name[k].check(v)
+            given.add(k)
+        for p in self.params:  # the defaults too: a scenario file's defaults are input
+            if p.name not in given:
+                values[p.name] = p.check(values[p.name])
         return values
 
     def build(self, overrides=None, feedback: str = "output") -> tuple[Setup, dict]:

@@ -69,7 +69,7 @@ from adaptctl.components import (
 )
 from adaptctl.design import Box, gain_for_polynomial, lyapunov_P, observer_gains, tracking_matrix
 from adaptctl.errors import AdaptctlError, DesignError, ParameterError
-from adaptctl.scenarios.base import Param, Scenario, Setup
+from adaptctl.scenarios.base import COMMON_LIMITS, Param, Scenario, Setup
 from adaptctl.sim import ClosedLoop
 
 _SECTIONS = {"name", "summary", "citation", "model", "plant", "design", "observer",
@@ -224,7 +224,8 @@ def _load(path: Path) -> Scenario:
     if clash:
         raise ParameterError(f"plant parameter name(s) {sorted(clash)} clash with scenario "
                              "settings; rename them")
-    params = [Param(k, v, f"from {path.name}", "U") for k, v in numeric.items()]
+    params = [Param(k, v, f"from {path.name}", "U", **COMMON_LIMITS.get(k, {}))
+              for k, v in numeric.items()]
     params.append(Param("method", sim.get("method", "dopri5"), "integrator", "U",
                         choices=("rk4", "dopri5")))
     params += [Param(k, v, f"plant parameter (true value) from {path.name}", "U")
