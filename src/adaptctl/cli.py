@@ -1,25 +1,129 @@
-"""Command line: ``adaptctl list`` and ``adaptctl run SCENARIO``.
+"""Command line: ``adaptctl list|params|run|design|study``.
 
     adaptctl list
-    adaptctl run SCENARIO [--feedback output|state] [--set NAME=VALUE ...] [--out DIR] [--plot]
+    adaptctl run SCENARIO [--feedback output|state] [--set NAME=VALUE ...] [--out DIR [--plot]]
     adaptctl params SCENARIO
     adaptctl design SCENARIO [--set NAME=VALUE ...] [--out DIR]
     adaptctl study SCENARIO --eps E1,E2,... [--d D1,D2,...] [--t-skip S] [--out DIR] [--plot]
 
 ``run`` writes ``DIR/trajectory.csv`` (columns ``t, y, yr, u, theta_hat.<name>...,
-e_hat.1..n``), ``DIR/summary.json`` and, with ``--plot``, ``DIR/figure.png``. If the
-run stops early (non-finite state, bound exceeded) the partial trajectory is still
-written and the exit status is 1. Bad input exits with status 2 and a message.
+e_hat.1..n``), ``DIR/summary.json`` and, with ``--plot`` (which needs ``--out``),
+``DIR/figure.png``.
+
+Exit status (one meaning each, so that scripts can tell them apart):
+
+- **0**: success.
+- **1**: the run diverged or stopped early (non-finite state, bound exceeded); the partial
+  trajectory and the summary are still written.
+- **2**: bad input: an unknown scenario or parameter, a malformed or out-of-range value, an
+  unusable ``--out`` (a file, read-only, full disk), another adaptctl process writing to the
+  same directory. One message on stderr says what is wrong and how to fix it; never a
+  traceback.
+- **130**: interrupted (Ctrl-C). What was computed is written first: ``run`` writes the
+  partial trajectory and summary, ``study`` keeps every finished row and resumes on the
+  next call with the same settings.
+
+Why the order of work in each command: every value is resolved and checked, and ``--out``
+is checked, created and locked (:class:`adaptctl.io.DirectoryLock`), *before* anything is
+designed, compiled or simulated, so that a mistake costs nothing and is reported before the
+"compiling" line. All files are written atomically (:mod:`adaptctl.io`).
+
+A bug (an exception that is not one of the above) still shows its traceback. Arithmetic
+failures caused by a user's value (division by zero, overflow, a singular matrix, memory
+exhausted) that no check caught are reported as bad input, naming the ``--set`` values.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import math
 import sys
+import time
 from pathlib import Path
 
-from adaptctl.errors import AdaptctlError
+from adaptctl import __version__
+from adaptctl.errors import AdaptctlError, ParameterError
 from adaptctl.scenarios.base import TAGS
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+EXIT_STATUS_HELP = """\
+exit status:
+  0    success
+  1    the run diverged or stopped early; the partial trajectory is written
+  2    bad input or an unusable --out; the message says what is wrong and how to fix it
+  130  interrupted (Ctrl-C); what was computed is written (a study resumes)
+"""
+
+SCENARIO_HELP = ("a scenario name (see `adaptctl list`) or a scenario file FILE.toml "
+                 "(see examples/pendulum.toml)")
+SET_HELP = ("override a scenario parameter (repeatable); `adaptctl params SCENARIO` lists "
+            "the names, defaults and allowed ranges")
+QUIET_HELP = "no progress output on stderr (results and errors are still printed)"
+
+
+# ---------------------------------------------------------------------------------------
+# shared pieces
+
+
+class _Progress:
+    """Simulation progress on stderr.
+
+    On a terminal one line is rewritten in place (``\\r``). To a file or a pipe ``\\r``
+    would run everything onto one line, so there each update is its own line, at most one
+    per 10 % of the horizon (and one a second), plus one every 10 s when a run is slow.
+    """
+
+    def __init__(self, quiet: bool, stream=None):
+        self.stream = sys.stderr if stream is None else stream
+        self.quiet = quiet
+        isatty = getattr(self.stream, "isatty", None)
+        self.tty = bool(isatty and isatty())
+        self._shown = False
+        self._last = -math.inf
+        self._next = 0.1
+
+    def __call__(self, t: float, tf: float) -> None:
+        if self.quiet or not tf > 0:
+            return
+        if self.tty:
+            print(f"\r  t = {t:8.3f} / {tf:g} s", end="", file=self.stream, flush=True)
+            self._shown = True
+            return
+        now, frac = time.monotonic(), t / tf
+        if (frac >= 1.0 or (frac >= self._next and now - self._last >= 1.0)
+                or now - self._last >= 10.0):
+            print(f"  t = {t:.6g} / {tf:g} s ({100 * frac:.0f} %)", file=self.stream, flush=True)
+            self._last = now
+            self._next = math.floor(frac * 10 + 1e-9) / 10 + 0.1
+
+    def end(self) -> None:
+        """Finish the in-place line on a terminal."""
+        if self._shown:
+            print("", file=self.stream)
+            self._shown = False
+
+
+@contextlib.contextmanager
+def _output_dir(path, what: str):
+    """``--out``: checked, created and locked for the whole command (``None``: no output)."""
+    if path is None:
+        yield None
+        return
+    from adaptctl import io
+
+    out = io.prepare_output_dir(path)
+    with io.DirectoryLock(out, what):
+        yield out
+
+
+def _note(text: str) -> None:
+    print(f"note: {text}", file=sys.stderr)
+
+
+# ---------------------------------------------------------------------------------------
+# commands
 
 
 def _cmd_list(args) -> int:
@@ -28,7 +132,7 @@ def _cmd_list(args) -> int:
     w = max(len(n) for n in SCENARIOS)
     for name, sc in SCENARIOS.items():
         print(f"{name:<{w}}  {sc.summary}")
-    return 0
+    return EXIT_OK
 
 
 def _cmd_params(args) -> int:
@@ -38,76 +142,103 @@ def _cmd_params(args) -> int:
     print(f"{sc.name}: {sc.summary}\n  source: {sc.citation}\n")
     w = max(len(p.name) for p in sc.params)
     for p in sc.params:
-        extra = f" (one of {', '.join(p.choices)})" if p.choices else ""
+        extra = f" (one of {', '.join(p.choices)})" if p.choices else f"; {p.limits()}"
         print(f"  {p.name:<{w}} = {p.default!s:<8} [{p.tag}: {TAGS.get(p.tag, p.tag)}] {p.doc}{extra}")
-    return 0
+    return EXIT_OK
 
 
 def _cmd_run(args) -> int:
-    from adaptctl import io
-    from adaptctl.scenarios import get, parse_assignments, summarize
+    from adaptctl.scenarios import get, parse_assignments
 
     sc = get(args.scenario)
-    overrides = parse_assignments(args.set)
-    if not args.quiet:
-        print(f"{sc.name}: {sc.summary}", file=sys.stderr)
-        print("  compiling / loading kernels, then simulating ...", file=sys.stderr)
+    values = sc.resolve(parse_assignments(args.set))
+    if args.plot and not args.out:
+        raise ParameterError("--plot needs --out DIR: the figure is written beside the "
+                             "trajectory, and no default directory is overwritten silently",
+                             hint=f"e.g. --out results/{sc.name} --plot")
+    with _output_dir(args.out, "run") as out:
+        if not args.quiet:
+            print(f"{sc.name}: {sc.summary}", file=sys.stderr)
+            print("  compiling / loading kernels, then simulating ...", file=sys.stderr)
+        progress = _Progress(args.quiet)
+        try:
+            res, setup, values = sc.run(values, args.feedback, progress=progress)
+        finally:
+            progress.end()
+        rc = (EXIT_INTERRUPTED if res.status == "interrupted"
+              else EXIT_OK if res.ok else EXIT_FAILED)
+        summary = _run_summary(sc, res, setup, values)
+        if out is not None:
+            try:
+                written = _write_run(out, sc, res, setup, values, summary,
+                                     plot=args.plot and rc != EXIT_INTERRUPTED)
+            except AdaptctlError as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                return rc or EXIT_BAD_INPUT
+            print(f"wrote {out}/" + ", ".join(written))
+        _print_run_line(res, summary)
+    if rc == EXIT_INTERRUPTED:
+        print(f"interrupted: {res.message}" + ("" if out is not None else
+              " (nothing written: no --out)"), file=sys.stderr)
+    elif rc == EXIT_FAILED:
+        print(f"error: the run stopped early: {res.message}", file=sys.stderr)
+    return rc
 
-    def progress(t, tf):
-        if not args.quiet and tf > 0:
-            print(f"\r  t = {t:8.3f} / {tf:g} s", end="", file=sys.stderr, flush=True)
 
-    res, setup, values = sc.run(overrides, args.feedback, progress=progress)
-    if not args.quiet:
-        print("", file=sys.stderr)
+def _run_summary(sc, res, setup, values) -> dict:
+    from adaptctl.scenarios import summarize
+
     summary = summarize(res, setup, values)
     summary["scenario"] = sc.name
     summary["citation"] = sc.citation
-    out = Path(args.out) if args.out else (Path("results") / sc.name if args.plot else None)
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        io.write_trajectory(res, out / "trajectory.csv")
-        io.write_summary(summary, out / "summary.json")
-        if args.plot and sc.figure is not None:
-            import matplotlib
+    return summary
 
-            matplotlib.use("Agg")
-            fig = sc.figure(res, setup, values)
-            fig.savefig(out / "figure.png", dpi=110)
-        print(f"wrote {out}/trajectory.csv, summary.json" + (", figure.png" if args.plot else ""))
+
+def _write_run(out: Path, sc, res, setup, values, summary, plot: bool) -> list[str]:
+    """Write the run's files (each atomically); returns their names."""
+    from adaptctl import io
+
+    io.write_trajectory(res, out / "trajectory.csv")
+    io.write_summary(summary, out / "summary.json")
+    written = ["trajectory.csv", "summary.json"]
+    if plot and sc.figure is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        io.write_figure(sc.figure(res, setup, values), out / "figure.png", dpi=110)
+        written.append("figure.png")
+    return written
+
+
+def _print_run_line(res, summary) -> None:
     est = ", ".join(f"{k}_hat = {v:.5g} (true {summary['true_parameters'][k]:g})"
                     for k, v in summary["final_estimates"].items())
     print(f"{res.message}: {est}; last 10 s: rms e = {summary['rms_error_last_10s']:.3g}, "
           f"max |e| = {summary['max_error_last_10s']:.3g}; max |u| = {summary['max_abs_u']:.4g}; "
           f"simulation {1e3 * res.wall_time:.1f} ms")
-    if not res.ok:
-        print(f"error: the run stopped early: {res.message}", file=sys.stderr)
-        return 1
-    return 0
 
 
 def _cmd_design(args) -> int:
+    from adaptctl import io
     from adaptctl.scenarios import get, parse_assignments
 
     sc = get(args.scenario)
-    if not args.quiet:
-        print(f"{sc.name}: computing the design (sets, zero dynamics, saturation maxima) ...",
-              file=sys.stderr)
-    rep = sc.design_report(parse_assignments(args.set))
-    text = rep.to_text()
-    print(text)
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "design.json").write_text(rep.to_json() + "\n")
-        (out / "design.txt").write_text(text + "\n")
-        print(f"wrote {out}/design.json, design.txt")
-    return 0
+    values = sc.resolve(parse_assignments(args.set))
+    with _output_dir(args.out, "design") as out:
+        if not args.quiet:
+            print(f"{sc.name}: computing the design (sets, zero dynamics, saturation maxima) ...",
+                  file=sys.stderr)
+        rep = sc.design_report(values)
+        text = rep.to_text()
+        print(text)
+        if out is not None:
+            io.atomic_write_text(out / "design.json", rep.to_json() + "\n")
+            io.atomic_write_text(out / "design.txt", text + "\n")
+            print(f"wrote {out}/design.json, design.txt")
+    return EXIT_OK
 
 
 def _floats(text: str, name: str) -> list[float]:
-    from adaptctl.errors import ParameterError
-
     try:
         return [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
@@ -116,94 +247,149 @@ def _floats(text: str, name: str) -> list[float]:
 
 
 def _cmd_study(args) -> int:
+    from adaptctl import io
     from adaptctl.scenarios import get, parse_assignments
     from adaptctl.studies import epsilon_study, plot_epsilon_study
 
     sc = get(args.scenario)
     eps = _floats(args.eps, "eps")
     ds = _floats(args.d, "d")
-    out = Path(args.out) if args.out else Path("results") / f"{sc.name}-study"
+    overrides = parse_assignments(args.set)
+    sc.resolve(overrides)
+    out = io.prepare_output_dir(Path(args.out) if args.out else Path("results") / f"{sc.name}-study")
+    done = []
 
     def progress(k, total, row):
+        done.append(row)
         if not args.quiet:
             print(f"  [{k}/{total}] eps = {row['eps']:g}, d = {row['d']:g}: mean e^2 = "
                   f"{row['mse']:.3g}, sup|y_of - y_sf| = {row['sup_dev_y']:.3g} "
                   f"({row['status']}, {row['wall_s']:.1f} s)", file=sys.stderr)
 
-    if not args.quiet:
-        print(f"{sc.name}: {len(eps)} x {len(ds)} output-feedback runs and {len(ds)} "
-              f"state-feedback runs -> {out}/study.csv (resumes if interrupted)", file=sys.stderr)
-    st = epsilon_study(sc, eps, ds, overrides=parse_assignments(args.set), t_skip=args.t_skip,
-                       out_dir=out, progress=progress)
-    for d in sorted({r["d"] for r in st.rows}):
-        print(f"d = {d:g}: slopes vs log(eps): mean e^2 {st.slope(d):.2f}, sup|y_of - y_sf| "
-              f"{st.slope(d, 'sup_dev_y'):.2f}; mean e^2 "
-              + ", ".join(f"eps {r['eps']:g}: {r['mse']:.3g}"
-                          for r in sorted((x for x in st.rows if x["d"] == d),
-                                          key=lambda x: x["eps"])))
-    if args.plot:
-        import matplotlib
+    with io.DirectoryLock(out, "study"):
+        if not args.quiet:
+            print(f"{sc.name}: {len(eps)} x {len(ds)} output-feedback runs and {len(ds)} "
+                  f"state-feedback runs -> {out}/study.csv (resumes if interrupted)",
+                  file=sys.stderr)
+        try:
+            st = epsilon_study(sc, eps, ds, overrides=overrides, t_skip=args.t_skip,
+                               out_dir=out, progress=progress, note=_note)
+        except KeyboardInterrupt:
+            print(f"interrupted: {out}/study.csv keeps every finished row ({len(done)} in "
+                  "this call); run the same command again to resume", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        for d in sorted({r["d"] for r in st.rows}):
+            print(f"d = {d:g}: slopes vs log(eps): mean e^2 {st.slope(d):.2f}, sup|y_of - y_sf| "
+                  f"{st.slope(d, 'sup_dev_y'):.2f}; mean e^2 "
+                  + ", ".join(f"eps {r['eps']:g}: {r['mse']:.3g}"
+                              for r in sorted((x for x in st.rows if x["d"] == d),
+                                              key=lambda x: x["eps"])))
+        if args.plot:
+            import matplotlib
 
-        matplotlib.use("Agg")
-        plot_epsilon_study(st).savefig(out / "study.png", dpi=110)
-    print(f"wrote {out}/study.csv, study.json" + (", study.png" if args.plot else ""))
-    return 0
+            matplotlib.use("Agg")
+            io.write_figure(plot_epsilon_study(st), out / "study.png", dpi=110)
+        print(f"wrote {out}/study.csv, study.json" + (", study.png" if args.plot else ""))
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------------------
+# the parser and the one error path
+
+
+def _subparser(sub, name: str, help: str, **kw) -> argparse.ArgumentParser:
+    return sub.add_parser(name, help=help, description=kw.pop("description", help),
+                          epilog=EXIT_STATUS_HELP,
+                          formatter_class=argparse.RawDescriptionHelpFormatter, **kw)
 
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="adaptctl", description="Adaptive output-feedback "
-                                 "control with high-gain observers: run the documents' examples.")
+                                 "control with high-gain observers: run the documents' examples.",
+                                 epilog=EXIT_STATUS_HELP,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--version", action="version", version=f"adaptctl {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("list", help="list the scenarios")
+    p = _subparser(sub, "list", "list the scenarios")
     p.set_defaults(func=_cmd_list)
-    p = sub.add_parser("params", help="list a scenario's parameters, defaults and sources")
-    p.add_argument("scenario")
+    p = _subparser(sub, "params", "list a scenario's parameters, defaults, allowed ranges "
+                   "and sources")
+    p.add_argument("scenario", metavar="SCENARIO", help=SCENARIO_HELP)
     p.set_defaults(func=_cmd_params)
-    p = sub.add_parser("run", help="run a scenario")
-    p.add_argument("scenario")
+    p = _subparser(sub, "run", "run a scenario")
+    p.add_argument("scenario", metavar="SCENARIO", help=SCENARIO_HELP)
     p.add_argument("--feedback", choices=("output", "state"), default="output",
                    help="output feedback (high-gain observer; default) or the explicit "
                    "state-feedback comparison mode")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a scenario parameter (repeatable); see `adaptctl params`")
-    p.add_argument("--out", metavar="DIR", help="write trajectory.csv and summary.json here")
-    p.add_argument("--plot", action="store_true", help="also write DIR/figure.png")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help=SET_HELP)
+    p.add_argument("--out", metavar="DIR", help="write trajectory.csv and summary.json here "
+                   "(created if missing; checked before the run starts)")
+    p.add_argument("--plot", action="store_true", help="also write DIR/figure.png (needs --out)")
+    p.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     p.set_defaults(func=_cmd_run)
-    p = sub.add_parser("design", help="compute and print a scenario's design: K, P, the sets, "
-                       "c1..c4, the zero-dynamics bound, the saturation levels, excitation; "
-                       "beside the printed values")
-    p.add_argument("scenario")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p = _subparser(sub, "design", "compute and print a scenario's design: K, P, the sets, "
+                   "c1..c4, the zero-dynamics bound, the saturation levels, excitation; "
+                   "beside the printed values")
+    p.add_argument("scenario", metavar="SCENARIO", help=SCENARIO_HELP)
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help=SET_HELP)
     p.add_argument("--out", metavar="DIR", help="write design.json and design.txt here")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     p.set_defaults(func=_cmd_design)
-    p = sub.add_parser("study", help="sweep eps (and a disturbance bound d): mean-square "
-                       "tracking error and the output- vs state-feedback gap (slides 22, 25, 47)")
-    p.add_argument("scenario")
+    p = _subparser(sub, "study", "sweep eps (and a disturbance bound d): mean-square "
+                   "tracking error and the output- vs state-feedback gap (slides 22, 25, 47)")
+    p.add_argument("scenario", metavar="SCENARIO", help=SCENARIO_HELP)
     p.add_argument("--eps", required=True, help="comma-separated eps values")
     p.add_argument("--d", default="0", help="comma-separated disturbance bounds (default 0)")
     p.add_argument("--t-skip", type=float, default=None,
                    help="start of the error window [s] (default 20%% of the horizon)")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--out", metavar="DIR", help="default results/SCENARIO-study")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help=SET_HELP)
+    p.add_argument("--out", metavar="DIR", help="default results/SCENARIO-study; a study "
+                   "there with the same settings is resumed, one with other settings refused")
     p.add_argument("--plot", action="store_true", help="also write DIR/study.png")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     p.set_defaults(func=_cmd_study)
     return ap
 
 
+def _value_errors() -> tuple[type[BaseException], ...]:
+    """Arithmetic failures that a user's value can cause where no check caught it.
+
+    Evaluated only when an exception is being matched, so that numpy is never imported
+    for this (if numpy was never imported, it raised nothing).
+    """
+    errs = (ZeroDivisionError, OverflowError, FloatingPointError, MemoryError)
+    np = sys.modules.get("numpy")
+    return errs + ((np.linalg.LinAlgError,) if np is not None else ())
+
+
+def _value_error_message(exc: BaseException, args) -> str:
+    what = {ZeroDivisionError: "a division by zero", OverflowError: "a number overflowed",
+            FloatingPointError: "a floating-point error", MemoryError: "out of memory"}
+    kind = next((v for k, v in what.items() if isinstance(exc, k)), "a linear-algebra failure")
+    detail = f" ({exc})" if str(exc) else ""
+    given = getattr(args, "set", None) or []
+    source = (", ".join(f"--set {s}" for s in given) if given
+              else f"the parameters of {getattr(args, 'scenario', 'the scenario')}")
+    return f"error: {kind}{detail} (from the value of {source})"
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status (see the module docstring)."""
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
         return args.func(args)
     except AdaptctlError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except _value_errors() as exc:
+        print(_value_error_message(exc, args), file=sys.stderr)
+        print("  hint: choose a value within the ranges that `adaptctl params "
+              f"{getattr(args, 'scenario', 'SCENARIO')}` lists", file=sys.stderr)
+        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":
