@@ -215,7 +215,7 @@ def _check_manifest(out: Path, settings: dict) -> bool:
     return True
 
 
-def _parse_row(raw: bytes, points: set, seen: set) -> tuple[dict | None, str]:
+def _parse_row(raw: bytes, points: set, seen) -> tuple[dict | None, str]:
     """A data line of study.csv (without its newline) as a row, or ``(None, why invalid)``."""
     try:
         fields = raw.decode("utf-8").rstrip("\r").split(",")
@@ -255,11 +255,12 @@ def _read_rows(csv_path: Path, points: set, note: Callable[[str], None]) -> dict
         io.atomic_write_text(csv_path, _HEADER + "\n")
         return {}
     lines = data.split(b"\n")  # the last item is b"" when the file ends with a newline
-    if lines[0].rstrip(b"\r") != _HEADER.encode():
-        if len(lines) == 1 and _HEADER.encode().startswith(lines[0]):
-            note(f"{csv_path}: the header was cut short; it is written again")
-            io.atomic_write_text(csv_path, _HEADER + "\n")
-            return {}
+    if len(lines) == 1 and _HEADER.encode().startswith(lines[0].rstrip(b"\r")):
+        # no newline at all: the header itself was cut short (it has no rows yet)
+        note(f"{csv_path}: the header was cut short; it is written again")
+        io.atomic_write_text(csv_path, _HEADER + "\n")
+        return {}
+    if len(lines) == 1 or lines[0].rstrip(b"\r") != _HEADER.encode():
         raise ParameterError(f"{csv_path}: line 1 is not the study header {_HEADER!r}",
                              hint=hint)
     done: dict = {}
@@ -270,7 +271,7 @@ def _read_rows(csv_path: Path, points: set, note: Callable[[str], None]) -> dict
         if last and raw == b"":
             break  # the file ends with a newline
         complete = not last  # the final item has no newline after it
-        row, why = _parse_row(raw, points, set(done)) if complete else (None, "it has no newline")
+        row, why = _parse_row(raw, points, done) if complete else (None, "it has no newline")
         is_last_line = last or (i == len(body) - 2 and body[-1] == b"")
         if row is None:
             lineno = i + 2
@@ -278,8 +279,8 @@ def _read_rows(csv_path: Path, points: set, note: Callable[[str], None]) -> dict
                 raise ParameterError(f"{csv_path}: line {lineno} is damaged ({why}); it is not "
                                      "the last line, so this is not an interrupted write",
                                      hint=hint)
-            note(f"{csv_path}: the last line ({lineno}) is damaged ({why}); it is dropped "
-                 "and its point is run again")
+            note(f"{csv_path}: line {lineno}, the last, is damaged ({why}), as a crash "
+                 "in the middle of a write leaves it; it is dropped and its point run again")
             _truncate(csv_path, offset)
             break
         done[_key(row["eps"], row["d"])] = row
