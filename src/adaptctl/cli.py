@@ -178,8 +178,8 @@ def _cmd_run(args) -> int:
             print(f"wrote {out}/" + ", ".join(written))
         _print_run_line(res, summary)
     if rc == EXIT_INTERRUPTED:
-        print(f"interrupted: {res.message}" + ("" if out is not None else
-              " (nothing written: no --out)"), file=sys.stderr)
+        print("interrupted (Ctrl-C): " + (f"the partial trajectory is written to {out}"
+              if out is not None else "nothing written (no --out)"), file=sys.stderr)
     elif rc == EXIT_FAILED:
         print(f"error: the run stopped early: {res.message}", file=sys.stderr)
     return rc

@@ -8,7 +8,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -318,7 +317,8 @@ def test_interrupted_run_writes_partial_and_exits_130(tmp_path, capsys, monkeypa
     assert not (out / "figure.png").exists()
 
 
-def test_sigint_to_a_real_run(tmp_path):
+def test_sigint_to_a_real_run(tmp_path, capsys):
+    # also: a second writer, in another process, is refused while the first runs
     out = tmp_path / "r"
     p = subprocess.Popen([sys.executable, "-m", "adaptctl", "run", "khalil-ex1-unknown",
                           "--set", "T=20000", "--set", "dt_save=0.1", "--out", str(out)],
@@ -330,6 +330,8 @@ def test_sigint_to_a_real_run(tmp_path):
             if line.strip().startswith("t ="):
                 break
         assert seen and seen[-1].strip().startswith("t ="), "".join(seen)
+        assert main(RUN + ["--quiet", "--out", str(out)]) == 2
+        assert f"another adaptctl process (pid {p.pid}, started" in capsys.readouterr().err
         p.send_signal(signal.SIGINT)
         stdout, stderr = p.communicate(timeout=300)
     finally:

@@ -179,8 +179,9 @@ def _differences(old: dict, new: dict) -> list[str]:
     missing = object()
     for k in sorted(set(old) | set(new), key=str):
         a, b = old.get(k, missing), new.get(k, missing)
-        if k in ("eps", "d") and isinstance(a, list) and isinstance(b, list):
-            a, b = sorted(a, key=repr), sorted(b, key=repr)  # the order of the list is free
+        if (k in ("eps", "d") and isinstance(a, list) and isinstance(b, list)
+                and sorted(a, key=repr) == sorted(b, key=repr)):
+            continue  # the same points in another order
         if k == "parameters" and isinstance(a, dict) and isinstance(b, dict):
             for name in sorted(set(a) | set(b)):
                 if a.get(name, missing) != b.get(name, missing):
