@@ -71,8 +71,8 @@ _COMMON = (
     Param("delta", 0.1, "projection margin, Omega_delta = Omega enlarged by delta",
           "C", positive=True, hi=1e6),
     Param("eps", 0.01, "high-gain observer epsilon", "C", lo=1e-6, hi=1.0),
-    Param("alpha1", 1.0, "observer polynomial s^2 + alpha1 s + alpha2", "F", positive=True, hi=1e6),
-    Param("alpha2", 1.0, "observer polynomial s^2 + alpha1 s + alpha2", "F", positive=True, hi=1e6),
+    Param("alpha1", 1.0, "observer polynomial s^2 + alpha1 s + alpha2", "F", lo=-1e6, hi=1e6),
+    Param("alpha2", 1.0, "observer polynomial s^2 + alpha1 s + alpha2", "F", lo=-1e6, hi=1e6),
     Param("saturation", "printed", "saturation levels: the printed S, S1, S2 or the computed maxima "
           "over the stated sets", "X", choices=("printed", "computed")),
     Param("S", 10.1, "saturation level of psi (printed; exact max over the stated sets is 12.06)",
