@@ -73,8 +73,8 @@ from adaptctl.components import (
 )
 from adaptctl.design import Box, gain_for_polynomial, lyapunov_P, observer_gains, tracking_matrix
 from adaptctl.errors import AdaptctlError, DesignError, ParameterError
-from adaptctl.scenarios.base import Param, Scenario, Setup
 from adaptctl.loops import KhalilLoop
+from adaptctl.scenarios.base import COMMON_LIMITS, Param, Scenario, Setup
 from adaptctl.scenarios.file_schema import check_document, read_document
 
 def _need(tab: dict, key: str, where: str):
@@ -256,7 +256,8 @@ def _load(path: Path) -> Scenario:
     if clash:
         raise ParameterError(f"{at['plant']} parameter name(s) {sorted(clash)} clash with "
                              "scenario settings; rename them")
-    params = [Param(k, v, f"from {path.name}", "U") for k, v in numeric.items()]
+    params = [Param(k, v, f"from {path.name}", "U", **COMMON_LIMITS.get(k, {}))
+              for k, v in numeric.items()]
     params.append(Param("method", sim.get("method", "dopri5"), "integrator", "U",
                         choices=("rk4", "dopri5")))
     params += [Param(k, v, f"plant parameter (true value) from {path.name}", "U")
