@@ -19,20 +19,21 @@ import sys
 from pathlib import Path
 
 from adaptctl.errors import AdaptctlError
-from adaptctl.scenarios.base import TAGS
 
 
 def _cmd_list(args) -> int:
-    from adaptctl.scenarios import SCENARIOS
+    from adaptctl.scenarios import summaries
 
-    w = max(len(n) for n in SCENARIOS)
-    for name, sc in SCENARIOS.items():
-        print(f"{name:<{w}}  {sc.summary}")
+    table = summaries()
+    w = max(len(n) for n in table)
+    for name, summary in table.items():
+        print(f"{name:<{w}}  {summary}")
     return 0
 
 
 def _cmd_params(args) -> int:
     from adaptctl.scenarios import get
+    from adaptctl.scenarios.base import TAGS
 
     sc = get(args.scenario)
     print(f"{sc.name}: {sc.summary}\n  source: {sc.citation}\n")

@@ -32,7 +32,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from adaptctl.design.maxima import ellipsoid_extent, maximize_abs, sample_set
 from adaptctl.design.sets import Box
@@ -106,6 +105,8 @@ def zero_dynamics_bound(model, P, c: float, yr_bounds: Sequence[float], omega: B
     z0_bounds : sequence of float, shape (m,), optional
         ``Z0 = {|z_i(0)| <= z0_bounds[i]}`` (default: ``z(0) = 0``).
     """
+    import scipy.linalg  # deferred: not needed by `adaptctl list` or `params`
+
     n, m = model.n, model.m
     if m == 0:
         raise DesignError("the model has m = 0: there are no input integrators and no zero "

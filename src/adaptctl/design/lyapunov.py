@@ -6,7 +6,6 @@ Thin checked wrappers over :func:`scipy.linalg.solve_continuous_lyapunov`.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from adaptctl.errors import DesignError
 
@@ -38,6 +37,8 @@ def lyapunov_P(Am: np.ndarray, Q: np.ndarray) -> np.ndarray:
                           hint="choose K so that A - bK has all eigenvalues in Re < 0")
     if not _is_pd(Q):
         raise DesignError("Lyapunov equation: Q must be symmetric positive definite")
+    import scipy.linalg  # deferred: not needed by `adaptctl list` or `params`
+
     # scipy solves A X + X A^H = Q; with A = Am' this is Am' P + P Am = -Q.
     P = scipy.linalg.solve_continuous_lyapunov(Am.T, -Q)
     return 0.5 * (P + P.T)

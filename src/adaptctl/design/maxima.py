@@ -44,8 +44,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
-import scipy.optimize
+
+# scipy.linalg and scipy.optimize are imported where they are used: this module is
+# imported with the scenarios, and scipy.optimize alone costs ~0.3 s of start-up.
 
 from adaptctl.errors import DesignError
 
@@ -177,6 +178,8 @@ def _sample(rng, L, c, lo, hi, N) -> tuple[np.ndarray, np.ndarray, int]:
 
     Returns ``E`` shape (N, n), ``W`` shape (N, k) and the number of boundary samples.
     """
+    import scipy.linalg
+
     n, k = L.shape[0], lo.size
     n_bd = (N + 1) // 2
     U = rng.standard_normal((N, n))
@@ -234,6 +237,8 @@ def _refine(fun, col, q, P, c, lo, hi, e_half, x0, sign, tol_e, tol_w):
 
     Returns the feasible point ``(e, w, |f|)`` or ``None``.
     """
+    import scipy.optimize
+
     n = P.shape[0]
     free = np.flatnonzero(hi > lo)      # fixed coordinates (lo == hi) are not optimised
     w_fix = lo.copy()
@@ -352,6 +357,8 @@ def maximize_abs(
         If P is not SPD, ``c <= 0``, ``lo > hi``, shapes disagree, or ``fun`` returns a
         wrong shape or a non-finite value on a sample (the point is named).
     """
+    import scipy.linalg
+
     P, L = _check_P(P)
     c = _check_c(c)
     lo, hi = _check_box(lo, hi)
@@ -434,6 +441,8 @@ def ellipsoid_extent(P, c: float, w) -> float:
     float
         The maximum, attained at ``e = +-sqrt(c / w'P^{-1}w) P^{-1} w``.
     """
+    import scipy.linalg
+
     P, L = _check_P(P)
     c = _check_c(c)
     w = np.asarray(w, dtype=float).reshape(-1)

@@ -15,7 +15,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.linalg
 
 from adaptctl.errors import DesignError
 
@@ -165,6 +164,8 @@ def observer_poles(alpha: Sequence[float], eps: float) -> np.ndarray:
     Computed as eigenvalues of :func:`observer_error_matrix` (``scipy.linalg.eigvals``),
     so the identity with ``roots(alpha)/eps`` is a property the tests check.
     """
+    import scipy.linalg  # deferred: not needed by `adaptctl list` or `params`
+
     return scipy.linalg.eigvals(observer_error_matrix(alpha, eps))
 
 
