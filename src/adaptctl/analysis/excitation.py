@@ -25,44 +25,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
+from adaptctl.analysis.reference_set import reference_bounds, reference_trajectory
 from adaptctl.errors import DesignError
 from adaptctl.sim.batch import model_values
 
-
-def _reference_trajectory(reference, t: np.ndarray, n: int):
-    """``Y_R`` on the grid, shape (N, n + 1), integrating the reference's own states if any."""
-    nr = len(reference.states)
-    if nr == 0:
-        return np.array([reference.evaluate(tk, (), n) for tk in t])
-    p = reference.param_vector()
-
-    def rhs(tk, x):
-        dx = np.empty(nr)
-        reference.rhs(tk, x, reference.command(tk), p, dx)
-        return dx
-
-    sol = solve_ivp(rhs, (t[0], t[-1]), np.asarray(reference.x0, float), t_eval=t,
-                    method="DOP853", rtol=1e-10, atol=1e-12)
-    return np.array([reference.evaluate(tk, sol.y[:, k], n) for k, tk in enumerate(t)])
-
-
-def reference_bounds(reference, n: int, horizon: float, *, margin: float = 0.05,
-                     points_per_second: int = 200) -> np.ndarray:
-    """Bounds on ``|y_r^(k)|``, ``k = 0..n`` (the set ``Y_R`` of slide 3), from a simulation.
-
-    The maxima over ``[0, horizon]`` on a fine grid, enlarged by ``margin`` (relative) to
-    cover the values between grid points. Exact bounds, where the reference has a closed
-    form (``A w^k`` for ``A sin(w t)``), are better; use this for reference models.
-
-    Returns
-    -------
-    ndarray, shape (n + 1,)
-    """
-    t = np.linspace(0.0, float(horizon), int(horizon * points_per_second) + 1)
-    YR = _reference_trajectory(reference, t, n)
-    return (1.0 + margin) * np.max(np.abs(YR), axis=0)
+__all__ = ["ExcitationLevel", "excitation_level", "reference_bounds", "regressor_along_reference"]
 
 
 def regressor_along_reference(model, theta: Sequence[float] | Mapping[str, float], reference,
@@ -85,6 +53,8 @@ def regressor_along_reference(model, theta: Sequence[float] | Mapping[str, float
     YR : ndarray, shape (N, n + 1)
     zbar : ndarray, shape (N, m)
     """
+    from scipy.integrate import solve_ivp  # deferred: ~0.3 s of start-up otherwise
+
     n, m, p = model.n, model.m, model.p
     if isinstance(theta, Mapping):
         theta = [theta[k] for k in model.theta_names]
@@ -95,7 +65,7 @@ def regressor_along_reference(model, theta: Sequence[float] | Mapping[str, float
     gn = model.g0 + th @ np.asarray(model.g)
     if gn == 0:
         raise DesignError("g0 + theta'g = 0 at the given theta: the model is not controllable there")
-    YR = _reference_trajectory(reference, t, n)
+    YR = reference_trajectory(reference, t, n)
     if m > 0:
         yr_fun = lambda tk: np.array([np.interp(tk, t, YR[:, i]) for i in range(n + 1)])  # noqa: E731
 
