@@ -24,11 +24,12 @@ below the computed maximum is reported as *not a valid bound*, together with the
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from adaptctl.analysis.design_cache import reporter
 from adaptctl.analysis.excitation import excitation_level, regressor_along_reference
 from adaptctl.analysis.zero_dynamics import zero_dynamics_bound
 from adaptctl.components.controller import CertaintyEquivalenceController
@@ -138,7 +139,8 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
                   reference=None, theta_true=None, pe_window: float | None = None,
                   pe_horizon: float | None = None,
                   explain_printed: bool = True, n_samples: int = 200_000, seed: int = 0,
-                  title: str = "adaptive output-feedback design") -> DesignReport:
+                  title: str = "adaptive output-feedback design",
+                  progress: Callable[[str], None] | None = None) -> DesignReport:
     """Compute the design constants of slides 9-16 and 21 and compare them with printed values.
 
     Parameters
@@ -180,7 +182,13 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
         level on which it would be the maximum (a few extra maximisations).
     n_samples, seed : int
         Sampling of :func:`adaptctl.design.maxima.maximize_abs`.
+    title : str
+    progress : callable(str), optional
+        Called with one line as each step starts (``"design: saturation maxima ..."``);
+        default: the callback installed by
+        :func:`adaptctl.analysis.design_cache.reporting_to`, if any.
     """
+    say = reporter(progress)
     n, m, p = model.n, model.m, model.p
     printed = dict(printed or {})
     E: list[Entry] = []
@@ -218,6 +226,7 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
                     np.linalg.eigvalsh(0.5 * (M + M.T)).min() <= 0:
                 raise DesignError(f"{name} must be symmetric positive definite",
                                   hint="e.g. Q = I (the default)")
+    say(f"design: K, P (Lyapunov), the sets and c1..c4 (n = {n}, m = {m}, p = {p})")
     if P is None:
         Qm = np.eye(n) if Q is None else np.asarray(Q, dtype=float)
         Pm = lyapunov_P(Am, Qm)
@@ -277,11 +286,11 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
     data = {"P": Pm, "Q": Qm, "K": K, "c1": c1v, "c2": c2v, "c3": c3v, "c4": c4v}
     zb = np.zeros(m)
     if m > 0:
+        say(f"design: zero-dynamics bound over E1 x Y_R x Omega (m = {m})")
         zr = zero_dynamics_bound(model, Pm, c4v, yb[:n], omega, z0_bounds, seed=seed)
         data["zero_dynamics"] = zr.as_dict()
         add("zero dynamics", "contracting" if zr.contracting else "NOT shown bounded",
-            f"max mu(dF/dzeta) = {-zr.rate:.4g} over {zr.n_samples} samples "
-            "(method: data.zero_dynamics.method)")
+            f"max mu(dF/dzeta) = {-zr.rate:.4g} over {zr.n_samples} samples", zr.method)
         add("max|F(0,x,theta)|", zr.forcing_max, "zero-dynamics forcing over E1 x Y_R x Omega")
         add("z_bound", list(zr.z_max), "|zeta| bound + max|x_(n-m+i)|/|g| (slides 6, 14)",
             f"simulated max |z| = {_fmt(list(zr.sim_z_max))}")
@@ -303,6 +312,8 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
     lo_w = np.concatenate([-zb, -yb, od.lo])
     hi_w = np.concatenate([zb, yb, od.hi])
     fun = _saturation_fun(ctrl, n, m, p)
+    say(f"design: saturation levels S, S_1..S_{p}: maxima over E1 x Y_R x Omega_delta"
+        f"{' x Z' if m else ''} ({n_samples} samples, then local refinement)")
     res = maximize_abs(fun, Pm, c4v, lo_w, hi_w, n_samples=n_samples, seed=seed)
     names = ["S"] + [f"S_{j + 1}" for j in range(p)]
     what = ["|psi|"] + [f"|phi_{j + 1}| ({model.theta_names[j]})" for j in range(p)]
@@ -319,6 +330,7 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
         low = [(j, nm) for j, nm in enumerate(names)
                if printed.get(nm) is not None and printed[nm] < res[j].value]
         if low:
+            say(f"design: the ellipsoid levels of the printed {', '.join(nm for _, nm in low)}")
             ce = _effective_levels(fun, Pm, c4v, lo_w, hi_w, [(j, printed[nm]) for j, nm in low],
                                    seed)
             for (j, nm), c in zip(low, ce):
@@ -327,6 +339,7 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
     if reference is not None and theta_true is not None:
         Tpe = 60.0 if pe_horizon is None else float(pe_horizon)
         win = 20.0 if pe_window is None else float(pe_window)
+        say(f"design: excitation of the regressor along the reference over {Tpe:g} s")
         tg = np.linspace(0.0, Tpe, int(Tpe * 200) + 1)
         w, _, _ = regressor_along_reference(model, theta_true, reference, tg)
         ex = excitation_level(tg, w, win, t_skip=min(10.0, Tpe - win))

@@ -259,7 +259,7 @@ def _load(path: Path) -> Scenario:
         from adaptctl.analysis import khalil_design, reference_bounds
 
         ref = _reference(doc.get("reference", {}))
-        yb = de.get("yr_bounds") or list(reference_bounds(ref, n, max(v["T"], 20.0)))
+        yb = de.get("yr_bounds") or list(reference_bounds(ref, n))  # for all t >= 0
         omega = Box(lo, hi, theta_names)
         printed = {k: de["saturation"][k] for k in de["saturation"]} if isinstance(sat, dict) else {}
         return khalil_design(
@@ -271,11 +271,25 @@ def _load(path: Path) -> Scenario:
             theta_true=true_theta(v),
             explain_printed=explain_printed, title=f"{doc.get('name', path.stem)}: design")
 
+    # what the saturation levels depend on besides the parameter values: the file's model,
+    # plant, sets, observer and reference (not its [simulation], [disturbance] or texts)
+    design_doc = {k: doc[k] for k in ("model", "plant", "design", "observer", "reference")
+                  if k in doc}
+    level_names = ["S"] + [f"S_{i + 1}" for i in range(len(theta_names))]
+
     @lru_cache(maxsize=64)
     def levels(key):
-        # a study over eps or d reuses one design: the levels do not depend on them
-        rep = report(dict(key), excitation=False)
-        return rep["S"], tuple(rep[f"S_{i + 1}"] for i in range(len(theta_names)))
+        # a study over eps or d reuses one design: the levels do not depend on them; a
+        # second run loads them from the design cache on disk
+        from adaptctl.analysis.design_cache import cached_design
+
+        def compute():
+            rep = report(dict(key), excitation=False)
+            return {name: rep[name] for name in level_names}
+
+        got = cached_design("scenario-file/levels", {"file": design_doc, "values": dict(key)},
+                            compute)
+        return got["S"], tuple(got[name] for name in level_names[1:])
 
     def build(v, feedback):
         from dataclasses import replace
@@ -293,7 +307,7 @@ def _load(path: Path) -> Scenario:
         else:
             S, S_phi = levels(tuple(sorted((k, x) for k, x in v.items()
                                            if k not in ("eps", "d", "d_freq", "method", "h",
-                                                        "dt_save"))))
+                                                        "dt_save", "T"))))
         ctrl = CertaintyEquivalenceController(model, K=tuple(K), P=P, S=S, S_phi=S_phi,
                                               z0=tuple(de.get("z0", ())))
         th0 = sim.get("theta_hat0", [0.5 * (a + c) for a, c in zip(lo, hi)])

@@ -131,7 +131,7 @@ def report(values: dict, *, explain_printed: bool = False, excitation: bool = Tr
     v = values
     th, omega, delta, gamma = _sets(v)
     ref = _reference(v)
-    yb = reference_bounds(ref, 4, max(v["T"], 60.0))
+    yb = reference_bounds(ref, 4)  # for all t >= 0: independent of the horizon T
     return khalil_design(
         flexjoint_model().io_model, K=_K(v), omega=omega, delta=delta, gamma=gamma,
         yr_bounds=yb, E0=[v["e0"]] * 4, observer_alpha=(4, 6, 4, 1), eps=v.get("eps"),
@@ -140,14 +140,21 @@ def report(values: dict, *, explain_printed: bool = False, excitation: bool = Tr
         title="Flexible-joint manipulator (Khalil Lecture 4, slide 8): design")
 
 
-#: parameters that do not change the saturation levels (a study over them reuses one design)
-_NOT_IN_DESIGN = frozenset({"eps", "d", "d_freq", "method", "h", "dt_save", "saturation"})
+#: parameters that do not change the saturation levels (a study over them reuses one design;
+#: nor does the horizon T, since Y_R bounds the reference for all t >= 0)
+_NOT_IN_DESIGN = frozenset({"eps", "d", "d_freq", "method", "h", "dt_save", "saturation", "T"})
 
 
 @lru_cache(maxsize=64)
 def _levels(key: tuple) -> dict:
-    rep = report(dict(key), excitation=False)
-    return {name: rep[name] for name in ("S", "S_1", "S_2", "S_3", "S_4", "c1", "c2", "c4")}
+    from adaptctl.analysis.design_cache import cached_design
+
+    def compute():
+        rep = report(dict(key), excitation=False)
+        return {name: rep[name] for name in ("S", "S_1", "S_2", "S_3", "S_4", "c1", "c2", "c4")}
+
+    # on disk by its inputs: the design takes seconds, a run after the first needs none of it
+    return cached_design("khalil-flexjoint/levels", dict(key), compute)
 
 
 def _build(values: dict, feedback: str) -> Setup:
