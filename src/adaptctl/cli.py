@@ -51,7 +51,7 @@ def _cmd_run(args) -> int:
     sc = get(args.scenario)
     overrides = parse_assignments(args.set)
     if not args.quiet:
-        print(f"{sc.name}: {sc.summary}", file=sys.stderr)
+        print(f"{sc.name} ({args.feedback} feedback): {sc.summary}", file=sys.stderr)
         print("  compiling / loading kernels, then simulating ...", file=sys.stderr)
 
     def progress(t, tf):
@@ -88,13 +88,16 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_design(args) -> int:
+    from adaptctl.analysis.design_cache import reporting_to
     from adaptctl.scenarios import get, parse_assignments
 
     sc = get(args.scenario)
     if not args.quiet:
         print(f"{sc.name}: computing the design (sets, zero dynamics, saturation maxima) ...",
               file=sys.stderr)
-    rep = sc.design_report(parse_assignments(args.set))
+    with reporting_to(None if args.quiet else
+                      lambda msg: print(f"  {msg}", file=sys.stderr, flush=True)):
+        rep = sc.design_report(parse_assignments(args.set))
     text = rep.to_text()
     print(text)
     if args.out:

@@ -312,7 +312,8 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
     lo_w = np.concatenate([-zb, -yb, od.lo])
     hi_w = np.concatenate([zb, yb, od.hi])
     fun = _saturation_fun(ctrl, n, m, p)
-    say(f"design: saturation levels S, S_1..S_{p}: maxima over E1 x Y_R x Omega_delta"
+    say(f"design: saturation levels S, {'S_1' if p == 1 else f'S_1..S_{p}'}: maxima over "
+        f"E1 x Y_R x Omega_delta"
         f"{' x Z' if m else ''} ({n_samples} samples, then local refinement)")
     res = maximize_abs(fun, Pm, c4v, lo_w, hi_w, n_samples=n_samples, seed=seed)
     names = ["S"] + [f"S_{j + 1}" for j in range(p)]

@@ -20,7 +20,7 @@ from adaptctl.sim import ClosedLoop, SimulationResult, simulate
 
 TAGS = {"C": "certain (printed)", "V": "verified", "R": "reconstructed", "G": "guess",
         "F": "inferred from figure axes", "X": "source inconsistent, resolved", "P": "printed",
-        "U": "given in the scenario file"}
+        "U": "given in the scenario file", "D": "library default"}
 
 
 @dataclass(frozen=True)

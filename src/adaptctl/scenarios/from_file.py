@@ -211,23 +211,35 @@ def _load(path: Path) -> Scenario:
     gamma_vec = _vector(de, "gamma", "[design]", p) if isinstance(de.get("gamma"), list) else None
     delta_vec = _vector(de, "delta", "[design]", p) if isinstance(de.get("delta"), list) else None
     dist = doc.get("disturbance", {})
-    numeric = {"eps": _num(ob, "eps", "[observer]"), "T": _num(sim, "T", "[simulation]", 20.0),
-               "dt_save": _num(sim, "dt_save", "[simulation]", 0.01),
-               "h": _num(sim, "h", "[simulation]", 0.0),
-               "d": _num(dist, "bound", "[disturbance]", 0.0),
-               "d_freq": _num(dist, "frequency", "[disturbance]", 1.0)}
+    # name -> (table, section, key in the file, default (None: required), what it is)
+    settings = {"eps": (ob, "[observer]", "eps", None, "high-gain observer epsilon"),
+                "T": (sim, "[simulation]", "T", 20.0, "horizon [s]"),
+                "dt_save": (sim, "[simulation]", "dt_save", 0.01, "save interval [s]"),
+                "h": (sim, "[simulation]", "h", 0.0, "RK4 step (0: from the fastest observer pole)"),
+                "d": (dist, "[disturbance]", "bound", 0.0, "disturbance bound"),
+                "d_freq": (dist, "[disturbance]", "frequency", 1.0, "disturbance frequency [rad/s]")}
     if gamma_vec is None:
-        numeric["gamma"] = _num(de, "gamma", "[design]", 10.0)
+        settings["gamma"] = (de, "[design]", "gamma", 10.0, "adaptation gain")
     if delta_vec is None:
-        numeric["delta"] = _num(de, "delta", "[design]", 0.1)
-    clash = set(plant_params) & (set(numeric) | {"method", "saturation"})
+        settings["delta"] = (de, "[design]", "delta", 0.1, "projection margin")
+    settings["method"] = (sim, "[simulation]", "method", "dopri5", "integrator")
+    numeric = {k: _num(tab, key, sec, dflt) for k, (tab, sec, key, dflt, _) in settings.items()
+               if k != "method"}
+    clash = set(plant_params) & (set(settings) | {"saturation"})
     if clash:
         raise ParameterError(f"plant parameter name(s) {sorted(clash)} clash with scenario "
                              "settings; rename them")
-    params = [Param(k, v, f"from {path.name}", "U") for k, v in numeric.items()]
-    params.append(Param("method", sim.get("method", "dopri5"), "integrator", "U",
-                        choices=("rk4", "dopri5")))
-    params += [Param(k, v, f"plant parameter (true value) from {path.name}", "U")
+
+    def setting(k, value, choices=None):
+        # tag U only for what the file gives; a value the file leaves out is the library's
+        tab, sec, key, _, what = settings[k]
+        if key in tab:
+            return Param(k, value, f"{what} ({sec} {key} in {path.name})", "U", choices)
+        return Param(k, value, f"{what} ({path.name} has no {sec} {key})", "D", choices)
+
+    params = [setting(k, v) for k, v in numeric.items()]
+    params.append(setting("method", sim.get("method", "dopri5"), ("rk4", "dopri5")))
+    params += [Param(k, v, f"plant parameter (true value), [plant] params in {path.name}", "U")
                for k, v in plant_params.items()]
     sat = de.get("saturation", "computed")
     if isinstance(sat, dict):
