@@ -33,9 +33,9 @@ References
 ----------
 [K] H. K. Khalil, Lecture 4 (adaptive output feedback), slides 14-16: ``S >= max|psi|``,
     ``S_i >= max|phi_i|`` over ``E1 x Z x Y_R x Omega_delta``.
-Spec /work/shared/spec/seed-equations.md, sections A.6 (saturation levels), A.10
-(Example 1: 12.06, 16.47, 52.54 on ``E1(4.8)``; 9.84, 9.58, 30.35 on ``E1(2.4)``) and
-A.11 (Example 2).
+``docs/equations.md`` (the lecture's equations as this library reconstructs them),
+sections A.6 (saturation levels), A.10 (Example 1: 12.06, 16.47, 52.54 on ``E1(4.8)``;
+9.84, 9.58, 30.35 on ``E1(2.4)``) and A.11 (Example 2).
 """
 
 from __future__ import annotations

@@ -1,10 +1,11 @@
 """Scenarios: a document's simulation set-up as one named, parameterised definition.
 
 The CLI (``adaptctl run``), the example scripts, the benchmarks and the reproduction
-tests all build from the same :class:`Scenario`. Every parameter carries the status tag
-of ``shared/spec/seed-equations.md`` (C certain, R reconstructed, G guess, F inferred
-from figure axes, X inconsistency resolved) so that users see which values the
-documents print and which were chosen here.
+tests all build from the same :class:`Scenario`. Every parameter carries a status tag,
+those of the reconstruction of the lecture in ``docs/equations.md`` (C certain, V
+verified, R reconstructed, G guess, F inferred from figure axes, X inconsistency resolved,
+P printed) or, for a scenario file, U (given in the file) and D (the library's default),
+so that users see which values the documents print and which were chosen here.
 """
 
 from __future__ import annotations
