@@ -30,7 +30,7 @@ MODELS = {
 
 def _integrated(ref, t, n):
     """Y_R by integrating the model's ODE in plain Python (independent of the closed form)."""
-    a, b0, q = np.asarray(ref.den), ref.gain, len(ref.den)
+    a, b0 = np.asarray(ref.den), ref.gain
 
     def rhs(tk, x):
         return np.concatenate([x[1:], [b0 * ref.command(tk) - a @ x[::-1]]])
