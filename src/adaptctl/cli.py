@@ -44,7 +44,6 @@ from pathlib import Path
 
 from adaptctl import __version__
 from adaptctl.errors import AdaptctlError, ParameterError
-from adaptctl.scenarios.base import TAGS
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -127,16 +126,18 @@ def _note(text: str) -> None:
 
 
 def _cmd_list(args) -> int:
-    from adaptctl.scenarios import SCENARIOS
+    from adaptctl.scenarios import summaries
 
-    w = max(len(n) for n in SCENARIOS)
-    for name, sc in SCENARIOS.items():
-        print(f"{name:<{w}}  {sc.summary}")
+    table = summaries()
+    w = max(len(n) for n in table)
+    for name, summary in table.items():
+        print(f"{name:<{w}}  {summary}")
     return EXIT_OK
 
 
 def _cmd_params(args) -> int:
     from adaptctl.scenarios import get
+    from adaptctl.scenarios.base import TAGS
 
     sc = get(args.scenario)
     print(f"{sc.name}: {sc.summary}\n  source: {sc.citation}\n")
@@ -148,6 +149,7 @@ def _cmd_params(args) -> int:
 
 
 def _cmd_run(args) -> int:
+    from adaptctl.analysis.design_cache import reporting_to
     from adaptctl.scenarios import get, parse_assignments
 
     sc = get(args.scenario)
@@ -158,11 +160,13 @@ def _cmd_run(args) -> int:
                              hint=f"e.g. --out results/{sc.name} --plot")
     with _output_dir(args.out, "run") as out:
         if not args.quiet:
-            print(f"{sc.name}: {sc.summary}", file=sys.stderr)
+            print(f"{sc.name} ({args.feedback} feedback): {sc.summary}", file=sys.stderr)
             print("  compiling / loading kernels, then simulating ...", file=sys.stderr)
         progress = _Progress(args.quiet)
         try:
-            res, setup, values = sc.run(values, args.feedback, progress=progress)
+            with reporting_to(None if args.quiet else
+                              lambda msg: print(f"  {msg}", file=sys.stderr, flush=True)):
+                res, setup, values = sc.run(values, args.feedback, progress=progress)
         finally:
             progress.end()
         rc = (EXIT_INTERRUPTED if res.status == "interrupted"
@@ -220,6 +224,7 @@ def _print_run_line(res, summary) -> None:
 
 def _cmd_design(args) -> int:
     from adaptctl import io
+    from adaptctl.analysis.design_cache import reporting_to
     from adaptctl.scenarios import get, parse_assignments
 
     sc = get(args.scenario)
@@ -228,7 +233,9 @@ def _cmd_design(args) -> int:
         if not args.quiet:
             print(f"{sc.name}: computing the design (sets, zero dynamics, saturation maxima) ...",
                   file=sys.stderr)
-        rep = sc.design_report(values)
+        with reporting_to(None if args.quiet else
+                          lambda msg: print(f"  {msg}", file=sys.stderr, flush=True)):
+            rep = sc.design_report(values)
         text = rep.to_text()
         print(text)
         if out is not None:

@@ -48,11 +48,11 @@ def _attack(marker):
     return [f"0*__import__('os').system('touch {marker}')",
             f"open('{marker}', 'w')",
             f"__builtins__.open('{marker}', 'w')",
-            f"().__class__.__base__.__subclasses__()",
+            "().__class__.__base__.__subclasses__()",
             f"exec(\"open('{marker}', 'w')\")",
             f"eval(\"open('{marker}', 'w')\")",
             f"(lambda: open('{marker}', 'w'))()",
-            f"getattr(y, 'x')"]
+            "getattr(y, 'x')"]
 
 
 def test_attacks_are_refused_and_never_run(tmp_path):

@@ -242,25 +242,36 @@ def _load(path: Path) -> Scenario:
     gamma_vec = _vector(de, "gamma", at["design"], p) if isinstance(de.get("gamma"), list) else None
     delta_vec = _vector(de, "delta", at["design"], p) if isinstance(de.get("delta"), list) else None
     dist = doc.get("disturbance", {})
-    numeric = {"eps": _num(ob, "eps", at["observer"]),
-               "T": _num(sim, "T", at["simulation"], 20.0),
-               "dt_save": _num(sim, "dt_save", at["simulation"], 0.01),
-               "h": _num(sim, "h", at["simulation"], 0.0),
-               "d": _num(dist, "bound", at["disturbance"], 0.0),
-               "d_freq": _num(dist, "frequency", at["disturbance"], 1.0)}
+    # name -> (table, section, key in the file, default (None: required), what it is)
+    settings = {"eps": (ob, "[observer]", "eps", None, "high-gain observer epsilon"),
+                "T": (sim, "[simulation]", "T", 20.0, "horizon [s]"),
+                "dt_save": (sim, "[simulation]", "dt_save", 0.01, "save interval [s]"),
+                "h": (sim, "[simulation]", "h", 0.0, "RK4 step (0: from the fastest observer pole)"),
+                "d": (dist, "[disturbance]", "bound", 0.0, "disturbance bound"),
+                "d_freq": (dist, "[disturbance]", "frequency", 1.0, "disturbance frequency [rad/s]")}
     if gamma_vec is None:
-        numeric["gamma"] = _num(de, "gamma", at["design"], 10.0)
+        settings["gamma"] = (de, "[design]", "gamma", 10.0, "adaptation gain")
     if delta_vec is None:
-        numeric["delta"] = _num(de, "delta", at["design"], 0.1)
-    clash = set(plant_params) & (set(numeric) | {"method", "saturation"})
+        settings["delta"] = (de, "[design]", "delta", 0.1, "projection margin")
+    settings["method"] = (sim, "[simulation]", "method", "dopri5", "integrator")
+    numeric = {k: _num(tab, key, f"{path}: {sec}", dflt)
+               for k, (tab, sec, key, dflt, _) in settings.items() if k != "method"}
+    clash = set(plant_params) & (set(settings) | {"saturation"})
     if clash:
         raise ParameterError(f"{at['plant']} parameter name(s) {sorted(clash)} clash with "
                              "scenario settings; rename them")
-    params = [Param(k, v, f"from {path.name}", "U", **COMMON_LIMITS.get(k, {}))
-              for k, v in numeric.items()]
-    params.append(Param("method", sim.get("method", "dopri5"), "integrator", "U",
-                        choices=("rk4", "dopri5")))
-    params += [Param(k, v, f"plant parameter (true value) from {path.name}", "U")
+
+    def setting(k, value, choices=None):
+        # tag U only for what the file gives; a value the file leaves out is the library's
+        tab, sec, key, _, what = settings[k]
+        lim = COMMON_LIMITS.get(k, {})
+        if key in tab:
+            return Param(k, value, f"{what} ({sec} {key} in {path.name})", "U", choices, **lim)
+        return Param(k, value, f"{what} ({path.name} has no {sec} {key})", "D", choices, **lim)
+
+    params = [setting(k, v) for k, v in numeric.items()]
+    params.append(setting("method", sim.get("method", "dopri5"), ("rk4", "dopri5")))
+    params += [Param(k, v, f"plant parameter (true value), [plant] params in {path.name}", "U")
                for k, v in plant_params.items()]
     sat = de.get("saturation", "computed")
     if isinstance(sat, dict):
@@ -310,8 +321,8 @@ def _load(path: Path) -> Scenario:
     def report(v, explain_printed=False, excitation=True):
         from adaptctl.analysis import khalil_design, reference_bounds
 
-        ref = _reference(doc.get("reference", {}), path)
-        yb = de.get("yr_bounds") or list(reference_bounds(ref, n, max(v["T"], 20.0)))
+        ref = _reference(doc.get("reference", {}))
+        yb = de.get("yr_bounds") or list(reference_bounds(ref, n))  # for all t >= 0
         omega = Box(lo, hi, theta_names)
         printed = {k: de["saturation"][k] for k in de["saturation"]} if isinstance(sat, dict) else {}
         return khalil_design(
@@ -323,11 +334,25 @@ def _load(path: Path) -> Scenario:
             theta_true=true_theta(v),
             explain_printed=explain_printed, title=f"{doc.get('name', path.stem)}: design")
 
+    # what the saturation levels depend on besides the parameter values: the file's model,
+    # plant, sets, observer and reference (not its [simulation], [disturbance] or texts)
+    design_doc = {k: doc[k] for k in ("model", "plant", "design", "observer", "reference")
+                  if k in doc}
+    level_names = ["S"] + [f"S_{i + 1}" for i in range(len(theta_names))]
+
     @lru_cache(maxsize=64)
     def levels(key):
-        # a study over eps or d reuses one design: the levels do not depend on them
-        rep = report(dict(key), excitation=False)
-        return rep["S"], tuple(rep[f"S_{i + 1}"] for i in range(len(theta_names)))
+        # a study over eps or d reuses one design: the levels do not depend on them; a
+        # second run loads them from the design cache on disk
+        from adaptctl.analysis.design_cache import cached_design
+
+        def compute():
+            rep = report(dict(key), excitation=False)
+            return {name: rep[name] for name in level_names}
+
+        got = cached_design("scenario-file/levels", {"file": design_doc, "values": dict(key)},
+                            compute)
+        return got["S"], tuple(got[name] for name in level_names[1:])
 
     def build(v, feedback):
         from dataclasses import replace
@@ -345,7 +370,7 @@ def _load(path: Path) -> Scenario:
         else:
             S, S_phi = levels(tuple(sorted((k, x) for k, x in v.items()
                                            if k not in ("eps", "d", "d_freq", "method", "h",
-                                                        "dt_save"))))
+                                                        "dt_save", "T"))))
         ctrl = CertaintyEquivalenceController(model, K=tuple(K), P=P, S=S, S_phi=S_phi,
                                               z0=tuple(de.get("z0", ())))
         th0 = sim.get("theta_hat0", [0.5 * (a + c) for a, c in zip(lo, hi)])

@@ -671,7 +671,6 @@ class ClosedLoop:
 
     def _diagnose(self, exc) -> ParameterError:
         """Compile each call alone to find the one whose kernel rejects its arguments."""
-        from numba import njit
 
         nx, nsig = self.nx, max(self._L.nsig, 1)
         for comp, call in self._L.order:
