@@ -321,7 +321,7 @@ def _load(path: Path) -> Scenario:
     def report(v, explain_printed=False, excitation=True):
         from adaptctl.analysis import khalil_design, reference_bounds
 
-        ref = _reference(doc.get("reference", {}))
+        ref = _reference(doc.get("reference", {}), path)
         yb = de.get("yr_bounds") or list(reference_bounds(ref, n))  # for all t >= 0
         omega = Box(lo, hi, theta_names)
         printed = {k: de["saturation"][k] for k in de["saturation"]} if isinstance(sat, dict) else {}
