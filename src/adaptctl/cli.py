@@ -36,6 +36,7 @@ exhausted) that no check caught are reported as bad input, naming the ``--set`` 
 from __future__ import annotations
 
 import argparse
+import os
 import contextlib
 import math
 import sys
@@ -141,6 +142,15 @@ def _cmd_params(args) -> int:
 
     sc = get(args.scenario)
     print(f"{sc.name}: {sc.summary}\n  source: {sc.citation}\n")
+    if getattr(args, "loop", False):
+        setup, _ = sc.build({})
+        loop = setup.loop
+        pv = loop.param_vector()
+        w = max(len(n) for n in loop.param_names)
+        print("  loop parameters (--set NAME=VALUE sets the entry of the flat array):")
+        for i, n in enumerate(loop.param_names):
+            print(f"  {n:<{w}} = {pv[i]:.10g}")
+        return EXIT_OK
     w = max(len(p.name) for p in sc.params)
     for p in sc.params:
         extra = f" (one of {', '.join(p.choices)})" if p.choices else f"; {p.limits()}"
@@ -322,6 +332,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = _subparser(sub, "params", "list a scenario's parameters, defaults, allowed ranges "
                    "and sources")
     p.add_argument("scenario", metavar="SCENARIO", help=SCENARIO_HELP)
+    p.add_argument("--loop", action="store_true",
+                   help="list the built loop's parameter names instead (component.name, e.g. "
+                   "observer.eps), which --set also accepts; they set the flat parameter "
+                   "array directly, after the design")
     p.set_defaults(func=_cmd_params)
     p = _subparser(sub, "run", "run a scenario")
     p.add_argument("scenario", metavar="SCENARIO", help=SCENARIO_HELP)
@@ -392,6 +406,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # the reader went away (`adaptctl params X | head`): not an error of ours
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return EXIT_OK
     except _value_errors() as exc:
         print(_value_error_message(exc, args), file=sys.stderr)
         print("  hint: choose a value within the ranges that `adaptctl params "

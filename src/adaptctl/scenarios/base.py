@@ -162,6 +162,7 @@ class Setup:
     h: float | None
     theta_true: dict[str, float]
     design: dict = field(default_factory=dict)
+    params: object = None  # the loop's parameter array when --set gave loop names (e.g. observer.eps)
 
 
 @dataclass(frozen=True)
@@ -181,6 +182,10 @@ class Scenario:
     report : callable(values: dict) -> DesignReport, optional
         The design computed from the parameters, with the printed constants beside the
         computed ones (``adaptctl design``).
+    loop_names : mapping
+        Scenario parameters that are plain entries of the loop's parameter array, by their
+        loop names (``eps -> observer.eps``): a study over them changes the array of one
+        built loop instead of rebuilding it (``adaptctl study``; a test checks both agree).
     """
 
     name: str
@@ -190,6 +195,8 @@ class Scenario:
     builder: Callable[[dict, str], Setup]
     figure: Callable | None = None
     report: Callable | None = None
+    loop_names: Mapping[str, str] = field(
+        default_factory=lambda: {"eps": "observer.eps", "d": "disturbance.gain"})
 
     @property
     def param_names(self) -> tuple[str, ...]:
@@ -211,10 +218,14 @@ class Scenario:
         by_name = {p.name: p for p in self.params}
         given = set()
         for k, v in (overrides or {}).items():
+            if k not in by_name and isinstance(k, str) and "." in k:
+                values[k] = _loop_value(k, v)  # a loop parameter, checked by build()
+                continue
             if k not in by_name:
                 raise ParameterError(
                     f"scenario {self.name} has no parameter {k!r}",
-                    hint="valid names: " + ", ".join(self.param_names),
+                    hint="valid names: " + ", ".join(self.param_names)
+                    + "; or a loop parameter such as observer.eps (adaptctl params --loop)",
                 )
             values[k] = by_name[k].parse(v) if isinstance(v, str) else by_name[k].check(v)
             given.add(k)
@@ -224,8 +235,21 @@ class Scenario:
         return values
 
     def build(self, overrides=None, feedback: str = "output") -> tuple[Setup, dict]:
+        """Resolve, build the loop, and apply loop-parameter overrides (``observer.eps=...``).
+
+        Dotted names set entries of the loop's flat parameter array directly
+        (``loop.params(**names)``), after the scenario's own design: they change no derived
+        quantity (an override of ``controller.S`` is the level used, whatever the design).
+        """
         values = self.resolve(overrides)
-        return self.builder(values, feedback), values
+        scen = {k: v for k, v in values.items() if k in self.param_names}
+        loop_over = {k: v for k, v in values.items() if k not in self.param_names}
+        setup = self.builder(scen, feedback)
+        if loop_over:
+            from dataclasses import replace
+
+            setup = replace(setup, params=setup.loop.params(**loop_over))
+        return setup, values
 
     def design_report(self, overrides=None):
         """The :class:`~adaptctl.analysis.DesignReport` for these parameters."""
@@ -237,8 +261,20 @@ class Scenario:
         """Build and simulate; returns ``(result, setup, values)``."""
         setup, values = self.build(overrides, feedback)
         res = simulate(setup.loop, setup.t_final, dt_save=setup.dt_save, method=setup.method,
-                       h=setup.h, progress=progress)
+                       h=setup.h, params=setup.params, progress=progress)
         return res, setup, values
+
+
+def _loop_value(name: str, value) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"--set {name}={value!r}: not a number",
+                             hint=f"e.g. --set {name}=0.001") from None
+    if not math.isfinite(v) or abs(v) > MAX_ABS:
+        raise ParameterError(f"--set {name}={value!r}: need a finite number with |v| <= "
+                             f"{MAX_ABS:g}")
+    return v
 
 
 def parse_assignments(items: list[str]) -> dict[str, str]:

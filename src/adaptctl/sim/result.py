@@ -21,8 +21,8 @@ class SimulationResult:
     signals : ndarray, shape (N, nsig)
     state_names, signal_names : tuple of str
     status : str
-        ``"ok"``, ``"nonfinite"``, ``"bound"``, ``"step_underflow"``, ``"max_steps"`` or
-        ``"interrupted"``.
+        ``"ok"``, ``"nonfinite"``, ``"bound"``, ``"step_underflow"``, ``"max_steps"``,
+        ``"stalled"``, ``"wall_time"`` or ``"interrupted"``.
     message : str
         Human-readable account of how the run ended.
     wall_time : float

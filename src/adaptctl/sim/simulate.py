@@ -32,6 +32,12 @@ FALLBACK_STEP = 1e-3
 #: Largest trajectory (bytes) a run allocates unless ``max_memory`` says otherwise.
 MEMORY_BUDGET = 2 * 1024**3
 
+#: A run whose last STALL_STEPS steps advanced time by less than STALL_FRACTION of the
+#: horizon has stalled (a step collapsed on a discontinuity the solution slides on): it is
+#: stopped with status "stalled" instead of running for hours.
+STALL_STEPS = 200_000
+STALL_FRACTION = 1e-6
+
 #: Target seconds per compiled call: short enough for Ctrl-C and progress, long enough that
 #: the Python round trip (~5 us) is negligible.
 CALL_SECONDS = 0.1
@@ -57,7 +63,11 @@ def default_step(loop, params=None) -> float:
     return STEP_FACTOR / rate if rate > 0 else FALLBACK_STEP
 
 
-def make_grid(t_final: float, dt_save: float, t0: float = 0.0) -> np.ndarray:
+def make_grid(t_final: float, dt_save: float, t0: float = 0.0, count_only: bool = False):
+    """The save grid ``t0, t0 + dt_save, ..., t_final`` (``t_final`` appended if off-grid).
+
+    With ``count_only`` only the arguments are checked (nothing is allocated).
+    """
     if not (isinstance(t_final, (int, float, np.floating, np.integer))
             and np.isfinite(t_final) and t_final > t0):
         raise ParameterError(f"horizon must be a finite number > {t0:g}, got {t_final!r}",
@@ -70,6 +80,8 @@ def make_grid(t_final: float, dt_save: float, t0: float = 0.0) -> np.ndarray:
         raise ParameterError(f"T / dt_save = {n:.3g} save points is more than any run can hold",
                              hint="use a larger dt_save")
     n = int(math.floor(n + 1e-9))
+    if count_only:
+        return n + 1
     grid = t0 + dt_save * np.arange(n + 1)
     if t_final - grid[-1] > 1e-12 * max(1.0, t_final):
         grid = np.append(grid, t_final)
@@ -140,7 +152,9 @@ def simulate(
         Step budget; the run stops with status ``"max_steps"`` when it is spent.
     max_wall : float, optional
         Wall-time budget in seconds; the run stops with status ``"wall_time"`` naming the
-        state that forced the smallest steps.
+        state that forced the smallest steps. Independently, a run whose step has collapsed
+        (:data:`STALL_STEPS` steps advancing less than :data:`STALL_FRACTION` of the
+        horizon) stops with status ``"stalled"``.
     chunk : int
         Save points integrated per compiled call at most (>= 1).
     record : None, "all", "none" or sequence of str
@@ -197,7 +211,6 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
         raise ParameterError(f"unknown method {method!r}", hint="choose one of: " +
                              ", ".join(METHODS))
     tab = METHODS[method]
-    grid = _check_grid(t_final, dt_save, t_eval)
     h0 = _positive("step h", h)
     rtol = _positive("rtol", rtol)
     atol = _positive("atol", atol)
@@ -209,7 +222,6 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
     nx = x.size
     bnd = np.broadcast_to(np.asarray(bounds, dtype=float), (nx,)).copy()
     nsig = int(mod.NSIG)
-    N = grid.size
     if loop is not None:
         xs_lab, ss_lab, store, aliases = resolve_record(loop, record)
         ix = np.array([loop.column(s) for s in xs_lab], dtype=np.int64)
@@ -225,14 +237,22 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
         rk = ra = rb = np.zeros(0, dtype=np.int64)
         rt0 = rt1 = np.zeros(0)
         reductions = ()
+    # the memory the save grid and the trajectory need, checked before allocating either
+    if t_eval is None:
+        make_grid(t_final if t_final is not None else math.nan, dt_save, 0.0, count_only=True)
+        N = int(math.floor(float(t_final) / float(dt_save) + 1e-9)) + 2
+    else:
+        N = int(np.size(t_eval))
     rows = N if store else 1
-    need = 8.0 * rows * (ix.size + isg.size)
+    need = 8.0 * (rows * (ix.size + isg.size) + N)
     if need > max_memory:
         raise ParameterError(
             f"the trajectory would need {need / 1024**3:.3g} GiB ({N} save points x "
             f"{ix.size + isg.size} columns), over the budget of {max_memory / 1024**3:.3g} GiB",
             hint="use a larger dt_save, record fewer signals (record=[...]), "
             "record='none' for a summary only, or raise max_memory")
+    grid = _check_grid(t_final, dt_save, t_eval)
+    N = grid.size
     X = np.full((rows, ix.size), np.nan)
     S = np.full((rows, isg.size), np.nan)
     acc = np.zeros(rk.size)
@@ -257,6 +277,9 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
     status = 0
     interrupted = False
     out_of_time = False
+    stalled = None
+    span = float(grid[-1] - grid[0])
+    mark_t, mark_steps = t, 0.0
     wall = 0.0
     hcur = h0
     call_steps = 20000
@@ -285,6 +308,11 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
             if max_wall is not None and time.perf_counter() - w_start > max_wall and k < N - 1:
                 out_of_time = True
                 break
+            if stats[0] - mark_steps >= STALL_STEPS:
+                if t - mark_t < STALL_FRACTION * span:
+                    stalled = (stats[0] - mark_steps, t - mark_t)
+                    break
+                mark_t, mark_steps = t, stats[0]
     except KeyboardInterrupt:
         interrupted = True
     names = tuple(xs_lab)
@@ -331,6 +359,12 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
         st = _STATUS[status]
     elif interrupted:
         st, msg = "interrupted", f"interrupted at t = {t_good:.6g}; trajectory so far is kept"
+    elif stalled is not None:
+        st = "stalled"
+        msg = (f"the step size collapsed: {int(stalled[0])} steps advanced t by only "
+               f"{stalled[1]:.3g} s (h = {hcur:.3g}) at t = {t_good:.6g}; the vector field is "
+               f"likely discontinuous there (a switch the solution slides on); fastest state: "
+               f"{_stiffest(mod, t_good, x, p, rtol, atol, state_names)}")
     elif out_of_time:
         st = "wall_time"
         msg = (f"wall-time budget of {max_wall:g} s spent at t = {t_good:.6g} after "

@@ -65,6 +65,7 @@ import numpy as np
 
 from adaptctl import __version__
 from adaptctl.errors import ParameterError
+from adaptctl.sim import simulate
 
 STUDY_COLUMNS = ("eps", "d", "mse", "rms", "max_abs_e", "msd_sf", "sup_dev_y",
                  "sup_dev_y_after", "status", "wall_s")
@@ -124,8 +125,14 @@ def _point_values(scenario, base_values: Mapping, eps: float, d: float) -> dict:
     return values
 
 
-def _run_point(scenario, base_values: Mapping, eps: float, d: float, feedback: str):
+def _run_point(scenario, base_values: Mapping, eps: float, d: float, feedback: str,
+               built: dict | None = None):
     """Simulate the study's point ``(eps, d)`` under ``feedback``; the one place a point is run.
+
+    When the scenario maps ``eps`` (and ``d``) to loop parameters (``Scenario.loop_names``)
+    and ``built`` is given, the loop is built once per feedback mode (kept in ``built``) and
+    each point only sets ``observer.eps`` / ``disturbance.gain`` in the parameter array: no
+    rebuild, no recompile, the same numbers as a rebuilt run (tested).
 
     Parameters
     ----------
@@ -134,6 +141,8 @@ def _run_point(scenario, base_values: Mapping, eps: float, d: float, feedback: s
         The resolved parameters of the study (``eps`` and ``d`` are replaced).
     eps, d : float
     feedback : {"output", "state"}
+    built : dict, optional
+        The study's cache of built set-ups, by feedback mode.
 
     Returns
     -------
@@ -145,7 +154,20 @@ def _run_point(scenario, base_values: Mapping, eps: float, d: float, feedback: s
     KeyboardInterrupt
         If the run was interrupted: its partial numbers must never become a row.
     """
-    res, _, _ = scenario.run(_point_values(scenario, base_values, eps, d), feedback=feedback)
+    names = dict(getattr(scenario, "loop_names", {}) or {})
+    has_d = "d" in scenario.param_names
+    if built is not None and "eps" in names and (not has_d or "d" in names):
+        if feedback not in built:
+            built[feedback] = scenario.build(dict(base_values), feedback)[0]
+        setup = built[feedback]
+        over = {names["eps"]: eps}
+        if has_d:
+            over[names["d"]] = d
+        p = setup.loop.params(setup.params, **over)
+        res = simulate(setup.loop, setup.t_final, dt_save=setup.dt_save, method=setup.method,
+                       h=setup.h, params=p)
+    else:
+        res, _, _ = scenario.run(_point_values(scenario, base_values, eps, d), feedback=feedback)
     if res.status == "interrupted":
         raise KeyboardInterrupt(res.message)
     return res
@@ -424,14 +446,15 @@ def _sweep(scenario, base, eps_values, d_values, t_skip, settings, done, csv_pat
     total = len(eps_values) * len(d_values)
     rows = [done[_key(e, d)] for d in d_values for e in eps_values if _key(e, d) in done]
     sf_cache: dict[float, object] = {}
+    built: dict[str, object] = {}  # one built loop per feedback mode; points set parameters
     for d in d_values:
         for e in eps_values:
             if _key(e, d) in done:
                 continue
             t0 = time.perf_counter()
             if d not in sf_cache:
-                sf_cache[d] = _run_point(scenario, base, base["eps"], d, "state")
-            res = _run_point(scenario, base, e, d, "output")
+                sf_cache[d] = _run_point(scenario, base, base["eps"], d, "state", built)
+            res = _run_point(scenario, base, e, d, "output", built)
             row = _row(res, sf_cache[d], e, d, t_skip, time.perf_counter() - t0)
             if csv_path is not None:
                 _append_row(csv_path, row)

@@ -1,0 +1,95 @@
+"""Named parameters (Python and --set), a study on one built loop, summary-only recording, stalls."""
+
+import numpy as np
+import pytest
+
+from adaptctl.cli import main
+from adaptctl.scenarios import get
+from adaptctl.sim import Reduction, simulate
+from adaptctl.studies import epsilon
+from adaptctl.studies.epsilon import _run_point
+
+
+def test_loop_parameter_from_set_equals_the_scenario_parameter():
+    sc = get("khalil-ex1-unknown")
+    a, _, _ = sc.run({"eps": "0.005", "T": "3"})
+    b, setup, values = sc.run({"observer.eps": "0.005", "T": "3"})
+    assert values["observer.eps"] == 0.005
+    assert setup.params[setup.loop.param_index("observer.eps")] == 0.005
+    assert np.array_equal(a.states, b.states) and np.array_equal(a.signals, b.signals)
+
+
+def test_unknown_loop_parameter_is_refused_with_suggestions(capsys):
+    assert main(["run", "khalil-ex1-unknown", "--set", "observer.esp=0.01", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "no parameter 'observer.esp'" in err and "did you mean: observer.eps" in err
+    assert main(["params", "khalil-ex1-unknown", "--loop"]) == 0
+    assert "observer.eps" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ["khalil-ex1-unknown", "khalil-ex2"])
+def test_study_point_on_one_loop_equals_a_rebuilt_run(name):
+    sc = get(name)
+    base = sc.resolve({"T": "3"})
+    built = {}
+    for eps, d in [(0.02, 0.0), (0.005, 0.1)]:
+        for fb in ("output", "state"):
+            fast = _run_point(sc, base, eps, d, fb, built)
+            slow = _run_point(sc, base, eps, d, fb)  # rebuilds the scenario
+            assert np.array_equal(fast.states, slow.states), (eps, d, fb)
+            assert np.array_equal(fast.signals, slow.signals), (eps, d, fb)
+    assert set(built) == {"output", "state"}  # one loop per feedback mode, reused
+    assert epsilon._point_values  # the rebuild path is still there for scenarios without names
+
+
+def test_summary_only_run_equals_reductions_of_the_recorded_run():
+    setup, _ = get("khalil-ex1-unknown").build({"T": "20"})
+    loop = setup.loop
+    reds = loop.summary_reductions(20.0) + (
+        Reduction("iae", "integral_abs", "y", "yr"), Reduction("max_c", "max", "theta_hat.c"),
+        Reduction("min_u", "min", "u"), Reduction("final_a", "final", "theta_hat.a"))
+    full = simulate(loop, 20.0, dt_save=1e-3, method="dopri5", reductions=reds)
+    summ = simulate(loop, 20.0, dt_save=1e-3, method="dopri5", record="none", reductions=reds)
+    assert summ.states.shape == (1, loop.nx) and summ.t[-1] == 20.0
+    assert np.array_equal(summ.final_state, full.final_state)
+    assert full.reductions == summ.reductions  # same samples, same order: bit for bit
+    t, e, u = full.t, full.tracking_error(), full.signal("u")
+    w = t >= 10.0
+    r = summ.reductions
+    assert r["rms_e"] == pytest.approx(np.sqrt(np.mean(e[w] ** 2)), rel=1e-12)
+    assert r["max_abs_e"] == np.max(np.abs(e[w]))
+    assert r["max_abs_u"] == np.max(np.abs(u))
+    assert r["min_u"] == np.min(u)
+    assert r["max_c"] == np.max(full.state("theta_hat.c"))
+    assert r["final_a"] == full.state("theta_hat.a")[-1]
+    assert r["iae"] == pytest.approx(np.sum(np.abs(e[1:]) * np.diff(t)), rel=1e-12)
+    sat = (full.signal("psi") != full.signal("psi_s"))[1:]
+    assert r["time_saturated"] == pytest.approx(np.sum(np.diff(t)[sat]), rel=1e-12)
+    assert 0.05 < r["time_saturated"] < 1.0  # u saturates during the peaking only (slide 35)
+    assert summ.estimates["c"][-1] == full.estimates["c"][-1]
+
+
+def test_recording_chosen_columns_only():
+    setup, _ = get("khalil-ex1-unknown").build({"T": "2"})
+    res = simulate(setup.loop, 2.0, dt_save=0.01, record=["y", "theta_hat.a"])
+    assert res.state_names == ("theta_hat.a",) and res.signal_names == ("y",)
+    full = simulate(setup.loop, 2.0, dt_save=0.01)
+    assert np.array_equal(res.signal("y"), full.signal("y"))
+    with pytest.raises(Exception, match="not recorded"):
+        res.state("theta_hat.c")
+
+
+def test_memory_budget_refuses_a_huge_save_grid():
+    setup, _ = get("khalil-ex1-unknown").build({})
+    with pytest.raises(Exception, match=r"would need .* GiB"):
+        simulate(setup.loop, 50.0, dt_save=1e-9)
+
+
+def test_a_collapsed_step_stops_with_a_message_instead_of_running_for_hours():
+    # Example 2 with the saturation removed and y(0) = 3 (a case from the hardening issue):
+    # theta_hat's vector field switches sign on a surface the solution then slides on
+    sc = get("khalil-ex2")
+    res, _, _ = sc.run({"y0": "3", "S": "1e9", "S1": "1e9"})
+    assert res.status == "stalled"
+    assert "step size collapsed" in res.message and "theta_hat.theta" in res.message
+    assert res.t[-1] < 0.01 and np.all(np.isfinite(res.states))
