@@ -46,15 +46,11 @@ def test_registry_names_and_summaries_match_the_scenarios():
 
     # the registry's summaries name no feedback mode; khalil_ex1.py and khalil_flexjoint.py
     # still say "output feedback" until the engine rewrite merges (then drop _PENDING)
-    pending = {"khalil-ex1-known-c": ", output feedback (slides 31-32)",
-               "khalil-flexjoint": "theta), output feedback, exciting"}
     assert list(SCENARIOS) == list(names()) == list(summaries())
     assert len(SCENARIOS) == 4 and "khalil-ex2" in SCENARIOS and "nope" not in SCENARIOS
     for name, summary in summaries().items():
         sc = get(name)
         assert sc is SCENARIOS[name] and sc.name == name
-        if name in pending and pending[name] in sc.summary:
-            continue
         assert sc.summary == summary, name
     with pytest.raises(KeyError):
         SCENARIOS["nope"]

@@ -13,7 +13,7 @@ OUTSIDE = re.compile("|".join(["shared" + "/", "seed" + "-equations", "/" + "wor
 # still cite the project's seed and spec paths outside the repository (the replacement lines
 # are in the first-minutes report). Remove each name once its file is fixed; the test says
 # when.
-KNOWN_OFFENDERS = {"src/adaptctl/scenarios/khalil_ex1.py", "src/adaptctl/scenarios/khalil_ex2.py"}
+KNOWN_OFFENDERS: set[str] = set()
 
 
 def _files():

@@ -1,7 +1,7 @@
 """Khalil, Lecture 4, Example 1: ``G(s) = c / (s (s + a))`` tracking a reference model.
 
-Source: ``shared/seeds/000_2c12304c06030e57.txt`` slides 26-35; reconstructed in
-``shared/spec/seed-equations.md`` section A.10.
+Source: Khalil, *High-Gain Observers in Nonlinear Feedback Control*, Lecture 4, Example 1,
+slides 26-35; reconstructed in ``docs/equations.md``, section A.10.
 
 Design (slides 28-30)::
 
@@ -19,7 +19,7 @@ reference model's polynomial, c1 and c2 from the sets; the saturation levels are
 printed ones because the lecture's own bounds on |psi|, |phi_i| are not reproducible from
 the stated sets (spec A.10 [X]: the exact maxima are 12.06, 16.47, 52.54).
 
-Reconstruction choices (spec A.10, Appendix B), exposed as parameters:
+Reconstruction choices (spec A.10 in ``docs/equations.md``), exposed as parameters:
 
 - r(t) = sin t, not stated in the lecture [G];
 - observer polynomial s^2 + s + 1 (alpha1 = alpha2 = 1), not printed, inferred from the
@@ -60,7 +60,7 @@ from adaptctl.loops import KhalilLoop
 from adaptctl.sim.simulate import default_step
 
 CITATION = ("Khalil, High-Gain Observers in Nonlinear Feedback Control, Lecture 4, "
-            "Example 1, slides 26-35; spec A.10")
+            "Example 1, slides 26-35; reconstruction: adaptctl docs/equations.md A.10")
 
 _COMMON = (
     Param("zeta", 0.7, "reference-model damping ratio", "C", positive=True, hi=100.0),
@@ -343,7 +343,7 @@ def _fig_unknown(res, setup, values):
 
 KNOWN_C = Scenario(
     name="khalil-ex1-known-c",
-    summary="Example 1, c/(s(s+a)) with c = 2 known, a = 1 adapted, output feedback (slides 31-32)",
+    summary="Example 1, c/(s(s+a)) with c = 2 known, a = 1 adapted (slides 31-32)",
     citation=CITATION,
     params=KNOWN_C_PARAMS,
     builder=lambda values, fb: _build(values, fb, known_c=True),

@@ -1,7 +1,7 @@
 """Khalil, Lecture 4, Example 2: ``xi_1' = xi_2 + theta xi_1^2`` (n = 3, m = 1), slides 36-42.
 
-Source: ``shared/seeds/000_2c12304c06030e57.txt`` slides 36-42; reconstructed in
-``shared/spec/seed-equations.md`` section A.11. Plant and input-output form in
+Source: Khalil, *High-Gain Observers in Nonlinear Feedback Control*, Lecture 4, Example 2,
+slides 36-42; reconstructed in ``docs/equations.md``, section A.11. Plant and input-output form in
 :mod:`adaptctl.models.khalil_ex2`.
 
 Design (slides 38-39), all computed by :func:`adaptctl.analysis.khalil_design`::
@@ -14,7 +14,7 @@ Design (slides 38-39), all computed by :func:`adaptctl.analysis.khalil_design`::
     |z| <= 33 (printed; computed 16.2), S = 75, S_1 = 25 (printed; computed 48.7, 7.15)
     observer alpha = (2, 4, 3), eps = 0.01;   theta = 1, y_r = 0.1 sin t, 14 s
 
-Reconstruction choices (spec A.11, Appendix B), exposed as parameters:
+Reconstruction choices (spec A.11 in ``docs/equations.md``), exposed as parameters:
 
 - "zero initial conditions except y(0) = 1" read as ``xi(0) = (1, 0, 0)`` [R/F]; then
   ``e(0) = (1, 0.9, 2)`` with ``e(0)'Pe(0) = 10.48`` lies *outside* ``E0`` (``c1 = 2``):
@@ -44,7 +44,7 @@ from adaptctl.loops import KhalilLoop
 from adaptctl.sim.simulate import default_step
 
 CITATION = ("Khalil, High-Gain Observers in Nonlinear Feedback Control, Lecture 4, "
-            "Example 2, slides 36-42; spec A.11")
+            "Example 2, slides 36-42; reconstruction: adaptctl docs/equations.md A.11")
 
 PRINTED = {"c2": 0.2205, "z_bound": [33.0], "S": 75.0, "S_1": 25.0, "c4": 2.4, "c1": 2.0}
 

@@ -52,7 +52,8 @@ from adaptctl.loops import KhalilLoop
 from adaptctl.sim.simulate import default_step
 
 CITATION = ("Khalil, High-Gain Observers in Nonlinear Feedback Control, Lecture 4, slide 8 "
-            "(model and parametrisation); numbers chosen here; spec A.12")
+            "(model and parametrisation); numbers chosen here; "
+            "reconstruction: adaptctl docs/equations.md A.12")
 
 PARAMS = (
     Param("I", 1.0, "link inertia [kg m^2]", "G", positive=True, hi=1e6),
@@ -225,7 +226,7 @@ def _figure(res, setup, values):
 FLEXJOINT = Scenario(
     name="khalil-flexjoint",
     summary="single-link flexible-joint manipulator of slide 8 (n = 4, four unknown theta), "
-            "output feedback, exciting three-sine reference",
+            "exciting three-sine reference",
     citation=CITATION,
     params=PARAMS,
     builder=_build,
