@@ -50,14 +50,14 @@ def output_slices(q: int) -> dict[str, slice]:
             "phi_s": slice(2 + q, 2 + 2 * q)}
 
 
-@kernel
+@inline_kernel  # small: a call would cost more than its body
 def _state_estimate(e, YR, X):
     # X = e + Y_R[:n]: the output derivatives the model is evaluated at (slide 21)
     for i in range(X.size):
         X[i] = e[i] + YR[i]
 
 
-@kernel
+@inline_kernel  # small: a call would cost more than its body
 def _integrator_chain(z, v, dz):
     # dynamic extension (slide 5): z_i' = z_(i+1), z_m' = v
     m = z.size

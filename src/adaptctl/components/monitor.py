@@ -14,11 +14,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from adaptctl._jit import kernel
+from adaptctl._jit import inline_kernel
 from adaptctl.sim.contract import Call, Component, Declaration, Signal
 
 
-@kernel
+@inline_kernel  # small: a call would cost more than its body
 def _difference(Y, YR, e):
     for i in range(e.size):
         e[i] = Y[i] - YR[i]

@@ -22,7 +22,8 @@
 #                index of failing state, last grid index saved, status, current t]
 #
 # Recording: at save point k the state columns ``ix`` and signal columns ``isg`` go to
-# X[k], S[k] (when ``store``). Reductions r (kinds: 0 max |a - b|, 1 sum (a - b)^2 (the
+# X[k], S[k] (when ``store``); with ``direct`` (every column, in layout order) the rows are
+# written in place instead of gathered (measured: the gather cost 0.6 ms of a 2 ms run). Reductions r (kinds: 0 max |a - b|, 1 sum (a - b)^2 (the
 # mean square is acc / cnt), 2 final a - b, 3 time with a != b, 4 integral |a - b| dt,
 # 5 max (a - b), 6 min (a - b)) run over the save points with rt0[r] <= t <= rt1[r];
 # column indices below nx are states, nx + j is signal j; rb[r] < 0 means b = 0.
@@ -52,13 +53,7 @@ def _column(xk, sig, c):
 
 
 @njit(cache=True, error_model='numpy')
-def _save(k, t, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, acc, cnt):
-    _eval(t, xk, p, dxs, sig)
-    if store:
-        for j in range(ix.size):
-            X[k, j] = xk[ix[j]]
-        for j in range(isg.size):
-            S[k, j] = sig[isg[j]]
+def _reduce(t, tprev, xk, sig, rk, ra, rb, rt0, rt1, acc, cnt):
     for r in range(rk.size):
         if not (t >= rt0[r] and t <= rt1[r]):
             continue
@@ -93,8 +88,21 @@ def _save(k, t, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, r
 
 
 @njit(cache=True, error_model='numpy')
+def _save(k, t, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, acc, cnt):
+    # a save point when only some columns are recorded (or none): gather them
+    _eval(t, xk, p, dxs, sig)
+    if store:
+        for j in range(ix.size):
+            X[k, j] = xk[ix[j]]
+        for j in range(isg.size):
+            S[k, j] = sig[isg[j]]
+    if rk.size:
+        _reduce(t, tprev, xk, sig, rk, ra, rb, rt0, rt1, acc, cnt)
+
+
+@njit(cache=True, error_model='numpy')
 def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, bounds,
-             X, S, ix, isg, store, rk, ra, rb, rt0, rt1, acc, cnt, stats, max_steps,
+             X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1, acc, cnt, stats, max_steps,
              call_steps):
     nx = x.size
     ns = B.size
@@ -159,8 +167,15 @@ def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, 
             if status != 0:
                 break
             k += 1
-            _save(k, t, tg[k - 1], x, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1,
-                  acc, cnt)
+            if direct:  # every column recorded in layout order: rows written in place
+                for i in range(nx):
+                    X[k, i] = x[i]
+                _eval(t, x, p, dxs, S[k])
+                if rk.size:
+                    _reduce(t, tg[k - 1], X[k], S[k], rk, ra, rb, rt0, rt1, acc, cnt)
+            else:
+                _save(k, t, tg[k - 1], x, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0,
+                      rt1, acc, cnt)
             if nsteps >= call_steps and k < k1:
                 status = 5
     else:
@@ -217,8 +232,16 @@ def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, 
                         r5 *= hh
                         xk[i] = x[i] + th * (dy + th1 * (bsp + th * (r4 + th1 * r5)))
                     k += 1
-                    _save(k, tg[k], tg[k - 1], xk, p, sig, dxs, X, S, ix, isg, store, rk, ra,
-                          rb, rt0, rt1, acc, cnt)
+                    if direct:  # the interpolant goes straight into its row (measured)
+                        for i in range(nx):
+                            X[k, i] = xk[i]
+                        _eval(tg[k], X[k], p, dxs, S[k])
+                        if rk.size:
+                            _reduce(tg[k], tg[k - 1], X[k], S[k], rk, ra, rb, rt0, rt1, acc,
+                                    cnt)
+                    else:
+                        _save(k, tg[k], tg[k - 1], xk, p, sig, dxs, X, S, ix, isg, store, rk,
+                              ra, rb, rt0, rt1, acc, cnt)
                 for i in range(nx):
                     K[0, i] = K[ns - 1, i]
                     x[i] = xn[i]

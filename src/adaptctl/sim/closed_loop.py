@@ -543,10 +543,23 @@ class ClosedLoop:
     def bounds(self) -> np.ndarray:
         return self._L.bounds.copy()
 
+    #: Loops with at most this many states and buffered signals record all of them by
+    #: default (a few MB at most, and the rows are written in place, the fastest path).
+    RECORD_ALL_UP_TO = 96
+
     @property
     def default_record(self) -> tuple[str, ...]:
-        """Labels recorded by default: every state, then ``record`` (or every signal)."""
-        sigs = self.signal_names if self.record is None else self.record
+        """Labels recorded by default.
+
+        Every state and signal while ``nx + nsig <= RECORD_ALL_UP_TO``; beyond that every
+        state and the loop's ``record`` list (for Khalil's loop the columns of
+        ``trajectory.csv`` and what the figures read), so that hundreds of weights do not
+        multiply the memory of every signal.
+        """
+        if self.record is None or self.nx + self._L.nsig <= self.RECORD_ALL_UP_TO:
+            sigs = tuple(self._L.labels)  # views of states (u = z_1) included, as aliases
+        else:
+            sigs = self.record
         return self.state_names + tuple(s for s in sigs if s not in self.state_names)
 
     def fastest_rate(self, params=None) -> float:
@@ -591,26 +604,35 @@ class ClosedLoop:
         r = self._read_of(comp, arg, L.decls[comp])
         return L.slots[r].expr()
 
-    def _call_stmt(self, comp: str, call: Call, alias: str) -> list[str]:
-        args = ", ".join(self._arg_expr(comp, a) for a in call.args)
+    def _call_parts(self, comp: str, call: Call, alias: str, local=None):
+        """``(statement, guard index or None, lines zeroing its outputs)`` of one call."""
+        loc = local or (lambda e: e)
+        args = ", ".join(loc(self._arg_expr(comp, a)) for a in call.args)
         inv = f"{alias}({args})"
-        stmt = f"{self._L.slots[call.returns].expr()} = {inv}" if call.returns else inv
+        target = loc(self._L.slots[call.returns].expr()) if call.returns else None
+        stmt = f"{target} = {inv}" if call.returns else inv
         if call.guard is None:
-            return [f"    {stmt}  # {comp}"]
-        gi = self.param_index(f"{comp}.{call.guard}")
-        zero = []
-        if call.returns:
-            zero.append(f"        {self._L.slots[call.returns].expr()} = 0.0")
+            return f"{stmt}  # {comp}", None, []
+        zero = [f"{target} = 0.0"] if call.returns else []
         for a in call.args:
             if a.startswith("out:"):
                 sl = self._L.slots[a[4:]]
-                zero.append(f"        for _i in range({sl.start}, {sl.stop}):")
-                zero.append("            sig[_i] = 0.0")
-        lines = [f"    if p[{gi}] != 0.0:  # {comp}: skipped while {call.guard} = 0",
-                 f"        {stmt}"]
+                zero += [f"for _i in range({sl.start}, {sl.stop}):", "    sig[_i] = 0.0"]
+        return stmt, self.param_index(f"{comp}.{call.guard}"), zero
+
+    def _emit(self, items, comp: str, guard: str | None) -> list[str]:
+        """Lines for consecutive calls of one component under one guard (one test)."""
+        if items[0][1] is None:
+            return [f"    {stmt}" for stmt, _, _ in items]
+        lines = [f"    if p[{items[0][1]}] != 0.0:  # {comp}: skipped while {guard} = 0"]
+        lines += [f"        {stmt}" for stmt, _, _ in items]
+        zero = [z for _, _, zs in items for z in zs]
         if zero:
-            lines += ["    else:"] + zero
+            lines += ["    else:"] + [f"        {z}" for z in zero]
         return lines
+
+    def _call_stmt(self, comp: str, call: Call, alias: str, local=None) -> list[str]:
+        return self._emit([self._call_parts(comp, call, alias, local)], comp, call.guard)
 
     def _aliases(self) -> dict[str, tuple[str, str]]:
         aliases, seen = {}, {}
@@ -625,14 +647,47 @@ class ClosedLoop:
     def _cache_source(self) -> tuple[str, str]:
         aliases = self._aliases()
         by_ref = {v: k for k, v in aliases.items()}
+        # Scalars returned by kernels live in locals (written back to the buffer at the end)
+        # and every slice is taken once at the top: the values stay in registers instead of
+        # being reloaded after each kernel writes through an array (measured 62 -> 49 ns per
+        # call of Example 1's vector field, the hand-written glue's speed).
+        scalars = {}
+        for comp, call in self._L.order:
+            if call.returns:
+                sl = self._L.slots[call.returns]
+                scalars[sl.expr()] = f"s{len(scalars)}_{call.returns}"
+        views: dict[str, str] = {}
+
+        def local(expr: str) -> str:
+            if expr in scalars:
+                return scalars[expr]
+            if ":" in expr and not expr.startswith("x[0:0]"):
+                if expr not in views:
+                    views[expr] = f"v{len(views)}"
+                return views[expr]
+            return expr
+
+        body = []
+        order = self._L.order
+        i = 0
+        while i < len(order):
+            comp, call = order[i]
+            j = i + 1
+            while (call.guard is not None and j < len(order) and order[j][0] == comp
+                   and order[j][1].guard == call.guard):
+                j += 1  # consecutive calls under one guard share one test
+            parts = [self._call_parts(c, k, by_ref[kernel_ref(k.kernel)], local)
+                     for c, k in order[i:j]]
+            body += self._emit(parts, comp, call.guard)
+            i = j
+        head = [f"    {name} = {expr}" for expr, name in views.items()]
+        tail = [f"    {expr} = {name}" for expr, name in scalars.items()]
         L = [f"NSIG = {max(self._L.nsig, 1)}", "", "",
              "# _nrt=False: the glue only takes views of x, p, dx and sig; without the runtime's",
              "# reference counting those views are free (with it, ~4 ns each, ~20 per call).",
              "@njit(cache=True, _nrt=False, error_model='numpy')",
-             "def _eval(t, x, p, dx, sig):"]
-        for comp, call in self._L.order:
-            L += self._call_stmt(comp, call, by_ref[kernel_ref(call.kernel)])
-        if not self._L.order:
+             "def _eval(t, x, p, dx, sig):"] + head + body + tail
+        if not (head or body or tail):
             L.append("    pass")
         return codegen.build_source(aliases, "\n".join(L))
 

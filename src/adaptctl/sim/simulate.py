@@ -262,10 +262,13 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
     order = float(tab.error_estimator_order + 1) if tab.adaptive else 1.0
     stats = np.zeros(9)
 
+    direct = bool(store and np.array_equal(ix, np.arange(nx))
+                  and np.array_equal(isg, np.arange(nsig)))
+
     def seg(t, xx, hh, k, k1, st, call_steps):
         return mod._segment(t, xx, hh, grid, k, k1, p, tab.A, tab.b, tab.c, E, D, tab.adaptive,
-                            order, rtol, atol, bnd, X, S, ix, isg, store, rk, ra, rb, rt0, rt1,
-                            acc, cnt, st, max_steps, call_steps)
+                            order, rtol, atol, bnd, X, S, ix, isg, store, direct, rk, ra, rb,
+                            rt0, rt1, acc, cnt, st, max_steps, call_steps)
 
     # compile (or load from the disk cache) before the clock starts: a zero-length segment
     seg(grid[0], x.copy(), h0, 0, 0, np.zeros(9), 1)
