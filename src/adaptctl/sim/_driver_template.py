@@ -1,7 +1,9 @@
 # ruff: noqa: F821
 # Driver template: appended verbatim to every generated closed-loop module, after the
-# glue function ``_eval(t, x, p, dx, sig)`` and the constant ``NSIG``. It is the one loop
-# that owns stepping, saving, reductions and stop conditions (cf. diffrax ``_integrate.py``).
+# glue functions ``_eval(t, x, p, dx, sig)`` (every signal; used at save points) and
+# ``_deriv`` (only what dx depends on; used in the stages) and the constant ``NSIG``. It is
+# the one loop that owns stepping, saving, reductions and stop conditions (cf. diffrax
+# ``_integrate.py``).
 # It is not imported on its own.
 #
 # The stage loop is written out in both the fixed-step and the adaptive branch on purpose:
@@ -119,7 +121,7 @@ def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, 
     status = 0
     t_fail = 0.0
     i_fail = -1
-    done0 = stats[0]
+    steps_left = max_steps - int(stats[0])  # of the run's budget
     # the error exponent follows the method: 1 / (order of the error estimator + 1)
     expo = -1.0 / order
     fac_max = 5.0
@@ -135,14 +137,14 @@ def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, 
                 nsub = 1
             hh = span / nsub
             for j in range(nsub):
-                _eval(t, x, p, K[0], sig)
+                _deriv(t, x, p, K[0], sig)
                 for s in range(1, ns):
                     for i in range(nx):
                         acc_ = x[i]
                         for r in range(s):
                             acc_ += hh * A[s, r] * K[r, i]
                         xs[i] = acc_
-                    _eval(t + C[s] * hh, xs, p, K[s], sig)
+                    _deriv(t + C[s] * hh, xs, p, K[s], sig)
                 for i in range(nx):
                     acc_ = 0.0
                     for s in range(ns):
@@ -160,7 +162,7 @@ def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, 
                 for i in range(nx):
                     x[i] = xn[i]
                 t = t_new
-                if done0 + nsteps >= max_steps:
+                if nsteps >= steps_left:
                     status = 4
                     t_fail = t
                     break
@@ -186,7 +188,7 @@ def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, 
             hit = h >= t_stop - t
             hh = t_stop - t if hit else h
             if not have_k0:
-                _eval(t, x, p, K[0], sig)
+                _deriv(t, x, p, K[0], sig)
                 nfev += 1
                 have_k0 = True
             for s in range(1, ns):
@@ -195,7 +197,7 @@ def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, 
                     for r in range(s):
                         acc_ += hh * A[s, r] * K[r, i]
                     xs[i] = acc_
-                _eval(t + C[s] * hh, xs, p, K[s], sig)
+                _deriv(t + C[s] * hh, xs, p, K[s], sig)
             nfev += ns - 1
             err = 0.0
             for i in range(nx):
@@ -222,6 +224,8 @@ def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, 
                 while k < k1 and tg[k + 1] <= t_new:
                     th = (tg[k + 1] - t) / hh
                     th1 = 1.0 - th
+                    # the interpolant goes straight into its row when every column is recorded
+                    xrow = X[k + 1] if direct else xk
                     for i in range(nx):
                         dy = xn[i] - x[i]
                         bsp = hh * K[0, i] - dy
@@ -230,11 +234,9 @@ def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, 
                         for s in range(ns):
                             r5 += D[s] * K[s, i]
                         r5 *= hh
-                        xk[i] = x[i] + th * (dy + th1 * (bsp + th * (r4 + th1 * r5)))
+                        xrow[i] = x[i] + th * (dy + th1 * (bsp + th * (r4 + th1 * r5)))
                     k += 1
-                    if direct:  # the interpolant goes straight into its row (measured)
-                        for i in range(nx):
-                            X[k, i] = xk[i]
+                    if direct:
                         _eval(tg[k], X[k], p, dxs, S[k])
                         if rk.size:
                             _reduce(tg[k], tg[k - 1], X[k], S[k], rk, ra, rb, rt0, rt1, acc,
@@ -252,7 +254,7 @@ def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, 
                     h = h * fac if fac < 1.0 else h
                 else:
                     h = hh * fac
-                if done0 + nsteps >= max_steps:
+                if nsteps >= steps_left:
                     status = 4
                     t_fail = t
                 elif nsteps + nrej >= call_steps and k < k1:

@@ -83,6 +83,7 @@ class _Layout:
     nsig: int
     labels: dict          # label -> (buffer, index)
     order: list           # [(component name, Call)]
+    needed: frozenset     # indices into order of the calls the derivative depends on
     reads: dict           # component -> set of signals read
 
 
@@ -298,11 +299,12 @@ class ClosedLoop:
                     raise ParameterError(f"label {lab!r} of signal {s.name} ({s.owner}) names "
                                          "another value already")
                 labels[lab] = where
+        needed = self._needed(order, slots, decls)
         return _Layout(decls=decls, x_ranges=x_ranges, p_ranges=p_ranges, p_groups=p_groups,
                        param_names=tuple(pnames), pvec=np.array(pvals, dtype=float),
                        x0=np.array(x0, dtype=float), state_names=tuple(state_names),
                        bounds=np.array(bounds, dtype=float), slots=slots, nsig=nsig,
-                       labels=labels, order=order, reads=reads)
+                       labels=labels, order=order, reads=reads, needed=needed)
 
     def _read_of(self, comp: str, arg: str, d: Declaration) -> str | None:
         """The signal an argument reads (after the state-feedback swap), or ``None``."""
@@ -374,6 +376,35 @@ class ClosedLoop:
         for i in range(len(call_list)):
             visit(i, [i])
         return order
+
+    def _needed(self, order, slots, decls) -> frozenset:
+        """The calls the derivative depends on: the ones writing ``dx`` and, transitively, the
+        writers of what they read. The others (monitors, recorded-only signals) run only at
+        save points (``_eval``), not in every stage of every step (``_deriv``)."""
+        writer = {}
+        for i, (name, call) in enumerate(order):
+            outs = [a[4:] for a in call.args if a.startswith("out:")]
+            if call.returns:
+                outs.append(call.returns)
+            for o in outs:
+                base = slots[o]
+                for s2, sl in slots.items():  # the signal and every view of its buffer
+                    if (sl.owner == base.owner and sl.buffer == "sig"
+                            and base.start <= sl.start and sl.stop <= base.stop):
+                        writer.setdefault(s2, i)
+        need = {i for i, (_, call) in enumerate(order)
+                if any(a == "dx" or a.startswith("dx:") for a in call.args)}
+        todo = list(need)
+        while todo:
+            name, call = order[todo.pop()]
+            d = decls[name]
+            for a in call.args:
+                r = self._read_of(name, a, d)
+                w = writer.get(r) if r is not None else None
+                if w is not None and w not in need:
+                    need.add(w)
+                    todo.append(w)
+        return frozenset(need)
 
     def _privileged(self, order, slots, decls, kinds) -> set[str]:
         def with_views(names):
@@ -667,28 +698,40 @@ class ClosedLoop:
                 return views[expr]
             return expr
 
-        body = []
-        order = self._L.order
-        i = 0
-        while i < len(order):
-            comp, call = order[i]
-            j = i + 1
-            while (call.guard is not None and j < len(order) and order[j][0] == comp
-                   and order[j][1].guard == call.guard):
-                j += 1  # consecutive calls under one guard share one test
-            parts = [self._call_parts(c, k, by_ref[kernel_ref(k.kernel)], local)
-                     for c, k in order[i:j]]
-            body += self._emit(parts, comp, call.guard)
-            i = j
-        head = [f"    {name} = {expr}" for expr, name in views.items()]
-        tail = [f"    {expr} = {name}" for expr, name in scalars.items()]
-        L = [f"NSIG = {max(self._L.nsig, 1)}", "", "",
+        def emit(indices) -> list[str]:
+            body, order = [], [self._L.order[i] for i in sorted(indices)]
+            i = 0
+            while i < len(order):
+                comp, call = order[i]
+                j = i + 1
+                while (call.guard is not None and j < len(order) and order[j][0] == comp
+                       and order[j][1].guard == call.guard):
+                    j += 1  # consecutive calls under one guard share one test
+                parts = [self._call_parts(c, k, by_ref[kernel_ref(k.kernel)], local)
+                         for c, k in order[i:j]]
+                body += self._emit(parts, comp, call.guard)
+                i = j
+            return body
+
+        def function(name: str, indices, doc: str, write_back: bool = True) -> list[str]:
+            views.clear()
+            body = emit(indices)
+            used = {ln.split(" = ")[0].strip() for ln in body if " = " in ln}
+            written = [sc for sc in scalars.items() if sc[1] in used and write_back]
+            head = [f"    {nm} = {expr}" for expr, nm in views.items()]
+            tail = [f"    {expr} = {nm}" for expr, nm in written]
+            return (["", "", doc, "@njit(cache=True, _nrt=False, error_model='numpy')",
+                     f"def {name}(t, x, p, dx, sig):"]
+                    + (head + body + tail or ["    pass"]))
+
+        every = range(len(self._L.order))
+        L = [f"NSIG = {max(self._L.nsig, 1)}", "",
              "# _nrt=False: the glue only takes views of x, p, dx and sig; without the runtime's",
-             "# reference counting those views are free (with it, ~4 ns each, ~20 per call).",
-             "@njit(cache=True, _nrt=False, error_model='numpy')",
-             "def _eval(t, x, p, dx, sig):"] + head + body + tail
-        if not (head or body or tail):
-            L.append("    pass")
+             "# reference counting those views are free (with it, ~4 ns each, ~20 per call)."]
+        L += function("_eval", every, "# every signal: at save points and for dynamics()")
+        # the stages need dx only: no monitor, no recorded-only signal, no write-back
+        L += function("_deriv", self._L.needed, "# only what dx depends on: every stage of "
+                      "every step", write_back=False)
         return codegen.build_source(aliases, "\n".join(L))
 
     @property
