@@ -12,7 +12,6 @@ import pytest
 from adaptctl import io
 from adaptctl.cli import main
 from adaptctl.errors import ParameterError
-from adaptctl.scenarios.base import Scenario
 from adaptctl.studies import STUDY_COLUMNS
 from adaptctl.studies import epsilon as ep
 
@@ -47,20 +46,23 @@ def reference(tmp_path_factory):
 
 def _interrupt_call(monkeypatch, n):
     """Ctrl-C during the n-th simulation of the study (1-based; the order is: for each d,
-    the state-feedback reference, then the output-feedback runs)."""
-    orig = Scenario.run
+    the state-feedback reference, then the output-feedback runs). The study simulates each
+    point on one built loop per feedback mode, through ``epsilon.simulate``."""
+    from adaptctl.studies import epsilon
+
+    orig = epsilon.simulate
     calls = []
 
-    def run(self, overrides=None, feedback="output", progress=None):
-        calls.append(feedback)
+    def simulate(loop, *args, **kwargs):
+        calls.append(loop.feedback)
         if len(calls) == n:
             def ctrl_c(t, tf):
                 raise KeyboardInterrupt
 
-            return orig(self, overrides, feedback, progress=ctrl_c)
-        return orig(self, overrides, feedback, progress=progress)
+            kwargs["progress"] = ctrl_c
+        return orig(loop, *args, **kwargs)
 
-    monkeypatch.setattr(Scenario, "run", run)
+    monkeypatch.setattr(epsilon, "simulate", simulate)
     return calls
 
 

@@ -437,3 +437,22 @@ def test_names_index_the_flat_arrays():
         simulate(loop, 1.0, x0=np.zeros(2))
     x0 = loop.initial_state(**{"plant.y": 0.5})
     assert x0[0] == 0.5 and loop.initial_state()[0] == 1.0
+
+
+def test_the_documented_own_observer_example_runs(tmp_path):
+    """docs/architecture.md's worked example: a new observer in one module, end to end."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "examples" / "own_observer.py"
+    out = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert "observer.M_2" in lines[0]
+    plain = next(ln for ln in lines if ln.startswith("high-gain observer"))
+    clipped = next(ln for ln in lines if ln.startswith("clipped estimates"))
+    assert "max |e_hat_2| = 54.6" in plain  # slide 35 (b): the estimate peaks to ~55
+    assert "max |e_hat_2| = 6," in clipped  # clipped at M_2 = 6
+    assert (tmp_path / "own_observer.png").stat().st_size > 10_000
