@@ -171,12 +171,14 @@ def _cmd_run(args) -> int:
     with _output_dir(args.out, "run") as out:
         if not args.quiet:
             print(f"{sc.name} ({args.feedback} feedback): {sc.summary}", file=sys.stderr)
+        with reporting_to(None if args.quiet else
+                          lambda msg: print(f"  {msg}", file=sys.stderr, flush=True)):
+            setup, values = sc.build(values, args.feedback)  # design errors surface here
+        if not args.quiet:
             print("  compiling / loading kernels, then simulating ...", file=sys.stderr)
         progress = _Progress(args.quiet)
         try:
-            with reporting_to(None if args.quiet else
-                              lambda msg: print(f"  {msg}", file=sys.stderr, flush=True)):
-                res, setup, values = sc.run(values, args.feedback, progress=progress)
+            res = sc.simulate(setup, progress=progress)
         finally:
             progress.end()
         rc = (EXIT_INTERRUPTED if res.status == "interrupted"

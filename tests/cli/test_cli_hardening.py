@@ -297,15 +297,15 @@ def test_progress_to_a_file_is_separate_lines(tmp_path, capsys):
 
 
 def test_interrupted_run_writes_partial_and_exits_130(tmp_path, capsys, monkeypatch):
-    orig = Scenario.run
+    orig = Scenario.simulate
 
-    def run(self, overrides=None, feedback="output", progress=None):
-        def ctrl_c(t, tf):  # Ctrl-C lands after the first chunk of the simulation
+    def simulate(setup, progress=None, **kwargs):
+        def ctrl_c(t, tf):  # Ctrl-C lands after the first compiled call of the simulation
             raise KeyboardInterrupt
 
-        return orig(self, overrides, feedback, progress=ctrl_c)
+        return orig(setup, progress=ctrl_c, **kwargs)
 
-    monkeypatch.setattr(Scenario, "run", run)
+    monkeypatch.setattr(Scenario, "simulate", staticmethod(simulate))
     out = tmp_path / "r"
     assert main(["run", "khalil-ex1-unknown", "--set", "T=50", "--quiet", "--out", str(out),
                  "--plot"]) == 130

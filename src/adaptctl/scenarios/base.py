@@ -260,9 +260,13 @@ class Scenario:
     def run(self, overrides=None, feedback: str = "output", progress=None):
         """Build and simulate; returns ``(result, setup, values)``."""
         setup, values = self.build(overrides, feedback)
-        res = simulate(setup.loop, setup.t_final, dt_save=setup.dt_save, method=setup.method,
-                       h=setup.h, params=setup.params, progress=progress)
-        return res, setup, values
+        return self.simulate(setup, progress=progress), setup, values
+
+    @staticmethod
+    def simulate(setup: Setup, progress=None, **kwargs) -> SimulationResult:
+        """Simulate a built set-up as the scenario prescribes (horizon, grid, method, step)."""
+        return simulate(setup.loop, setup.t_final, dt_save=setup.dt_save, method=setup.method,
+                        h=setup.h, params=setup.params, progress=progress, **kwargs)
 
 
 def _loop_value(name: str, value) -> float:
