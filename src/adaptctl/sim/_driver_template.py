@@ -105,7 +105,7 @@ def _save(k, t, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, r
 @njit(cache=True, error_model='numpy')
 def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, bounds,
              X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1, acc, cnt, stats, max_steps,
-             call_steps):
+             call_steps, save_first):
     nx = x.size
     ns = B.size
     K = np.empty((ns, nx))
@@ -127,6 +127,16 @@ def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, 
     fac_max = 5.0
     fac_min = 0.2
     err_small = (fac_max / 0.9) ** (1.0 / expo)
+    if save_first:  # the initial point, recorded like every other save point
+        if direct:
+            for i in range(nx):
+                X[k, i] = x[i]
+            _eval(t, x, p, dxs, S[k])
+            if rk.size:
+                _reduce(t, t, X[k], S[k], rk, ra, rb, rt0, rt1, acc, cnt)
+        else:
+            _save(k, t, t, x, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, acc,
+                  cnt)
     if not adaptive:
         while k < k1 and status == 0:
             t_start = t

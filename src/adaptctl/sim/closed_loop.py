@@ -755,9 +755,10 @@ class ClosedLoop:
             return mod
         key, src = self._cache_source
         mod = codegen.load(key, src)
-        sig = np.zeros(max(self._L.nsig, 1))
         try:
-            mod._eval_at(0.0, self._L.x0.copy(), self._L.pvec.copy(), sig)
+            from adaptctl.sim.simulate import warm_up
+
+            warm_up(mod, self.nx, len(self._L.param_names))
         except Exception as exc:  # numba's TypingError and friends: trace them to a call
             from numba.core.errors import NumbaError
 

@@ -43,6 +43,20 @@ STALL_FRACTION = 1e-6
 CALL_SECONDS = 0.1
 
 
+def warm_up(mod, nx: int, np_: int) -> None:
+    """Compile (or load from the disk cache) a generated module's driver with the types a
+    run uses, by one zero-length call: the only dispatcher the simulator calls, so one cache
+    load per process instead of one per helper."""
+    tab = METHODS["rk4"]
+    z = np.zeros(tab.stages)
+    mod._segment(0.0, np.zeros(nx), 1e-3, np.array([0.0, 1.0]), 0, 0, np.zeros(np_), tab.A,
+                 tab.b, tab.c, z, z, False, 1.0, 1e-6, 1e-9, np.full(nx, np.inf),
+                 np.zeros((1, nx)), np.zeros((1, 1)), np.zeros(0, dtype=np.int64),
+                 np.zeros(0, dtype=np.int64), True, False, np.zeros(0, dtype=np.int64),
+                 np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0),
+                 np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(9), 1, 1, False)
+
+
 def _engine(loop):
     """The :class:`~adaptctl.sim.ClosedLoop` behind ``loop`` (an assembly may wrap one)."""
     eng = getattr(loop, "engine", loop)
@@ -265,16 +279,14 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
     direct = bool(store and np.array_equal(ix, np.arange(nx))
                   and np.array_equal(isg, np.arange(nsig)))
 
-    def seg(t, xx, hh, k, k1, st, call_steps):
-        return mod._segment(t, xx, hh, grid, k, k1, p, tab.A, tab.b, tab.c, E, D, tab.adaptive,
-                            order, rtol, atol, bnd, X, S, ix, isg, store, direct, rk, ra, rb,
-                            rt0, rt1, acc, cnt, st, max_steps, call_steps)
+    def seg(t, xx, hh, k, k1, st, call_steps, first=False):
+        return mod._segment(float(t), xx, float(hh), grid, int(k), int(k1), p, tab.A, tab.b,
+                            tab.c, E, D, bool(tab.adaptive), order, rtol, atol, bnd, X, S, ix,
+                            isg, bool(store), direct, rk, ra, rb, rt0, rt1, acc, cnt, st,
+                            int(max_steps), int(call_steps), bool(first))
 
     # compile (or load from the disk cache) before the clock starts: a zero-length segment
     seg(grid[0], x.copy(), h0, 0, 0, np.zeros(9), 1)
-    sig0 = np.empty(max(nsig, 1))
-    mod._save(0, grid[0], grid[0], x, p, sig0, np.empty(nx), X, S, ix, isg, store, rk, ra, rb,
-              rt0, rt1, acc, cnt)
     k = 0
     t = float(grid[0])
     status = 0
@@ -291,7 +303,8 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
         while k < N - 1:
             k1 = min(N - 1, k + chunk)
             w0 = time.perf_counter()
-            status = seg(t, x, hcur, k, k1, stats, call_steps)
+            status = seg(t, x, hcur, k, k1, stats, call_steps, first=(k == 0 and t == grid[0]
+                                                                     and stats[0] == 0))
             dw = time.perf_counter() - w0
             wall += dw
             k = int(stats[6])
