@@ -103,6 +103,9 @@ def resolve_record(loop, record) -> tuple[list[str], list[str], bool, dict[str, 
     elif record is None:
         labels = list(loop.default_record)
     else:
+        if not isinstance(record, (list, tuple)):
+            raise ParameterError(f"record={record!r}: give None, 'all', 'none' or a list of "
+                                 "labels")
         labels = []
         for r in record:
             if not isinstance(r, str):
