@@ -150,10 +150,12 @@ def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, 
                 _deriv(t, x, p, K[0], sig)
                 for s in range(1, ns):
                     for i in range(nx):
-                        acc_ = x[i]
-                        for r in range(s):
-                            acc_ += hh * A[s, r] * K[r, i]
-                        xs[i] = acc_
+                        xs[i] = x[i]
+                    for r in range(s):  # stage by stage: the same sums per entry, zeros skipped
+                        a = hh * A[s, r]
+                        if A[s, r] != 0.0:
+                            for i in range(nx):
+                                xs[i] += a * K[r, i]
                     _deriv(t + C[s] * hh, xs, p, K[s], sig)
                 for i in range(nx):
                     acc_ = 0.0
@@ -203,10 +205,12 @@ def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, 
                 have_k0 = True
             for s in range(1, ns):
                 for i in range(nx):
-                    acc_ = x[i]
-                    for r in range(s):
-                        acc_ += hh * A[s, r] * K[r, i]
-                    xs[i] = acc_
+                    xs[i] = x[i]
+                for r in range(s):  # stage by stage: the same sums per entry, zeros skipped
+                    a = hh * A[s, r]
+                    if A[s, r] != 0.0:
+                        for i in range(nx):
+                            xs[i] += a * K[r, i]
                 _deriv(t + C[s] * hh, xs, p, K[s], sig)
             nfev += ns - 1
             err = 0.0
