@@ -1,7 +1,7 @@
 """Analysis of a design: the whole constant set with a report, zero dynamics, excitation.
 
 These tools evaluate the model's and the controller's own compiled kernels
-(:mod:`adaptctl.sim.batch`), so the numbers they report are those of the simulation.
+(:mod:`adaptctl.components.evaluate`), so the numbers they report are those of the simulation.
 
 The names below are imported from their modules on first use: a run whose design is
 cached on disk (:mod:`adaptctl.analysis.design_cache`) never needs the design code or the

@@ -38,6 +38,7 @@ from adaptctl.design.maxima import ellipsoid_extent, maximize_abs
 from adaptctl.design.polynomials import chain_matrices, check_hurwitz, observer_poles, tracking_matrix
 from adaptctl.design.sets import Box, c1_box, c2_box
 from adaptctl.errors import DesignError
+from adaptctl.components.controller import output_slices
 from adaptctl.components.evaluate import controller_values
 
 
@@ -126,7 +127,8 @@ class DesignReport:
 def _saturation_fun(ctrl, n, m, p):
     def fun(E, W):
         out = controller_values(ctrl, E, W[:, :m], W[:, m:m + n + 1], W[:, m + n + 1:])
-        return out[:, [0] + [2 + j for j in range(p)]]
+        sl = output_slices(p)  # psi and the unsaturated phi_i, by the controller's layout
+        return out[:, [sl["psi"].start] + list(range(sl["phi"].start, sl["phi"].stop))]
     return fun
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from adaptctl.sim.kernels import kernel_ref
+from adaptctl.components.controller import output_slices
 from adaptctl.errors import ParameterError
 from adaptctl.sim import codegen
 
@@ -89,7 +90,7 @@ def controller_values(controller, E, Z, YR, TH) -> np.ndarray:
     Z = _rows(Z, m.m, "Z", N)
     YR = _rows(YR, m.n + 1, "YR", N)
     TH = _rows(TH, m.p, "TH", N)
-    out = np.empty((N, 2 + 2 * m.p))
+    out = np.empty((N, output_slices(m.p)["phi_s"].stop))  # controller.OUTPUT_LAYOUT
     _module(m, controller)._control_batch(E, Z, YR, TH, m.param_vector(),
                                           controller.param_vector(), out)
     return out
