@@ -93,3 +93,18 @@ def test_a_collapsed_step_stops_with_a_message_instead_of_running_for_hours():
     assert res.status == "stalled"
     assert "step size collapsed" in res.message and "theta_hat.theta" in res.message
     assert res.t[-1] < 0.01 and np.all(np.isfinite(res.states))
+
+
+def test_large_loops_record_the_contract_columns_by_default(monkeypatch):
+    from adaptctl.sim import ClosedLoop
+
+    setup, _ = get("khalil-ex1-unknown").build({"T": "1"})
+    small = simulate(setup.loop, 1.0, dt_save=0.01)
+    assert set(setup.loop.signal_names) <= set(small.signal_names) | set(small.aliases)
+    monkeypatch.setattr(ClosedLoop, "RECORD_ALL_UP_TO", 0)  # as if it had hundreds of weights
+    big = simulate(setup.loop, 1.0, dt_save=0.01)
+    recorded = set(big.signal_names) | set(big.aliases)
+    assert {"y", "yr", "u", "v", "psi", "psi_s", "e.1", "e.2", "d"} <= recorded
+    assert "phi.a" not in recorded and "X.d0" not in recorded
+    assert big.state_names == setup.loop.state_names
+    assert np.array_equal(big.signal("u"), small.signal("u"))

@@ -74,8 +74,8 @@ class KhalilLoop:
 
     #: Signals recorded by default besides every state: the columns of ``trajectory.csv``
     #: and what the scenario figures and summaries read.
-    RECORD = ("y", "yr", "u", "v", "r", "d", "psi", "psi_s", "e.1", "e.2", "e.3", "e.4", "e.5",
-              "e.6", "e.7", "e.8")
+    #: (Loops of up to ``ClosedLoop.RECORD_ALL_UP_TO`` columns record everything anyway.)
+    RECORD = ("y", "yr", "u", "v", "r", "d", "psi", "psi_s")
 
     def __post_init__(self):
         for what, obj, cls in (("plant", self.plant, Plant),
@@ -123,8 +123,8 @@ class KhalilLoop:
 
     def _record(self, comps) -> tuple[str, ...]:
         n = self.controller.model.n
-        rec = [s for s in self.RECORD if not s.startswith("e.")]
-        if self.plant.output_derivatives is not None:
+        rec = list(self.RECORD)
+        if self.plant.output_derivatives is not None:  # the true error e.1 .. e.n
             rec += [f"e.{i + 1}" for i in range(n)]
         if self.disturbance is None:
             rec.remove("d")

@@ -62,7 +62,8 @@ class SignalSlot:
     labels: tuple[str, ...]
     privileged: bool = False
 
-    def expr(self, buf_names=("sig", "x")) -> str:
+    def expr(self) -> str:
+        """The buffer expression the glue reads or writes: ``sig[i]`` or ``x[a:b]``."""
         if self.scalar:
             return f"{self.buffer}[{self.start}]"
         return f"{self.buffer}[{self.start}:{self.stop}]"
