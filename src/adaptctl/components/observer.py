@@ -9,7 +9,9 @@ The error poles are ``roots(alpha) / eps`` (:func:`adaptctl.design.observer_pole
 Kernel contract: ``rhs(xh, e1, p, dx)`` with ``p = [eps, alpha_1, ..., alpha_n]``.
 
 Loop declaration (:mod:`adaptctl.sim.contract`): states ``e_hat.1 .. e_hat.n``; parameters
-``observer.eps``, ``observer.alpha_1 ..``; reads the measured ``y`` and the reference ``yr``
+``observer.eps``, ``observer.alpha_1 ..``; reads the measured ``y`` (or the signal named by
+``measurement``, e.g. ``y_meas`` behind :class:`~adaptctl.components.noise.MeasurementNoise`)
+and the reference ``yr``
 (so ``e_1 = y - y_r``); writes ``e_hat``, a view of its state. Its time scale (the default
 fixed step) is ``max|roots(alpha)| / eps``, read from the parameter array.
 """
@@ -59,12 +61,15 @@ class HighGainObserver(Component):
         Initial estimate ``e_hat(0)`` (zero by default).
     name : str
         Instance name in a loop.
+    measurement : str
+        The measured signal it reads (``"y"``; ``"y_meas"`` behind measurement noise).
     """
 
     alpha: tuple[float, ...]
     eps: float
     x0: tuple[float, ...] = ()
     name: str = "observer"
+    measurement: str = "y"
 
     rhs = staticmethod(_hgo_rhs)
     kind = "observer"
@@ -108,7 +113,7 @@ class HighGainObserver(Component):
             states=self.states, x0=self.x0,
             params=(ParamGroup("", self.param_names, tuple(self.param_vector())),),
             signals=(Signal("e_hat", shape=self.n, source="x"),),
-            calls=(Call(_hgo_tracking_rhs, ("x", "y", "yr", "p", "dx")),))
+            calls=(Call(_hgo_tracking_rhs, ("x", self.measurement, "yr", "p", "dx")),))
 
     def fastest_rate(self, block: np.ndarray) -> float:
         return fastest_pole(tuple(block[1:]), float(block[0]))

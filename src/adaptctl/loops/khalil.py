@@ -30,6 +30,7 @@ from adaptctl.components.adaptation import ProjectionLaw
 from adaptctl.components.controller import CertaintyEquivalenceController
 from adaptctl.components.disturbance import Disturbance
 from adaptctl.components.monitor import TrackingError
+from adaptctl.components.noise import MeasurementNoise
 from adaptctl.components.observer import HighGainObserver
 from adaptctl.components.plant import Plant
 from adaptctl.errors import ParameterError
@@ -55,6 +56,10 @@ class KhalilLoop:
     feedback : {"output", "state"}
     disturbance : Disturbance, optional
         Bounded disturbance added to the plant's vector field.
+    noise : MeasurementNoise, optional
+        Seeded noise on the measurement the observer reads (``y_meas``); by default a
+        zero one, so ``--set noise.std=1e-3`` (or ``noise_std``) works on every scenario
+        and a noise-free run is unchanged.
 
     Attributes
     ----------
@@ -70,12 +75,13 @@ class KhalilLoop:
     adaptation: ProjectionLaw
     feedback: Feedback = "output"
     disturbance: Disturbance | None = None
+    noise: MeasurementNoise | None = None
     _cache_engine: ClosedLoop = field(init=False, repr=False, compare=False, default=None)
 
     #: Signals recorded by default besides every state: the columns of ``trajectory.csv``
     #: and what the scenario figures and summaries read.
     #: (Loops of up to ``ClosedLoop.RECORD_ALL_UP_TO`` columns record everything anyway.)
-    RECORD = ("y", "yr", "u", "v", "r", "d", "psi", "psi_s")
+    RECORD = ("y", "y_meas", "yr", "u", "v", "r", "d", "psi", "psi_s")
 
     def __post_init__(self):
         for what, obj, cls in (("plant", self.plant, Plant),
@@ -111,8 +117,15 @@ class KhalilLoop:
         if self.disturbance is not None and len(self.disturbance.direction) != len(self.plant.states):
             raise ParameterError(f"disturbance direction has {len(self.disturbance.direction)} "
                                  f"entries, the plant has {len(self.plant.states)} states")
+        if self.noise is not None and not isinstance(self.noise, MeasurementNoise):
+            raise ParameterError(f"noise must be a MeasurementNoise, got "
+                                 f"{type(self.noise).__name__}")
         model.check_gain(self.adaptation.omega_delta)
-        comps = [self.plant, self.reference, self.observer, self.controller, self.adaptation]
+        from dataclasses import replace
+
+        noise = self.noise if self.noise is not None else MeasurementNoise()
+        observer = replace(self.observer, measurement="y_meas")
+        comps = [self.plant, self.reference, noise, observer, self.controller, self.adaptation]
         if self.plant.output_derivatives is not None:
             comps.append(TrackingError(n))
         if self.disturbance is not None:
@@ -132,7 +145,7 @@ class KhalilLoop:
 
     def __getstate__(self):
         return {k: getattr(self, k) for k in ("plant", "reference", "observer", "controller",
-                                              "adaptation", "feedback", "disturbance")}
+                                              "adaptation", "feedback", "disturbance", "noise")}
 
     def __setstate__(self, state):
         for k, v in state.items():

@@ -218,6 +218,8 @@ class Scenario:
         by_name = {p.name: p for p in self.params}
         given = set()
         for k, v in (overrides or {}).items():
+            if k in LOOP_ALIASES and k not in by_name:
+                k = LOOP_ALIASES[k]
             if k not in by_name and isinstance(k, str) and "." in k:
                 values[k] = _loop_value(k, v)  # a loop parameter, checked by build()
                 continue
@@ -267,6 +269,11 @@ class Scenario:
         """Simulate a built set-up as the scenario prescribes (horizon, grid, method, step)."""
         return simulate(setup.loop, setup.t_final, dt_save=setup.dt_save, method=setup.method,
                         h=setup.h, params=setup.params, progress=progress, **kwargs)
+
+
+#: Short names for loop parameters every Khalil scenario has (measurement noise on y).
+LOOP_ALIASES = {"noise_std": "noise.std", "noise_bound": "noise.bound",
+                "noise_rate": "noise.rate", "seed": "noise.seed"}
 
 
 def _loop_value(name: str, value) -> float:
