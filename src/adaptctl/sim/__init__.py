@@ -4,6 +4,7 @@ Nothing here knows what a component computes: :mod:`adaptctl.sim.contract` state
 component declares, :class:`ClosedLoop` wires the declarations, :func:`simulate` runs them.
 """
 
+from adaptctl.sim.batch import BatchResult, simulate_batch
 from adaptctl.sim.closed_loop import ClosedLoop
 from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
 from adaptctl.sim.recording import Reduction
@@ -11,6 +12,6 @@ from adaptctl.sim.result import SimulationResult
 from adaptctl.sim.simulate import default_step, make_grid, simulate
 from adaptctl.sim.tableaus import DOPRI5, RK4, ButcherTableau
 
-__all__ = ["DOPRI5", "RK4", "ButcherTableau", "Call", "ClosedLoop", "Component", "Declaration",
+__all__ = ["DOPRI5", "RK4", "BatchResult", "ButcherTableau", "Call", "ClosedLoop", "Component", "Declaration",
            "ParamGroup", "Reduction", "Signal", "SimulationResult", "default_step", "make_grid",
-           "simulate"]
+           "simulate", "simulate_batch"]

@@ -54,7 +54,7 @@ def _column(xk, sig, c):
     return sig[c - xk.size]
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')  # a call per save point costs ~0.4 us
 def _reduce(t, tprev, xk, sig, rk, ra, rb, rt0, rt1, acc, cnt):
     for r in range(rk.size):
         if not (t >= rt0[r] and t <= rt1[r]):
@@ -89,7 +89,7 @@ def _reduce(t, tprev, xk, sig, rk, ra, rb, rt0, rt1, acc, cnt):
         cnt[r] += 1
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')  # a call per save point costs ~0.4 us
 def _save(k, t, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, acc, cnt):
     # a save point when only some columns are recorded (or none): gather them
     _eval(t, xk, p, dxs, sig)
@@ -102,7 +102,8 @@ def _save(k, t, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, r
         _reduce(t, tprev, xk, sig, rk, ra, rb, rt0, rt1, acc, cnt)
 
 
-@njit(cache=True, error_model='numpy')
+# nogil: the batch runner's threads run compiled loops in parallel (adaptctl.sim.batch)
+@njit(cache=True, error_model='numpy', nogil=True)
 def _segment(t, x, h, tg, k, k1, p, A, B, C, E, D, adaptive, order, rtol, atol, bounds,
              X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1, acc, cnt, stats, max_steps,
              call_steps, save_first):

@@ -63,10 +63,10 @@ class Reduction:
         if cnt == 0:
             return math.nan
         if self.kind == "mean_square":
-            return acc / cnt
+            return float(acc / cnt)
         if self.kind == "rms":
             return math.sqrt(acc / cnt)
-        return acc
+        return float(acc)
 
 
 def compile_reductions(loop, reductions) -> tuple[np.ndarray, ...]:

@@ -1,0 +1,166 @@
+"""Many runs of one compiled loop: parameter vectors and initial states in, reductions out.
+
+A Monte-Carlo study changes only the parameter array (``loop.params(...)``) and the initial
+state, so every run shares one compiled module. :func:`simulate_batch` runs them on all
+cores with a thread pool: the driver is compiled with ``nogil=True``, so the threads run
+the compiled loops in parallel, and each run keeps no trajectory (``record="none"``), only
+its final state and the reductions asked for, so memory does not grow with the horizon or
+the number of runs. A run that diverges is recorded with its status and message and does
+not stop the others; Ctrl-C stops the batch and returns what finished (the rest has status
+``"not run"``).
+
+Why threads rather than processes here: the runs share the loaded module and the arrays,
+and start in microseconds; a process pool would pickle the loop and load the module once
+per worker (the loops pickle, see :mod:`adaptctl.sim.kernels`, for when that is needed).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from adaptctl.errors import ParameterError
+from adaptctl.sim.recording import Reduction
+from adaptctl.sim.simulate import _engine, default_step, run_compiled
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """The outcome of :func:`simulate_batch`, one entry per run.
+
+    Attributes
+    ----------
+    status : ndarray of str, shape (R,)
+        ``"ok"``, a stop status of :class:`SimulationResult`, or ``"not run"``.
+    messages : tuple of str, shape (R,)
+    reductions : dict name -> ndarray, shape (R,)
+    final_states : ndarray, shape (R, nx)
+        NaN rows for runs that did not run.
+    state_names : tuple of str
+    wall_time : float
+        Seconds for the whole batch.
+    interrupted : bool
+    """
+
+    status: np.ndarray
+    messages: tuple[str, ...]
+    reductions: dict
+    final_states: np.ndarray
+    state_names: tuple[str, ...]
+    wall_time: float
+    interrupted: bool = False
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == "ok"
+
+
+def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float = 1e-2,
+                   method: str = "dopri5", h: float | None = None, rtol: float = 1e-6,
+                   atol: float = 1e-9, reductions: tuple[Reduction, ...] = (),
+                   bounds: float = 1e8, max_steps: int = 10**8, workers: int | None = None,
+                   progress=None) -> BatchResult:
+    """Run ``loop`` once per row of ``params`` (and ``x0``), in parallel.
+
+    Parameters
+    ----------
+    loop : ClosedLoop or an assembly with an ``engine``
+    t_final : float
+    params : ndarray, shape (R, np), optional
+        One parameter array per run (rows of ``loop.params(...)``); default one run with
+        the loop's defaults, or as many runs as ``x0`` has rows.
+    x0 : ndarray, shape (R, nx) or (nx,), optional
+        Initial states (default the loop's).
+    dt_save : float
+        The grid the reductions are evaluated on.
+    method, h, rtol, atol, bounds, max_steps
+        As in :func:`adaptctl.sim.simulate`; the default RK4 step follows each run's
+        parameters.
+    reductions : sequence of Reduction
+    workers : int, optional
+        Threads (default: the number of cores).
+    progress : callable(done, total), optional
+        Called as runs finish.
+
+    Returns
+    -------
+    BatchResult
+    """
+    eng = _engine(loop)
+    P = np.atleast_2d(eng.param_vector() if params is None else np.asarray(params, float))
+    if P.ndim != 2 or P.shape[1] != len(eng.param_names):
+        raise ParameterError(f"params must have shape (R, {len(eng.param_names)}), got "
+                             f"{np.shape(params)}", hint="stack rows of loop.params(...)")
+    if x0 is None:
+        X0 = np.broadcast_to(eng.initial_state(), (P.shape[0], eng.nx))
+    else:
+        X0 = np.asarray(x0, dtype=float)
+        if X0.ndim == 1:
+            X0 = np.broadcast_to(X0, (P.shape[0], eng.nx)) if X0.shape == (eng.nx,) else X0
+        if X0.ndim == 2 and P.shape[0] == 1 and X0.shape[0] > 1:
+            P = np.broadcast_to(P, (X0.shape[0], P.shape[1]))
+        if X0.shape != (P.shape[0], eng.nx):
+            raise ParameterError(f"x0 must have shape ({P.shape[0]}, {eng.nx}) or ({eng.nx},), "
+                                 f"got {np.shape(x0)}")
+    for i in range(P.shape[0]):
+        eng.check_params(P[i])
+    if not np.all(np.isfinite(X0)):
+        raise ParameterError("x0 must be finite")
+    R = P.shape[0]
+    mod = eng.compile()
+    nworkers = max(1, min(R, workers or os.cpu_count() or 1))
+    stop = threading.Event()
+    status = np.array(["not run"] * R, dtype=object)
+    messages = ["not run"] * R
+    finals = np.full((R, eng.nx), np.nan)
+    reds = {r.name: np.full(R, np.nan) for r in reductions}
+    steps = np.zeros(R, dtype=np.int64)
+    done = [0]
+    lock = threading.Lock()
+
+    def halt(t, tf):
+        if stop.is_set():
+            raise KeyboardInterrupt
+
+    def one(i):
+        if stop.is_set():
+            return
+        p = np.ascontiguousarray(P[i])
+        hh = default_step(eng, p) if h is None else h
+        res = run_compiled(mod, X0[i], p, t_final, dt_save=dt_save, method=method, h=hh,
+                           rtol=rtol, atol=atol, bounds=np.minimum(bounds, eng.bounds),
+                           max_steps=max_steps, loop=eng, record="none",
+                           reductions=reductions, progress=halt)
+        status[i] = res.status
+        messages[i] = res.message
+        finals[i] = res.final_state
+        steps[i] = res.stats["steps"]
+        for k, v in res.reductions.items():
+            reds[k][i] = v
+        with lock:
+            done[0] += 1
+            if progress is not None:
+                progress(done[0], R)
+
+    w0 = time.perf_counter()
+    interrupted = False
+    pool = ThreadPoolExecutor(max_workers=nworkers)
+    try:
+        futures = [pool.submit(one, i) for i in range(R)]
+        for f in futures:
+            f.result()
+    except KeyboardInterrupt:
+        interrupted = True
+        stop.set()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    return BatchResult(status=status.astype(str), messages=tuple(messages), reductions=reds,
+                       final_states=finals, state_names=eng.state_names,
+                       wall_time=time.perf_counter() - w0, interrupted=interrupted,
+                       stats={"steps": steps, "workers": nworkers, "method": method})
