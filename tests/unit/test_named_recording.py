@@ -108,3 +108,13 @@ def test_large_loops_record_the_contract_columns_by_default(monkeypatch):
     assert "phi.a" not in recorded and "X.d0" not in recorded
     assert big.state_names == setup.loop.state_names
     assert np.array_equal(big.signal("u"), small.signal("u"))
+
+
+def test_a_run_calls_the_driver_with_the_types_it_was_warmed_up_with():
+    """compile() warms the driver up; a run must not compile a second specialisation."""
+    setup, _ = get("khalil-ex1-unknown").build({"T": "1"})
+    mod = setup.loop.compile()
+    for kw in ({}, {"method": "dopri5"}, {"record": "none", "reductions": (
+            Reduction("m", "max_abs", "u"),)}):
+        simulate(setup.loop, 1.0, **kw)
+    assert len(mod._segment.signatures) == 1

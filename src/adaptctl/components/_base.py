@@ -7,24 +7,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from adaptctl.errors import ParameterError
-from adaptctl.sim.kernels import kernel_ref, pickle_state, unpickle_state
+from adaptctl.sim.kernels import KernelPickle, kernel_ref
 
 __all__ = ["KernelPickle", "as_tuple", "finite_array", "kernel_ref"]
-
-
-class KernelPickle:
-    """Mixin: pickle kernel fields by reference (see :mod:`adaptctl.sim.kernels`).
-
-    For component parts that are not themselves loop components (e.g. the controller's
-    :class:`~adaptctl.components.IOModel`).
-    """
-
-    def __getstate__(self):
-        return pickle_state(self.__dict__)
-
-    def __setstate__(self, state):
-        for k, v in unpickle_state(state).items():
-            object.__setattr__(self, k, v)
 
 
 def finite_array(values, name: str, size: int | None = None) -> np.ndarray:

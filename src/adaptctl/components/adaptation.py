@@ -51,6 +51,20 @@ def _proj_rhs(th, phi, p, dth):
             dth[i] = g * ph
 
 
+def _per_parameter(value, p: int, what: str, hint: str) -> np.ndarray:
+    """One positive number, or ``p`` of them (one per unknown parameter), shape (p,)."""
+    try:
+        if isinstance(value, (str, bytes)):
+            raise TypeError
+        v = np.broadcast_to(np.asarray(value, dtype=float), (p,))
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what} must be one number or {p} numbers (one per parameter), "
+                             f"got {value!r}") from None
+    if not np.all(np.isfinite(v)) or np.any(v <= 0):
+        raise ParameterError(f"{what} must be > 0, got {value}", hint=hint)
+    return v
+
+
 @dataclass(frozen=True)
 class ProjectionLaw(Component):
     """``theta_hat' = Proj(theta_hat, phi)`` on the box ``omega`` enlarged by ``delta``.
@@ -80,26 +94,10 @@ class ProjectionLaw(Component):
         if not isinstance(self.omega, Box):
             raise ParameterError(f"omega must be a Box, got {type(self.omega).__name__}",
                                  hint="e.g. Box((-1.9, 1.1), (1.9, 2.9), ('a', 'c'))")
-        for what, v in (("gamma", self.gamma), ("delta", self.delta)):
-            if isinstance(v, (str, bytes)) or (not np.isscalar(v) and any(
-                    isinstance(e, (str, bytes)) for e in np.atleast_1d(np.asarray(v, dtype=object)))):
-                raise ParameterError(f"{what} must be a number or a list of numbers, got {v!r}")
         p = self.omega.dim
-        try:
-            np.broadcast_to(np.asarray(self.gamma, dtype=float), (p,))
-            np.broadcast_to(np.asarray(self.delta, dtype=float), (p,))
-        except ValueError:
-            raise ParameterError(f"gamma and delta must be one number or {p} numbers (one per "
-                                 f"parameter), got gamma={self.gamma!r}, delta={self.delta!r}") \
-                from None
-        gamma = np.broadcast_to(np.asarray(self.gamma, dtype=float), (p,))
-        if not np.all(np.isfinite(gamma)) or np.any(gamma <= 0):
-            raise ParameterError(f"adaptation gain gamma must be > 0, got {self.gamma}",
-                                 hint="the lecture uses gamma = 10")
-        delta = np.broadcast_to(np.asarray(self.delta, dtype=float), (p,))
-        if not np.all(np.isfinite(delta)) or np.any(delta <= 0):
-            raise ParameterError(f"projection delta must be > 0, got {self.delta}",
-                                 hint="the lecture uses delta = 0.1")
+        gamma = _per_parameter(self.gamma, p, "adaptation gain gamma",
+                               "the lecture uses gamma = 10")
+        delta = _per_parameter(self.delta, p, "projection delta", "the lecture uses delta = 0.1")
         th0 = finite_array(self.theta0, "initial estimate theta_hat(0)", p)
         self.omega.check_contains(th0, "initial estimate theta_hat(0) must lie in Omega")
         object.__setattr__(self, "gamma", as_tuple(gamma))

@@ -23,7 +23,6 @@ Parameters are named ``plant.<name>``, ``reference.cmd.<name>``, ``observer.eps`
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
 from typing import Literal
 
 from adaptctl.components.adaptation import ProjectionLaw
@@ -131,10 +130,10 @@ class KhalilLoop:
         if self.disturbance is not None:
             comps.append(self.disturbance)
         eng = ClosedLoop(tuple(comps), feedback=self.feedback,
-                         context={"n": n, "m": model.m}, record=self._record(comps))
+                         context={"n": n, "m": model.m}, record=self._record())
         object.__setattr__(self, "_cache_engine", eng)
 
-    def _record(self, comps) -> tuple[str, ...]:
+    def _record(self) -> tuple[str, ...]:
         n = self.controller.model.n
         rec = list(self.RECORD)
         if self.plant.output_derivatives is not None:  # the true error e.1 .. e.n
@@ -158,42 +157,11 @@ class KhalilLoop:
 
     # -- the engine's interface -------------------------------------------------------
     def __getattr__(self, name):
-        # only reached for names KhalilLoop lacks; never for private ones (pickle, copy)
+        # nx, state_names, param_names, params, param_index, compile, dynamics, ...: only
+        # reached for names KhalilLoop lacks; never for private ones (pickle, copy)
         if name.startswith("_"):
             raise AttributeError(name)
         return getattr(self._cache_engine, name)
-
-    @property
-    def nx(self) -> int:
-        return self.engine.nx
-
-    @property
-    def state_names(self) -> tuple[str, ...]:
-        return self.engine.state_names
-
-    @property
-    def signal_names(self) -> tuple[str, ...]:
-        return self.engine.signal_names
-
-    @property
-    def param_names(self) -> tuple[str, ...]:
-        return self.engine.param_names
-
-    def param_vector(self):
-        return self.engine.param_vector()
-
-    def initial_state(self, **values):
-        return self.engine.initial_state(**values)
-
-    def compile(self):
-        return self.engine.compile()
-
-    def dynamics(self, t, x, params=None):
-        return self.engine.dynamics(t, x, params)
-
-    @cached_property
-    def theta_names(self) -> tuple[str, ...]:
-        return tuple(self.controller.model.theta_names)
 
     def summary_reductions(self, t_final: float, last: float = 10.0) -> tuple[Reduction, ...]:
         """The reductions behind ``summary.json`` for a summary-only run (``record="none"``).

@@ -85,7 +85,6 @@ class _Layout:
     labels: dict          # label -> (buffer, index)
     order: list           # [(component name, Call)]
     needed: frozenset     # indices into order of the calls the derivative depends on
-    reads: dict           # component -> set of signals read
 
 
 @dataclass(frozen=True)
@@ -305,7 +304,7 @@ class ClosedLoop:
                        param_names=tuple(pnames), pvec=np.array(pvals, dtype=float),
                        x0=np.array(x0, dtype=float), state_names=tuple(state_names),
                        bounds=np.array(bounds, dtype=float), slots=slots, nsig=nsig,
-                       labels=labels, order=order, reads=reads, needed=needed)
+                       labels=labels, order=order, needed=needed)
 
     def _read_of(self, comp: str, arg: str, d: Declaration) -> str | None:
         """The signal an argument reads (after the state-feedback swap), or ``None``."""
@@ -317,26 +316,14 @@ class ClosedLoop:
         return arg
 
     def _order(self, call_list, slots, decls):
-        writer = {}
-        for idx, (name, call) in enumerate(call_list):
+        for name, call in call_list:
             for a in call.args:
                 if a.startswith("out:"):
-                    s = a[4:]
-                    sl = slots.get(s)
+                    sl = slots.get(a[4:])
                     if sl is None or sl.owner != name or sl.buffer != "sig" or sl.scalar:
                         raise ParameterError(f"component {name!r}: argument {a!r} must name "
                                              "one of its own buffered vector signals")
-                    writer.setdefault(s, idx)
-            if call.returns:
-                writer.setdefault(call.returns, idx)
-        # a view of a buffered signal is written by the call that writes its base
-        base_writer = {}
-        for s, sl in slots.items():
-            if sl.buffer == "sig":
-                for s2, sl2 in slots.items():
-                    if (sl2.owner == sl.owner and sl2.buffer == "sig" and s2 in writer
-                            and sl2.start <= sl.start and sl.stop <= sl2.stop):
-                        base_writer[s] = writer[s2]
+        writer = _writers(call_list, slots)
         dx_call = {name: idx for idx, (name, call) in enumerate(call_list) if "dx" in call.args}
         deps = {i: set() for i in range(len(call_list))}
         for idx, (name, call) in enumerate(call_list):
@@ -353,7 +340,7 @@ class ClosedLoop:
                 r = self._read_of(name, a, d)
                 if r is None:
                     continue
-                w = writer.get(r, base_writer.get(r))
+                w = writer.get(r)
                 if w is not None and w != idx:
                     deps[idx].add(w)
         done, order, state = set(), [], {}
@@ -382,17 +369,7 @@ class ClosedLoop:
         """The calls the derivative depends on: the ones writing ``dx`` and, transitively, the
         writers of what they read. The others (monitors, recorded-only signals) run only at
         save points (``_eval``), not in every stage of every step (``_deriv``)."""
-        writer = {}
-        for i, (name, call) in enumerate(order):
-            outs = [a[4:] for a in call.args if a.startswith("out:")]
-            if call.returns:
-                outs.append(call.returns)
-            for o in outs:
-                base = slots[o]
-                for s2, sl in slots.items():  # the signal and every view of its buffer
-                    if (sl.owner == base.owner and sl.buffer == "sig"
-                            and base.start <= sl.start and sl.stop <= base.stop):
-                        writer.setdefault(s2, i)
+        writer = _writers(order, slots)
         need = {i for i, (_, call) in enumerate(order)
                 if any(a == "dx" or a.startswith("dx:") for a in call.args)}
         todo = list(need)
@@ -409,17 +386,7 @@ class ClosedLoop:
 
     def _privileged(self, order, slots, decls, kinds) -> set[str]:
         def with_views(names):
-            # a view of a privileged buffered signal is privileged too
-            out = set(names)
-            for s, sl in slots.items():
-                if sl.buffer != "sig":
-                    continue
-                for s2 in names:
-                    sl2 = slots[s2]
-                    if (sl2.buffer == "sig" and sl.owner == sl2.owner
-                            and sl2.start <= sl.start and sl.stop <= sl2.stop):
-                        out.add(s)
-            return out
+            return set().union(*(_views(slots, n) for n in names))
 
         priv = with_views({s for s, sl in slots.items()
                            if kinds[sl.owner] == "plant"
@@ -429,10 +396,7 @@ class ClosedLoop:
             d = decls[name]
             r = {self._read_of(name, a, d) for a in call.args} - {None}
             if r & priv:
-                new = {a[4:] for a in call.args if a.startswith("out:")}
-                if call.returns:
-                    new.add(call.returns)
-                priv |= with_views(new)
+                priv |= with_views(_outputs(call))
         return priv
 
     # -- names ------------------------------------------------------------------------
@@ -812,6 +776,32 @@ class ClosedLoop:
         for lab, (buf, i) in self._L.labels.items():
             out[lab] = float(sig[i] if buf == "sig" else x[i])
         return dx, out
+
+
+def _views(slots: dict, name: str) -> set[str]:
+    """``name`` and every signal that views (a part of) its place in the signal buffer."""
+    base = slots[name]
+    if base.buffer != "sig":
+        return {name}
+    return {name} | {s for s, sl in slots.items()
+                     if sl.owner == base.owner and sl.buffer == "sig"
+                     and base.start <= sl.start and sl.stop <= base.stop}
+
+
+def _outputs(call: Call) -> list[str]:
+    """The signals a call writes (``out:`` arguments and ``returns``)."""
+    outs = [a[4:] for a in call.args if a.startswith("out:")]
+    return outs + ([call.returns] if call.returns else [])
+
+
+def _writers(calls, slots: dict) -> dict[str, int]:
+    """Signal -> index in ``calls`` of the call that writes it (views of its buffer too)."""
+    writer: dict[str, int] = {}
+    for i, (_, call) in enumerate(calls):
+        for o in _outputs(call):
+            for s in _views(slots, o):
+                writer.setdefault(s, i)
+    return writer
 
 
 def _unique(names: Sequence[str], what: str) -> None:

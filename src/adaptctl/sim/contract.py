@@ -62,7 +62,7 @@ from typing import ClassVar
 import numpy as np
 
 from adaptctl.errors import ParameterError
-from adaptctl.sim.kernels import pickle_state, unpickle_state
+from adaptctl.sim.kernels import KernelPickle
 
 #: Component kinds. The loop treats them alike except for the output-feedback check (item 10).
 KINDS = ("plant", "reference", "observer", "controller", "law", "approximator", "disturbance",
@@ -152,7 +152,7 @@ class ParamGroup:
 
 
 @dataclass(frozen=True)
-class Call:
+class Call(KernelPickle):
     """One kernel call of a component, with its arguments named by the contract.
 
     Parameters
@@ -174,13 +174,6 @@ class Call:
 
     def __post_init__(self):
         object.__setattr__(self, "args", tuple(self.args))
-
-    def __getstate__(self):
-        return pickle_state(self.__dict__)
-
-    def __setstate__(self, state):
-        for k, v in unpickle_state(state).items():
-            object.__setattr__(self, k, v)
 
 
 @dataclass(frozen=True)
@@ -228,10 +221,11 @@ class Declaration:
         return np.array([v for g in self.params for v in g.values], dtype=float)
 
 
-class Component(ABC):
+class Component(KernelPickle, ABC):
     """Base class of every closed-loop component (see the module docstring's checklist).
 
-    Subclasses are frozen dataclasses with a ``name`` field; they set ``kind``.
+    Subclasses are frozen dataclasses with a ``name`` field; they set ``kind``. Kernels in
+    their fields travel by reference (module, name) when pickled, never as code objects.
     """
 
     kind: ClassVar[str] = "system"
@@ -244,14 +238,6 @@ class Component(ABC):
     def fastest_rate(self, block: np.ndarray) -> float:
         """Inverse of the fastest time constant (rad/s) for the parameter block; 0: none."""
         return 0.0
-
-    # kernels travel by reference (module, name), never as pickled code objects
-    def __getstate__(self):
-        return pickle_state(self.__dict__)
-
-    def __setstate__(self, state):
-        for k, v in unpickle_state(state).items():
-            object.__setattr__(self, k, v)
 
 
 def parse_source(source: str) -> tuple[str, int | None, int | None, bool]:

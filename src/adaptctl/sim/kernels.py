@@ -94,3 +94,14 @@ def pickle_state(d: dict) -> dict:
 
 def unpickle_state(d: dict) -> dict:
     return {k: (v.resolve() if isinstance(v, KernelRef) else v) for k, v in d.items()}
+
+
+class KernelPickle:
+    """Mixin for frozen dataclasses: pickle kernel fields by reference (see above)."""
+
+    def __getstate__(self):
+        return pickle_state(self.__dict__)
+
+    def __setstate__(self, state):
+        for k, v in unpickle_state(state).items():
+            object.__setattr__(self, k, v)

@@ -216,11 +216,12 @@ def _check_grid(t_final, dt_save, t_eval):
     return grid
 
 
-def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, method="rk4",
-                 h=1e-3, rtol=1e-6, atol=1e-9, bounds=1e8, max_steps=10**9, max_wall=None,
-                 chunk=20000, progress=None, loop=None, record=None, reductions=(),
+def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=None,
+                 method="rk4", h=1e-3, rtol=1e-6, atol=1e-9, bounds=1e8, max_steps=10**9,
+                 max_wall=None, chunk=20000, progress=None, record=None, reductions=(),
                  max_memory=MEMORY_BUDGET):
-    """Integrate a generated module (``_eval`` + driver) on a save grid; see :func:`simulate`."""
+    """Integrate ``loop``'s generated module ``mod`` (``loop.compile()``, already warmed up)
+    on a save grid; see :func:`simulate`."""
     if not isinstance(method, str) or method not in METHODS:
         raise ParameterError(f"unknown method {method!r}", hint="choose one of: " +
                              ", ".join(METHODS))
@@ -236,25 +237,15 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
     nx = x.size
     bnd = np.broadcast_to(np.asarray(bounds, dtype=float), (nx,)).copy()
     nsig = int(mod.NSIG)
-    if loop is not None:
-        xs_lab, ss_lab, store, aliases = resolve_record(loop, record)
-        ix = np.array([loop.column(s) for s in xs_lab], dtype=np.int64)
-        isg = np.array([loop.column(s) - nx for s in ss_lab], dtype=np.int64)
-        rk, ra, rb, rt0, rt1 = compile_reductions(loop, reductions)
-    else:  # a plain ODE (adaptctl.sim.ode): every state and signal
-        xs_lab = [f"x{i}" for i in range(nx)]
-        ss_lab = [f"s{i}" for i in range(nsig)]
-        store = True
-        aliases = {}
-        ix = np.arange(nx, dtype=np.int64)
-        isg = np.arange(nsig, dtype=np.int64)
-        rk = ra = rb = np.zeros(0, dtype=np.int64)
-        rt0 = rt1 = np.zeros(0)
-        reductions = ()
+    xs_lab, ss_lab, store, aliases = resolve_record(loop, record)
+    ix = np.array([loop.column(s) for s in xs_lab], dtype=np.int64)
+    isg = np.array([loop.column(s) - nx for s in ss_lab], dtype=np.int64)
+    rk, ra, rb, rt0, rt1 = compile_reductions(loop, reductions)
     # the memory the save grid and the trajectory need, checked before allocating either
     if t_eval is None:
-        make_grid(t_final if t_final is not None else math.nan, dt_save, 0.0, count_only=True)
-        N = int(math.floor(float(t_final) / float(dt_save) + 1e-9)) + 2
+        if t_final is None:
+            raise ParameterError("give t_final or t_eval")
+        N = make_grid(t_final, dt_save, count_only=True) + 1  # + t_final if off the grid
     else:
         N = int(np.size(t_eval))
     rows = N if store else 1
@@ -279,15 +270,15 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
     direct = bool(store and np.array_equal(ix, np.arange(nx))
                   and np.array_equal(isg, np.arange(nsig)))
 
-    def seg(t, xx, hh, k, k1, st, call_steps, first=False):
+    def seg(t, xx, hh, k, k1, st, call_steps, first):
+        # the argument types match warm_up's, so this never compiles inside the timed loop
         return mod._segment(float(t), xx, float(hh), grid, int(k), int(k1), p, tab.A, tab.b,
                             tab.c, E, D, bool(tab.adaptive), order, rtol, atol, bnd, X, S, ix,
                             isg, bool(store), direct, rk, ra, rb, rt0, rt1, acc, cnt, st,
                             int(max_steps), int(call_steps), bool(first))
 
-    # compile (or load from the disk cache) before the clock starts: a zero-length segment
-    seg(grid[0], x.copy(), h0, 0, 0, np.zeros(9), 1)
     k = 0
+    first = True  # the first call also records the initial point
     t = float(grid[0])
     status = 0
     interrupted = False
@@ -303,8 +294,8 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
         while k < N - 1:
             k1 = min(N - 1, k + chunk)
             w0 = time.perf_counter()
-            status = seg(t, x, hcur, k, k1, stats, call_steps, first=(k == 0 and t == grid[0]
-                                                                     and stats[0] == 0))
+            status = seg(t, x, hcur, k, k1, stats, call_steps, first)
+            first = False
             dw = time.perf_counter() - w0
             wall += dw
             k = int(stats[6])
@@ -356,7 +347,7 @@ def run_compiled(mod, x0, params, t_final=None, *, dt_save=1e-3, t_eval=None, me
             names = tuple(loop.state_names)
             t_keep = np.array([t_good])
             Xk, Sk = x[None, :].copy(), sig[isg_all][None, :]
-    state_names = tuple(loop.state_names) if loop is not None else tuple(xs_lab)
+    state_names = tuple(loop.state_names)
     if status != 0:
         i_fail = int(stats[5])
         what = state_names[i_fail] if 0 <= i_fail < nx else "?"

@@ -71,6 +71,17 @@ def to_expr(value, symbols: dict[str, sp.Symbol], what: str) -> sp.Expr:
     return expr
 
 
+def _as_expr(e) -> sp.Expr:
+    """A SymPy expression or a plain number; never a string (no parsing here: expressions
+    arrive checked by :func:`to_expr`)."""
+    if isinstance(e, sp.Basic):
+        return e
+    if isinstance(e, bool) or not isinstance(e, (int, float)):
+        raise TypeError(f"kernel expressions must be SymPy expressions or numbers, got "
+                        f"{type(e).__name__}")
+    return sp.Integer(e) if isinstance(e, int) else sp.Float(e)
+
+
 def kernel_source(name: str, args: Sequence[tuple[str, Sequence[sp.Symbol]]],
                   exprs: Sequence[sp.Expr], out: str | None) -> str:
     """Source of one ``@njit`` kernel.
@@ -105,8 +116,7 @@ def kernel_source(name: str, args: Sequence[tuple[str, Sequence[sp.Symbol]]],
             loc = f"_s{len(rename)}"
             rename[s] = sp.Symbol(loc)
             lines.append(f"    {loc} = {arg}[{i}]")
-    # strict: never turn a string into code here (expressions arrive checked by to_expr)
-    exprs = [sp.sympify(e, strict=True).xreplace(rename) for e in exprs]
+    exprs = [_as_expr(e).xreplace(rename) for e in exprs]
     subs, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
     for sym, val in subs:
         lines.append(f"    {sym} = {_PRINTER.doprint(val)}")
