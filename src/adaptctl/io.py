@@ -8,6 +8,11 @@ The sliding observer-controller loop (docs/sliding.md) has no ``theta_hat`` or `
 its files carry ``z_hat.1 .. z_hat.n`` (the observer's estimates of ``z = T(x)``),
 ``theta_o.1 .. theta_o.n`` (the observer's adaptive gains) and ``eta`` after ``u``.
 
+The approximation-based loops (docs/approximation-control.md) add, after ``e_hat.n``,
+``approx_error`` (``F(x) - F_hat`` along the trajectory), ``weight_norm`` (``||theta_f||``),
+``F_hat``, ``G_hat`` and ``v1`` (the robust term); their estimate column is
+``theta_hat.g`` (the weights ``w.1 .. w.N`` are summarized by ``weight_norm``).
+
 ``v = u^(m)`` (the controller's output, slide 5) is written only for models with ``m > 0``;
 for ``m = 0`` it equals ``u`` and the columns are those of the first release.
 
@@ -328,9 +333,15 @@ def trajectory_columns(result: SimulationResult) -> list[str]:
     has_v = any(s.startswith("z.") for s in result.state_names)
     sliding = [s for s in result.state_names  # the sliding loop's estimates and gains
                if s.startswith(("z_hat.", "theta_o.")) or s == "eta"]
+    approx = [s for s in APPROXIMATION_COLUMNS if s in result.signal_names]
     return (["t", "y", "yr", "u"] + (["v"] if has_v else [])
             + [f"theta_hat.{k}" for k in result.theta_names]
-            + [f"e_hat.{i + 1}" for i in range(n)] + sliding)
+            + [f"e_hat.{i + 1}" for i in range(n)] + sliding + approx)
+
+
+#: the approximation-based loops' extra columns (when recorded): F - F_hat along the
+#: trajectory, the norm of the F weights, and the estimates the controller used
+APPROXIMATION_COLUMNS = ("approx_error", "weight_norm", "F_hat", "G_hat", "v1")
 
 
 def trajectory_table(result: SimulationResult) -> tuple[list[str], np.ndarray]:

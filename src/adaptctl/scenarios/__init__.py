@@ -43,6 +43,14 @@ _REGISTRY: dict[str, tuple[str, str, str]] = {
         "adaptctl.scenarios.sliding_flexjoint", "UNCERTAIN_SCENARIO",
         "sliding paper, flexible-joint robot, Fig. 2: +5 % parameters, noise 1e-3 held at "
         "1 kHz, |u| <= 100"),
+    "farrell-polycarpou": (
+        "adaptctl.scenarios.approximation", "FARRELL_POLYCARPOU",
+        "adaptive approximation-based feedback linearization (slides 49-52) of a pendulum "
+        "with unknown friction and gravity; any approximator family"),
+    "seshagiri-khalil": (
+        "adaptctl.scenarios.approximation", "SESHAGIRI_KHALIL",
+        "robust adaptive approximation-based output feedback (slides 53-61) of a pendulum "
+        "with unknown friction and gravity; any approximator family"),
 }
 
 

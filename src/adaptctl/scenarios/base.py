@@ -204,6 +204,9 @@ class Setup:
     params: object = None  # the loop's parameter array when --set gave loop names (e.g. observer.eps)
     rtol: float = 1e-6
     atol: float = 1e-9
+    #: labels to record (``None``: the loop's default); the approximation scenarios leave out
+    #: their hundreds of weights (``weight_norm`` summarizes them)
+    record: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -325,6 +328,8 @@ class Scenario:
     def simulate(setup: Setup, progress=None, **kwargs) -> SimulationResult:
         """Simulate a built set-up as the scenario prescribes (horizon, grid, method, step)."""
         kw = {"rtol": setup.rtol, "atol": setup.atol, **kwargs}
+        if setup.record is not None and "record" not in kw:
+            kw["record"] = setup.record
         return simulate(setup.loop, setup.t_final, dt_save=setup.dt_save, method=setup.method,
                         h=setup.h, params=setup.params, progress=progress, **kw)
 

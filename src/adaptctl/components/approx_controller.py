@@ -1,0 +1,236 @@
+"""Approximation-based feedback linearization with the Seshagiri-Khalil robustifying term
+(Khalil, *High-Gain Observers in Nonlinear Feedback Control*, Lecture 4, slides 49 and 55-61;
+reconstruction in docs/equations.md, A.13).
+
+For the normal form ``x_n' = F(x) + G(x) u`` (``m = 0``) with ``e = x - Y_r``::
+
+    e_s   = sat(e_hat)  component-wise at e_sat_i        (slide 61: saturate outside e'Pe <= c)
+    x_hat = e_s + (y_r, ..., y_r^(n-1))
+    F_hat = f_0(x_hat) + theta_f' phi_f(x_hat),   G_hat = g_0(x_hat) + theta_g     (slides 49, 55)
+    w     = -K e_s + y_r^(n) - F_hat
+    s     = e_s' P B
+    rho   = 1 + |w| / k_0                                                    [R] (A.13)
+    v_1   = -(lambda rho / (1 - lambda/k_0)) sat(rho s / (2 mu))             [R] (slide 57)
+    u     = (w + v_1) / G_hat                                                (slides 49, 56)
+
+- Farrell-Polycarpou (slide 49): ``f_0, g_0`` known, ``v_1 = 0`` (``robust = 0``), and no
+  saturation (``e_sat = 0``).
+- Seshagiri-Khalil: ``f_0 = g_0 = 0``, with ``v_1`` and the saturation.
+
+The constant weight ``theta_g`` is the regressor ``phi_g = 1`` (docs/approximation-control.md).
+With the saturation and the robust term, ``V' <= -e'Qe + lambda mu`` (C.25; a test samples
+it). ``u`` is limited to ``|u| <= u_max`` when ``u_max > 0`` (default: no limit).
+
+Kernel contracts: ``_saturated_estimate(e_hat, YR, sat, out)`` writes ``[e_s | x_hat]``;
+``_approx_control(e_s, YR, phi, th, f0, g0, p, out)`` writes ``[u, F_hat, G_hat, s, v_1,
+rho]``, with ``p = [K (n) | PB (n) | lambda, k_0, mu, robust, u_max]``.
+
+Loop declaration: no states; parameters ``controller.K.<i>``, ``controller.PB.<i>``,
+``controller.lam``, ``controller.k0``, ``controller.mu``, ``controller.robust``,
+``controller.u_max``, ``controller.e_sat.<i>`` and ``controller.nominal.<name>`` (the known
+``f_0, g_0``); reads ``e_hat`` (``e`` in the explicit state-feedback mode), ``YR``, the
+regressor ``phi_f`` and the weights ``theta_w``; writes ``e_s``, ``x_hat``, ``u``,
+``F_hat``, ``G_hat``, ``ePB``, ``v1`` and ``rho``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from adaptctl._jit import kernel
+from adaptctl.components._base import as_tuple, finite_array, kernel_ref
+from adaptctl.errors import ParameterError
+from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
+
+#: entries of the controller's output vector ``ac``
+OUTPUTS = ("u", "F_hat", "G_hat", "ePB", "v1", "rho")
+
+
+@kernel
+def _zero(x, p):
+    return 0.0
+
+
+@kernel
+def _saturated_estimate(e_hat, YR, sat, out):
+    n = e_hat.size
+    for i in range(n):
+        e = e_hat[i]
+        m = sat[i]
+        if m > 0.0:
+            if e > m:
+                e = m
+            elif e < -m:
+                e = -m
+        out[i] = e
+        out[n + i] = e + YR[i]
+
+
+@kernel
+def _approx_control(e_s, YR, phi, th, f0, g0, p, out):
+    n = e_s.size
+    N = phi.size
+    Fh = f0
+    for i in range(N):
+        Fh += th[i] * phi[i]
+    Gh = g0 + th[N]
+    w = YR[n] - Fh
+    s = 0.0
+    for i in range(n):
+        w -= p[i] * e_s[i]
+        s += p[n + i] * e_s[i]
+    lam = p[2 * n]
+    k0 = p[2 * n + 1]
+    mu = p[2 * n + 2]
+    rho = 1.0 + abs(w) / k0
+    v1 = 0.0
+    if p[2 * n + 3] != 0.0 and lam > 0.0:
+        z = rho * s / (2.0 * mu)
+        if z > 1.0:
+            z = 1.0
+        elif z < -1.0:
+            z = -1.0
+        v1 = -lam * rho / (1.0 - lam / k0) * z
+    u = (w + v1) / Gh
+    umax = p[2 * n + 4]
+    if umax > 0.0:
+        if u > umax:
+            u = umax
+        elif u < -umax:
+            u = -umax
+    out[0] = u
+    out[1] = Fh
+    out[2] = Gh
+    out[3] = s
+    out[4] = v1
+    out[5] = rho
+
+
+def robust_control(e_s, YR, phi, theta, f0, g0, K, PB, lam, k0, mu, robust=True, u_max=0.0):
+    """Checked ``[u, F_hat, G_hat, s, v_1, rho]`` for one point (the kernel above), shape (6,)."""
+    e_s = finite_array(e_s, "e_s")
+    n = e_s.size
+    phi = finite_array(phi, "phi")
+    th = finite_array(theta, "theta", phi.size + 1)
+    YR = finite_array(YR, "YR")
+    if YR.size < n + 1:
+        raise ParameterError(f"YR needs y_r .. y_r^({n}) ({n + 1} entries), got {YR.size}")
+    p = np.concatenate([finite_array(K, "K", n), finite_array(PB, "PB", n),
+                        [lam, k0, mu, 1.0 if robust else 0.0, u_max]])
+    out = np.empty(6)
+    _approx_control(e_s, YR, phi, th, float(f0), float(g0), p, out)
+    return out
+
+
+@dataclass(frozen=True)
+class ApproximationController(Component):
+    """``u = (-K e_s + y_r^(n) - F_hat + v_1) / G_hat`` (module docstring).
+
+    Parameters
+    ----------
+    K : tuple of float, shape (n,)
+        ``A - B K`` Hurwitz.
+    PB : tuple of float, shape (n,)
+        ``P B`` with ``P (A - B K) + (A - B K)' P = -Q``.
+    lam, k0, mu : float
+        ``lambda`` (the approximation-error bound), ``k_0`` (``G_hat >= k_0``) and ``mu`` of
+        the robust term (slide 57); ``lam = 0`` or ``robust = False`` switch it off.
+    robust : bool
+    e_sat : tuple of float, shape (n,)
+        Saturation levels of ``e_hat`` (0: none).
+    f0, g0 : numba dispatchers, optional
+        Known parts ``f_0(x, p)``, ``g_0(x, p)`` (Farrell-Polycarpou), evaluated at ``x_hat``
+        with ``nominal``; default none (0).
+    nominal : mapping str -> float
+        The parameters of ``f0`` and ``g0``.
+    u_max : float
+        Amplitude limit of ``u`` (0: none).
+    name : str
+    """
+
+    K: tuple[float, ...]
+    PB: tuple[float, ...]
+    lam: float = 0.0
+    k0: float = 1.0
+    mu: float = 1.0
+    robust: bool = True
+    e_sat: tuple[float, ...] = ()
+    f0: Callable | None = None
+    g0: Callable | None = None
+    nominal: Mapping[str, float] = field(default_factory=dict)
+    u_max: float = 0.0
+    name: str = "controller"
+
+    kind = "controller"
+
+    def __post_init__(self):
+        K = finite_array(self.K, "K")
+        n = K.size
+        object.__setattr__(self, "K", as_tuple(K))
+        object.__setattr__(self, "PB", as_tuple(finite_array(self.PB, "PB", n)))
+        sat = finite_array(self.e_sat if len(self.e_sat) else np.zeros(n), "e_sat", n)
+        if np.any(sat < 0):
+            raise ParameterError(f"e_sat must be >= 0 (0: no saturation), got {list(sat)}")
+        object.__setattr__(self, "e_sat", as_tuple(sat))
+        for what in ("lam", "u_max"):
+            v = float(getattr(self, what))
+            if not (np.isfinite(v) and v >= 0):
+                raise ParameterError(f"{what} must be a finite number >= 0, got {v!r}")
+        for what in ("k0", "mu"):
+            v = float(getattr(self, what))
+            if not (np.isfinite(v) and v > 0):
+                raise ParameterError(f"{what} must be a finite number > 0, got {v!r}")
+        if self.robust and self.lam >= self.k0:
+            raise ParameterError(f"the robust term needs lambda < k0 (slide 55), got lambda = "
+                                 f"{self.lam:g}, k0 = {self.k0:g}",
+                                 hint="increase N, or raise the lower bound of G_hat")
+        for f in (self.f0, self.g0):
+            if f is not None:
+                kernel_ref(f)
+        object.__setattr__(self, "nominal", dict(self.nominal))
+        finite_array(list(self.nominal.values()) or [0.0], "nominal parameters")
+
+    @property
+    def n(self) -> int:
+        return len(self.K)
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        n = self.n
+        return (tuple(f"K.{i + 1}" for i in range(n)) + tuple(f"PB.{i + 1}" for i in range(n))
+                + ("lam", "k0", "mu", "robust", "u_max"))
+
+    def param_vector(self) -> np.ndarray:
+        return np.array(self.K + self.PB + (self.lam, self.k0, self.mu,
+                                            1.0 if self.robust else 0.0, self.u_max), float)
+
+    def declare(self, context: Mapping) -> Declaration:
+        n = self.n
+        nominal = tuple(f"nominal.{k}" for k in self.nominal) or ("nominal.unused",)
+        nominal_v = tuple(self.nominal.values()) or (0.0,)
+        f0 = self.f0 if self.f0 is not None else _zero
+        g0 = self.g0 if self.g0 is not None else _zero
+        return Declaration(
+            params=(ParamGroup("ctrl", self.param_names, tuple(self.param_vector())),
+                    ParamGroup("sat", tuple(f"e_sat.{i + 1}" for i in range(n)), self.e_sat),
+                    ParamGroup("nominal", nominal, nominal_v)),
+            signals=(Signal("ex", shape=2 * n,
+                            labels=tuple(f"e_s.{i + 1}" for i in range(n))
+                            + tuple(f"x_hat.{i + 1}" for i in range(n))),
+                     Signal("e_s", shape=n, source=f"ex[0:{n}]",
+                            labels=tuple(f"e_s.{i + 1}" for i in range(n))),
+                     Signal("x_hat", shape=n, source=f"ex[{n}:{2 * n}]",
+                            labels=tuple(f"x_hat.{i + 1}" for i in range(n))),
+                     Signal("f0"), Signal("g0"),
+                     Signal("ac", shape=len(OUTPUTS), labels=tuple(f"ac.{k}" for k in OUTPUTS)),
+                     *(Signal(k, source=f"ac[{i}]", labels=(k,)) for i, k in enumerate(OUTPUTS))),
+            calls=(Call(_saturated_estimate, ("e_hat", "YR", "p.sat", "out:ex")),
+                   Call(f0, ("x_hat", "p.nominal"), returns="f0"),
+                   Call(g0, ("x_hat", "p.nominal"), returns="g0"),
+                   Call(_approx_control, ("e_s", "YR", "phi_f", "theta_w", "f0", "g0", "p.ctrl",
+                                          "out:ac"))),
+            state_feedback={"e_hat": "e"})

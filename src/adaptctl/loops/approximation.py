@@ -1,0 +1,141 @@
+"""The approximation-based adaptive loop: Farrell-Polycarpou and Seshagiri-Khalil
+(Khalil, *High-Gain Observers in Nonlinear Feedback Control*, Lecture 4, slides 48-61;
+docs/approximation-control.md)::
+
+    plant --y--> noise --y_meas--> HGO (e_hat) --> controller: e_s = sat(e_hat), x_hat --+
+      ^                                               |                                 |
+      |                            approximator phi_f(x_hat) <-------------------------+
+      +---------------- u <-- controller (F_hat = theta_f' phi_f, G_hat, v_1) <-- law theta_w
+
+The plant is a :class:`~adaptctl.components.NormalFormPlant`. It writes the true
+``F``, ``G`` and ``Y = x``, all privileged. The observer is Khalil's high-gain observer
+(slide 61), and the controller reads its ``e_hat``. In the explicit state-feedback mode
+the controller reads the true error ``e`` instead (Farrell-Polycarpou's setting, and the
+reference the output-feedback runs recover as eps -> 0). The monitor records
+``approx_error``, ``g_error`` and ``weight_norm``.
+
+State layout::
+
+    [ plant x (n) | reference | observer e_hat (n) | weights w.1 .. w.N | theta_hat.g ]
+
+Recording: every state and the loop's ``RECORD`` list, unless the run asks for fewer. The
+scenarios record ``RECORD`` and ``theta_hat.g`` only, since a thousand weight columns help
+nobody and ``weight_norm`` summarizes them. ``record="none"`` with
+:meth:`summary_reductions` keeps memory independent of N and of the horizon.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from adaptctl.components.approx_controller import ApproximationController
+from adaptctl.components.approx_law import ApproximationLaw
+from adaptctl.components.approximator import ApproximatorComponent
+from adaptctl.components.monitor import ApproximationMonitor, TrackingError
+from adaptctl.components.noise import MeasurementNoise
+from adaptctl.components.normal_form_plant import NormalFormPlant
+from adaptctl.components.observer import HighGainObserver
+from adaptctl.errors import ParameterError
+from adaptctl.loops._pickle import AssemblyPickle
+from adaptctl.sim.closed_loop import ClosedLoop
+from adaptctl.sim.recording import Reduction
+
+
+@dataclass(frozen=True)
+class ApproximationLoop(AssemblyPickle):
+    """The approximation-based adaptive loop (module docstring).
+
+    Parameters
+    ----------
+    plant : NormalFormPlant
+    reference : a reference component giving ``YR`` up to ``y_r^(n)``
+    observer : HighGainObserver
+        Runs in both modes; the controller reads it in output feedback only.
+    approximator : ApproximatorComponent
+        On ``x_hat`` (input dimension n).
+    controller : ApproximationController
+    law : ApproximationLaw
+        With ``N`` equal to the approximator's size.
+    feedback : {"output", "state"}
+    noise : MeasurementNoise, optional
+    """
+
+    plant: NormalFormPlant
+    reference: object
+    observer: HighGainObserver
+    approximator: ApproximatorComponent
+    controller: ApproximationController
+    law: ApproximationLaw
+    feedback: Literal["output", "state"] = "output"
+    noise: MeasurementNoise | None = None
+    _eng: ClosedLoop = field(init=False, repr=False, compare=False, default=None)
+
+    RECORD = ("y", "y_meas", "yr", "u", "F_hat", "G_hat", "v1", "ePB", "approx_error",
+              "g_error", "weight_norm", "F_true")
+
+    def __post_init__(self):
+        for what, obj, cls in (("plant", self.plant, NormalFormPlant),
+                               ("observer", self.observer, HighGainObserver),
+                               ("approximator", self.approximator, ApproximatorComponent),
+                               ("controller", self.controller, ApproximationController),
+                               ("law", self.law, ApproximationLaw)):
+            if not isinstance(obj, cls):
+                raise ParameterError(f"{what} must be a {cls.__name__}, got {type(obj).__name__}")
+        n = self.plant.n
+        if self.feedback not in ("output", "state"):
+            raise ParameterError(f"feedback must be 'output' or 'state', got {self.feedback!r}")
+        if self.observer.n != n or self.controller.n != n:
+            raise ParameterError(f"the plant has order {n}; the observer has {self.observer.n} "
+                                 f"and the controller {self.controller.n}")
+        if self.approximator.approximator.dim != n:
+            raise ParameterError(f"the approximator takes {self.approximator.approximator.dim} "
+                                 f"inputs; F depends on the {n} states x_hat")
+        if self.law.N != self.approximator.size:
+            raise ParameterError(f"the law has {self.law.N} F weights, the approximator "
+                                 f"{self.approximator.size}")
+        if getattr(self.reference, "max_derivative", -1) < n:
+            raise ParameterError(f"the controller needs y_r^({n}) from the reference")
+        if self.noise is not None and not isinstance(self.noise, MeasurementNoise):
+            raise ParameterError(f"noise must be a MeasurementNoise, got {type(self.noise).__name__}")
+        from dataclasses import replace
+
+        noise = self.noise if self.noise is not None else MeasurementNoise()
+        observer = replace(self.observer, measurement="y_meas")
+        comps = (self.plant, self.reference, noise, observer, self.approximator,
+                 self.controller, self.law, TrackingError(n), ApproximationMonitor())
+        eng = ClosedLoop(comps, feedback=self.feedback, context={"n": n, "m": 0},
+                         record=self.RECORD)
+        object.__setattr__(self, "_eng", eng)
+
+    @property
+    def engine(self) -> ClosedLoop:
+        return self._eng
+
+    @property
+    def N(self) -> int:
+        return self.law.N
+
+    #: no sampled-data variant (``--set Ts=...`` is refused by the scenarios with a message)
+    sampled = None
+
+    @property
+    def record_columns(self) -> tuple[str, ...]:
+        """What the scenarios record: the RECORD signals, the states but the F weights."""
+        n = self.plant.n
+        keep = tuple(s for s in self._eng.state_names if not s.startswith("w."))
+        return keep + self.RECORD + tuple(f"e.{i + 1}" for i in range(n))
+
+    def __getattr__(self, name):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._eng, name)
+
+    def summary_reductions(self, t_final: float, last: float = 10.0) -> tuple[Reduction, ...]:
+        """``rms_e``, ``max_abs_e`` over the last ``last`` s, ``max_abs_u`` and
+        ``max_abs_approx_error`` (last ``last`` s) for a summary-only run."""
+        t0 = float(t_final) - float(last)
+        return (Reduction("rms_e", "rms", "y", "yr", t0=t0),
+                Reduction("max_abs_e", "max_abs", "y", "yr", t0=t0),
+                Reduction("max_abs_u", "max_abs", "u"),
+                Reduction("max_abs_approx_error", "max_abs", "approx_error", t0=t0))
