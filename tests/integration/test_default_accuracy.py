@@ -20,8 +20,17 @@ EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 #: reference tolerances per scenario: (rtol, atol) of the dopri5 reference and of the Rodas4
 #: cross-check. The flexible joint's observer gain alpha_4 / eps^4 = 6e10 puts a round-off
 #: floor near rtol 1e-8: tighter tolerances only collapse the step.
-REFERENCE = {"khalil-flexjoint": ((1e-8, 1e-8), (1e-8, 1e-8))}
+REFERENCE = {"khalil-flexjoint": ((1e-8, 1e-8), (1e-8, 1e-8)),
+             # its default is dopri5 at 1e-10: the reference goes tighter; a Rodas4
+             # cross-check at 1e-9 takes minutes on its bursts (docs/approximation-control.md),
+             # so the second reference is dopri5 at 1e-12
+             "seshagiri-khalil": ((1e-11, 1e-13), (1e-12, 1e-14), "dopri5")}
 DEFAULT_REFERENCE = ((1e-10, 1e-12), (1e-9, 1e-11))
+#: scenarios checked on a smaller set-up than their default (same method and tolerances):
+#: the approximation-based ones with N = 40 weights over 15 s (a 100-weight, 50 s reference
+#: at rtol 1e-10 costs minutes)
+OVERRIDES = {"farrell-polycarpou": {"N": 40, "T": 15.0},
+             "seshagiri-khalil": {"N": 40, "T": 15.0}}
 TOL = 1e-3
 
 
@@ -41,17 +50,19 @@ def _columns(res, cols):
 @pytest.mark.parametrize("name,make", _scenarios(), ids=[n for n, _ in _scenarios()])
 def test_default_run_matches_a_converged_reference(name, make):
     sc = make()
-    setup, values = sc.build({})
+    setup, values = sc.build(OVERRIDES.get(name, {}))
     loop = setup.loop
     cols = [c for c in loop.state_names if c.startswith("theta_hat")] + ["u"]
     res = sc.simulate(setup, record=cols)
     assert res.status == "ok", res.message
     assert values["method"] in ("rodas4", "dopri5")  # adaptive (sliding + noise: dopri5)
 
-    (rt, at), (rt2, at2) = REFERENCE.get(name, DEFAULT_REFERENCE)
+    spec = REFERENCE.get(name, DEFAULT_REFERENCE)
+    (rt, at), (rt2, at2) = spec[:2]
+    method2 = spec[2] if len(spec) > 2 else "rodas4"
     kw = dict(dt_save=setup.dt_save, params=setup.params, record=cols)
     ref = simulate(loop, setup.t_final, method="dopri5", rtol=rt, atol=at, **kw)
-    ref2 = simulate(loop, setup.t_final, method="rodas4", rtol=rt2, atol=at2, **kw)
+    ref2 = simulate(loop, setup.t_final, method=method2, rtol=rt2, atol=at2, **kw)
     assert ref.status == "ok" and ref2.status == "ok"
     R, R2, X = _columns(ref, cols), _columns(ref2, cols), _columns(res, cols)
     assert np.array_equal(ref.t, res.t)

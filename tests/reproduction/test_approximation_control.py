@@ -13,7 +13,7 @@ from adaptctl.approx import FAMILIES
 from adaptctl.scenarios import get
 from adaptctl.sim import simulate
 
-N = 25
+N = 40
 T = 30.0
 
 
@@ -27,7 +27,9 @@ def _run(name, feedback="output", record="all", **over):
 
 @pytest.fixture(scope="module", params=list(FAMILIES))
 def sk_run(request):
-    return (request.param,) + _run("seshagiri-khalil", approximator=request.param)
+    # state feedback: the setting of the slide-60 guarantee (output feedback recovers it as
+    # eps -> 0: the last test)
+    return (request.param,) + _run("seshagiri-khalil", "state", approximator=request.param)
 
 
 def test_ultimate_bound_is_met_with_the_designed_mu_and_gamma(sk_run):
@@ -64,23 +66,24 @@ def test_farrell_polycarpou_keeps_g0_plus_g_hat_away_from_zero():
     k0 = setup.loop.engine.component("controller").k0
     assert g.min() >= k0 - 1e-9 and k0 >= 0.45 - 1e-12
     e = res.tracking_error()
-    assert np.max(np.abs(e[res.t >= T - 10])) < 0.05
-    # the approximator learned something: F_hat is closer to F at the end than at the start
-    ae = np.abs(res.signal("approx_error"))
-    assert np.mean(ae[res.t >= T - 10]) < 0.5 * np.mean(ae[res.t <= 10])
+    assert np.max(np.abs(e[res.t >= T - 10])) < 0.01  # measured 0.0015
+    # what the loop learns without persistent excitation: the model error it must cancel
+    # along the trajectory, (F - F_hat) + (G - G_hat) u (e' = A_m e + B times it), not F
+    resid = np.abs(res.signal("approx_error") + res.signal("g_error") * res.signal("u"))
+    assert np.mean(resid[res.t >= T - 10]) < 0.1 * np.mean(resid[res.t <= 10])
 
 
 def test_output_feedback_recovers_state_feedback_as_eps_decreases():
     sc = get("seshagiri-khalil")
     sf, _ = sc.build({"N": N, "T": 15.0}, "state")
-    ref = simulate(sf.loop, 15.0, dt_save=0.01, method="dopri5", rtol=1e-8, atol=1e-10,
+    ref = simulate(sf.loop, 15.0, dt_save=0.01, method="dopri5", rtol=1e-9, atol=1e-11,
                    record=("y",))
     of, _ = sc.build({"N": N, "T": 15.0}, "output")
     devs = []
-    for eps in (0.04, 0.01, 0.0025):
-        r = simulate(of.loop, 15.0, dt_save=0.01, method="dopri5", rtol=1e-8, atol=1e-10,
+    for eps in (0.01, 0.003, 0.001):
+        r = simulate(of.loop, 15.0, dt_save=0.01, method="dopri5", rtol=1e-9, atol=1e-11,
                      params=of.loop.params(**{"observer.eps": eps}), record=("y",))
         assert r.ok, r.message
         devs.append(float(np.max(np.abs(r.signal("y") - ref.signal("y")))))
     assert devs[0] > devs[1] > devs[2], devs
-    assert devs[2] < 0.25 * devs[0], devs
+    assert devs[2] < 0.2 * devs[0], devs  # measured: 0.114, 0.036, 0.010 (about linear)

@@ -89,11 +89,16 @@ def test_estimates_touch_projection_bounds_but_stay_in_omega_delta(unknown):
 
 @pytest.fixture(scope="module")
 def python_reference():
-    """The plain-Python slides 26-29 integrated by scipy's DOP853 at tight tolerance."""
+    """The plain-Python slides 26-29 integrated by scipy's DOP853 at tight tolerance.
+
+    rtol 1e-12: at 1e-10 scipy 1.17's DOP853 is itself 2.1e-5 off in theta_hat.a at
+    t = 0.04 s (during peaking; Radau at 1e-11 and DOP853 at 1e-12 agree with adaptctl's
+    dopri5 at 1e-12 to 4e-10), more than the 1e-5 this test allows.
+    """
     _, values = get("khalil-ex1-unknown").build({})
     rhs, _, x0 = python_closed_loop(values)
     grid = np.linspace(0, 10, 1001)
-    ref = solve_ivp(rhs, (0, 10), x0, method="DOP853", rtol=1e-10, atol=1e-12, t_eval=grid)
+    ref = solve_ivp(rhs, (0, 10), x0, method="DOP853", rtol=1e-12, atol=1e-14, t_eval=grid)
     return grid, ref.y.T
 
 

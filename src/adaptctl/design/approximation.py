@@ -440,7 +440,7 @@ def _pairs(value, n: int, what: str) -> np.ndarray:
 
 def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b, Q=None,
                             c=None, F_prior=None, g_initial=None, r=None, split=0.5,
-                            margin=0.9, **setup_options) -> SKDesign:
+                            margin=0.9, g_share=None, **setup_options) -> SKDesign:
     """The Seshagiri-Khalil design of slides 53-61 for ``x_n' = F(x) + G(x) u``.
 
     Steps: ``P`` from ``P (A-BK) + (A-BK)'P = -Q`` (Q default I); ``c0 = max e'Pe`` over the
@@ -453,6 +453,11 @@ def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b
 
         c2_f/gamma = split B N/(N+1),   c2_g/gamma_g = split B/(N+1),
         mu = (1 - split) B k (1 - lam/k0) / lam     (robust term = (1 - split) B)
+
+    or, with ``g_share`` given, ``c2_g/gamma_g = g_share split B`` and ``c2_f/gamma =
+    (1 - g_share) split B``. The G weight's regressor is ``u``, which is 10-100 times
+    larger than ``phi_f``. A larger share for it lowers ``gamma_g`` and the stiffness
+    ``2 gamma_g |e'PB u| / delta_g`` of its projection (docs/approximation-control.md).
 
     Parameters
     ----------
@@ -479,6 +484,8 @@ def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b
         Share of the budget for the theta term.
     margin : float in (0, 1)
         The budget's fraction of ``lambda_min(P) b^2`` (the slide-60 inequality is strict).
+    g_share : float in (0, 1), optional
+        Share of the theta term for the G weight (default: ``1/(N+1)``, every weight alike).
     **setup_options
         Further keywords of :func:`approximation_setup` (ridge, n_test, options, ...).
 
@@ -531,8 +538,9 @@ def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b
     B = margin * lmin_P * b ** 2
     c2_f = 0.5 * Nw * (2 * setup.r + setup.delta_f) ** 2
     c2_g = 0.5 * (setup.g_hi - setup.g_lo + setup.delta_g) ** 2
-    gamma = c2_f / (split * B * Nw / (Nw + 1))
-    gamma_g = c2_g / (split * B / (Nw + 1))
+    share = 1.0 / (Nw + 1) if g_share is None else _fraction(g_share, "g_share")
+    gamma = c2_f / (split * B * (1 - share))
+    gamma_g = c2_g / (split * B * share)
     a = setup.lam / setup.k0
     mu = (1 - split) * B * k * (1 - a) / setup.lam
     theta_term = c2_f / gamma + c2_g / gamma_g

@@ -49,7 +49,7 @@ CITATION_SK = ("Khalil, High-Gain Observers in Nonlinear Feedback Control, Lectu
                "A.13; plant chosen here (docs/approximation-control.md)")
 
 
-def _common(N: int, fb_default_T: float) -> tuple[Param, ...]:
+def _common(N: int, T: float, eps: float) -> tuple[Param, ...]:
     return (
         Param("approximator", "spline", "approximator family of F: " + ", ".join(FAMILIES),
               "G", choices=tuple(FAMILIES)),
@@ -60,35 +60,58 @@ def _common(N: int, fb_default_T: float) -> tuple[Param, ...]:
         Param("amplitude", 1.0, "y_r = amplitude sin(frequency t)", "G", lo=0.0, hi=3.0),
         Param("frequency", 1.0, "y_r = amplitude sin(frequency t) [rad/s]", "G",
               positive=True, hi=10.0),
-        Param("x1_0", 0.0, "initial angle [rad]", "G", lo=-3.0, hi=3.0),
-        Param("x2_0", 0.0, "initial angular velocity [rad/s]", "G", lo=-10.0, hi=10.0),
-        Param("e1_max", 0.5, "E_0 = {|e_1| <= e1_max, |e_2| <= e2_max} (slide 58)", "G",
+        Param("x1_0", 0.1, "initial angle [rad] (e(0) = x(0) - (y_r(0), y_r'(0)) must lie in "
+              "E_0)", "G", lo=-3.0, hi=3.0),
+        Param("x2_0", 0.9, "initial angular velocity [rad/s]", "G", lo=-10.0, hi=10.0),
+        Param("e1_max", 0.2, "E_0 = {|e_1| <= e1_max, |e_2| <= e2_max} (slide 58)", "G",
               positive=True, hi=10.0),
-        Param("e2_max", 1.0, "E_0, see e1_max", "G", positive=True, hi=10.0),
+        Param("e2_max", 0.2, "E_0, see e1_max", "G", positive=True, hi=10.0),
         Param("c_factor", 2.0, "c = c_factor c_0 (slide 58: c > c_0)", "G", lo=1.0001, hi=1e3),
         Param("g_lo", 0.5, "Theta_g = [g_lo, g_hi]: the known range of the input gain G", "G",
               positive=True, hi=1e3),
         Param("g_hi", 2.0, "Theta_g = [g_lo, g_hi]", "G", positive=True, hi=1e3),
-        Param("eps", 0.01, "high-gain observer epsilon (alpha = (2, 1))", "G", lo=1e-6, hi=1.0),
-        Param("T", fb_default_T, "horizon [s]", "G", positive=True, hi=1e6),
+        Param("eps", eps, "high-gain observer epsilon (alpha = (2, 1))", "G", lo=1e-6, hi=1.0),
+        Param("T", T, "horizon [s]", "G", positive=True, hi=1e6),
         Param("dt_save", 0.01, "save interval [s]", "G", lo=1e-6, hi=1e6),
     )
 
 
-FP_PARAMS = _common(50, 50.0) + (
-    Param("gamma", 20.0, "adaptation gain of the f weights", "G", positive=True, hi=1e9),
-    Param("gamma_g", 2.0, "adaptation gain of g_hat", "G", positive=True, hi=1e9),
-    *integrator_params(1e-7, 1e-9, "measured: u and y within 1e-3 of dopri5 at 1e-10",
-                       method="dopri5"),
+FP_PARAMS = _common(100, 50.0, 0.01) + (
+    Param("gamma", 200.0, "adaptation gain of the f weights (measured, N = 40, state "
+          "feedback: max |e| over the last 10 s 0.093 at gamma = 20, 0.0015 at 200)", "G",
+          positive=True, hi=1e9),
+    Param("gamma_g", 20.0, "adaptation gain of g_hat", "G", positive=True, hi=1e9),
+    *integrator_params(1e-7, 1e-9, "measured: theta_hat.g and u within 1e-3 of dopri5 at "
+                       "1e-10 (N = 40, 15 s)", method="dopri5"),
 )
 
-SK_PARAMS = _common(50, 50.0) + (
+#: Seshagiri-Khalil defaults [G], measured (docs/approximation-control.md): eps = 1e-3, since
+#: the designed gamma ~ 1e5 makes the weights as fast as the observer at eps = 1e-2
+#: (||e|| over the last 10 s: 0.53 at eps = 1e-2, 0.084 at 1e-3, state feedback 7e-5);
+#: rtol 1e-10, since u has bursts (|du/dt| ~ 6e3 /s) that make it sensitive (u within
+#: 4.5e-4 of rtol 1e-11 at 1e-10, 1.7e-3 at 1e-9)
+SK_PARAMS = _common(100, 30.0, 1e-3) + (
     Param("b", 0.5, "desired ultimate bound on ||e|| (slide 60)", "G", positive=True, hi=1e3),
+    Param("g_share", 0.5, "share of the weights' term given to the G weight theta_g (its "
+          "regressor u is large: a larger share lowers gamma_g and the stiffness of its "
+          "projection)", "G", lo=0.001, hi=0.999),
     Param("split", 0.5, "share of the bound's budget given to the weights' term c2/gamma "
           "(the rest to lambda mu / (k (1 - lambda/k0)))", "G", lo=0.01, hi=0.99),
-    *integrator_params(1e-7, 1e-9, "measured: u and y within 1e-3 of dopri5 at 1e-10",
-                       method="dopri5"),
+    *integrator_params(1e-10, 1e-12, "measured: u within 4.5e-4 of dopri5 at 1e-11 (N = 40, "
+                       "15 s)", method="dopri5"),
 )
+
+
+#: family options [G]: the normalized Gaussian memberships at width 1 (in grid spacings)
+#: instead of the library's 2, whose heavy overlap makes the fitted weights ill-conditioned
+#: (at N = 100 the box Theta needed half-width r = 91 instead of 4, and gamma 1e8 instead
+#: of 2e5)
+FAMILY_OPTIONS = {"fuzzy": {"width": 1.0}}
+
+
+def _e0(v: dict) -> list[float]:
+    """``e(0) = x(0) - (y_r(0), y_r'(0))`` for ``y_r = A sin(w t)``."""
+    return [v["x1_0"], v["x2_0"] - v["amplitude"] * v["frequency"]]
 
 
 def _check_values(v: dict) -> None:
@@ -148,7 +171,7 @@ def _build_sk(values: dict, feedback: str) -> Setup:
                                             (-v["e2_max"], v["e2_max"])],
         g_range=(v["g_lo"], v["g_hi"]), b=v["b"], c=v["c_factor"] * _c0(P, v),
         F_prior=pm.F_nominal, g_initial=min(max(pm.NOMINAL["G"], v["g_lo"]), v["g_hi"]),
-        split=v["split"])
+        split=v["split"], options=FAMILY_OPTIONS.get(v["approximator"]), g_share=v["g_share"])
     s = d.setup
     law = ApproximationLaw(tuple(np.r_[s.theta_prior, s.g_initial]),
                            tuple(np.r_[s.theta_lo, s.g_lo]), tuple(np.r_[s.theta_hi, s.g_hi]),
@@ -161,6 +184,9 @@ def _build_sk(values: dict, feedback: str) -> Setup:
                              feedback=feedback, noise=MeasurementNoise())
     design = d.summary()
     design["scenario"] = "seshagiri-khalil"
+    e0 = _e0(v)
+    design["e0"] = e0
+    design["e0_in_E0"] = bool(abs(e0[0]) <= v["e1_max"] and abs(e0[1]) <= v["e2_max"])
     design["ultimate_bound"] = d.b
     return _setup(loop, v, design, {"g": pm.TRUE["G"]})
 
@@ -182,7 +208,8 @@ def _build_fp(values: dict, feedback: str) -> Setup:
     # the total gain g0 + g_hat lies in [g_lo, g_hi]; the weight is g_hat = total - g0
     s = approximation_setup(pm.f_unknown, pm.TRUE["G"], family=v["approximator"],
                             N=int(v["N"]), X=X, F_prior=None, g_range=(v["g_lo"], v["g_hi"]),
-                            g_initial=min(max(g0, v["g_lo"]), v["g_hi"]))
+                            g_initial=min(max(g0, v["g_lo"]), v["g_hi"]),
+                            options=FAMILY_OPTIONS.get(v["approximator"]))
     law = ApproximationLaw(tuple(np.r_[s.theta_prior, s.g_initial - g0]),
                            tuple(np.r_[s.theta_lo, s.g_lo - g0]),
                            tuple(np.r_[s.theta_hi, s.g_hi - g0]),
