@@ -43,7 +43,7 @@ def test_every_cited_section_and_check_is_written_out():
     eq = (ROOT / "docs" / "equations.md").read_text()
     sections = {int(n) for n in re.findall(r"^## A\.(\d+) ", eq, re.M)}
     checks = {int(n) for n in re.findall(r"^\| C\.(\d+) \|", eq, re.M)}
-    assert sections == set(range(1, 13)) and checks == set(range(1, 25))
+    assert sections == set(range(1, 14)) and checks == set(range(1, 26))
     cited_a, cited_c = set(), set()
     for rel, text in _files():
         if rel == "docs/equations.md":

@@ -140,9 +140,11 @@ def _fraction(value, what: str) -> float:
     return v
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ApproximationSetup:
     """The approximator, its best weights and the parameter sets (slides 55, 58-59).
+
+    Arrays are read-only; equality is identity (``eq=False``: arrays have no truth value).
 
     Attributes
     ----------
@@ -342,7 +344,7 @@ def approximation_setup(F, G, *, family: str, N: int, X, F_prior=None, g_range,
         lam=float(lam), k0=float(k0))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SKDesign:
     """A Seshagiri-Khalil design (slides 53-61).
 
