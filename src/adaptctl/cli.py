@@ -5,6 +5,8 @@
     adaptctl params SCENARIO
     adaptctl design SCENARIO [--set NAME=VALUE ...] [--out DIR]
     adaptctl study SCENARIO --eps E1,E2,... [--d D1,D2,...] [--t-skip S] [--out DIR] [--plot]
+    adaptctl sweep SCENARIO [--grid NAME=v1,...] [--random NAME=uniform(lo,hi) ...] [-n N]
+                   [--seed S] --out DIR [--workers W | --dask ADDRESS] [--resume]
     adaptctl sampling-study SCENARIO --eps E1,... --Ts T1,T2,... [--last S] [--out DIR] [--plot]
     adaptctl sliding-study [--scenario NAME ...] [--out DIR] [--plot]
 
@@ -326,6 +328,12 @@ def _cmd_study(args) -> int:
     return EXIT_OK
 
 
+def _cmd_sweep(args) -> int:
+    from adaptctl.studies import sweep
+
+    return sweep.main(args)
+
+
 def _cmd_sampling_study(args) -> int:
     from adaptctl import io
     from adaptctl.scenarios import get, parse_assignments
@@ -485,6 +493,39 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", action="store_true", help="also write DIR/study.png")
     p.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     p.set_defaults(func=_cmd_study)
+    p = _subparser(sub, "sweep", "grids and Monte Carlo draws over a scenario's parameters "
+                   "on the local cores or a Dask cluster: one row per run in "
+                   "DIR/runs.parquet, resumable (docs/sweeps.md)")
+    p.add_argument("scenario", metavar="SCENARIO",
+                   help="a scenario name (see `adaptctl list`) or a scenario file FILE.toml")
+    p.add_argument("--grid", action="append", default=[], metavar="NAME=v1,v2,...",
+                   help="sweep NAME over these values (repeatable: a cartesian product, the "
+                   "last --grid varying fastest)")
+    p.add_argument("--random", action="append", default=[],
+                   metavar="NAME=uniform(lo,hi)|normal(mu,sigma)",
+                   help="draw NAME from this distribution, n times per grid point "
+                   "(repeatable)")
+    p.add_argument("-n", type=int, default=None, metavar="N",
+                   help="draws per grid point (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="run r draws from "
+                   "numpy.random.default_rng([seed, r]) (default 0)")
+    p.add_argument("--feedback", choices=("output", "state"), default="output",
+                   help="output feedback (default) or the state-feedback comparison mode")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="fix a scenario parameter for every run (repeatable)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="write DIR/study.json and DIR/runs.parquet/ (part files)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None, metavar="W",
+                   help="local threads (default: the number of cores)")
+    g.add_argument("--dask", metavar="ADDRESS",
+                   help="run on the Dask cluster whose scheduler is at ADDRESS "
+                   "(tcp://host:port)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the study in DIR: only the missing runs are done; a "
+                   "changed definition is refused")
+    p.add_argument("--quiet", action="store_true", help=QUIET_HELP)
+    p.set_defaults(func=_cmd_sweep)
     p = _subparser(sub, "sampling-study", "sweep the sampling period Ts for a few eps: "
                    "tracking error of the sampled-data loop against the continuous-time one "
                    "(docs/sampled_data.md)")

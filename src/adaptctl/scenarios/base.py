@@ -230,6 +230,11 @@ class Scenario:
         Scenario parameters that are plain entries of the loop's parameter array, by their
         loop names (``eps -> observer.eps``): a study over them changes the array of one
         built loop instead of rebuilding it (``adaptctl study``; a test checks both agree).
+    point_check : callable(values: dict), optional
+        The builder's checks on the ``loop_names`` parameters (for Example 1, the true
+        ``(a, c)`` in Omega, slide 26). A sweep that only changes the parameter array never
+        calls the builder, so it calls this on each run's values instead; it raises
+        :class:`~adaptctl.errors.AdaptctlError` naming what is wrong.
 
     Every scenario also takes ``Ts`` (:data:`TS_PARAM`, appended when its parameters do not
     name it): ``Ts = 0`` builds the loop its builder makes, unchanged; ``Ts > 0`` turns it
@@ -248,6 +253,7 @@ class Scenario:
         default_factory=lambda: {"eps": "observer.eps", "d": "disturbance.gain",
                                  "Ts": "sampler.Ts"})
     metrics: Callable | None = None
+    point_check: Callable | None = None
 
     def __post_init__(self):
         if "Ts" not in {p.name for p in self.params}:

@@ -167,6 +167,21 @@ def report(values: dict, known_c: bool, *, explain_printed: bool = True):
               + ": design (slides 28-30)")
 
 
+def _check_truth(values: dict, known_c: bool) -> None:
+    """Refuse a true ``(a, c)`` outside Omega (slide 26); also a sweep's per-run check."""
+    omega_set, _ = _sets(values, known_c)
+    truth = [values["a"]] if known_c else [values["a"], values["c"]]
+    omega_set.check_contains(truth, "the true parameter must lie in Omega (slide 26)")
+
+
+#: The true plant parameters are plain entries of the loop's parameter array: the design
+#: (Omega, the saturation levels, K, P) does not depend on them, so a Monte Carlo over Omega
+#: changes ``plant.a`` / ``plant.c`` of one built loop (``adaptctl sweep``). With c known,
+#: c also enters the controller's model, so only a is a loop parameter there.
+_LOOP_NAMES = {"eps": "observer.eps", "d": "disturbance.gain", "Ts": "sampler.Ts",
+               "a": "plant.a"}
+
+
 def _build(values: dict, feedback: str, known_c: bool) -> Setup:
     v = values
     if not (np.isfinite(v["T"]) and v["T"] > 0):
@@ -188,8 +203,7 @@ def _build(values: dict, feedback: str, known_c: bool) -> Setup:
         rep = report(v, known_c, explain_printed=False)
         S = rep["S"]
         S_phi = tuple(rep[f"S_{i + 1}"] for i in range(len(S_phi)))
-    omega_set.check_contains(list(theta_true.values()),
-                             "the true parameter must lie in Omega (slide 26)")
+    _check_truth(v, known_c)
     law = ProjectionLaw(omega_set, v["delta"], v["gamma"], theta0)
     obs = HighGainObserver(tuple(observer_gains([v["alpha1"], v["alpha2"]])), v["eps"])
     ref = LinearReferenceModel.second_order(v["zeta"], v["omega"],
@@ -349,6 +363,8 @@ KNOWN_C = Scenario(
     builder=lambda values, fb: _build(values, fb, known_c=True),
     figure=_fig_known,
     report=lambda values: report(values, known_c=True),
+    loop_names=_LOOP_NAMES,
+    point_check=lambda values: _check_truth(values, known_c=True),
 )
 
 UNKNOWN = Scenario(
@@ -359,4 +375,6 @@ UNKNOWN = Scenario(
     builder=lambda values, fb: _build(values, fb, known_c=False),
     figure=_fig_unknown,
     report=lambda values: report(values, known_c=False),
+    loop_names={**_LOOP_NAMES, "c": "plant.c"},
+    point_check=lambda values: _check_truth(values, known_c=False),
 )

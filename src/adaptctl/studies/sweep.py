@@ -1,0 +1,918 @@
+"""Sweeps and Monte Carlo studies over a scenario: one compiled loop, resumable Parquet rows.
+
+A designer never trusts one simulation: Khalil's Lecture 4 results hold for every true
+parameter in Omega (Example 1, slides 26-35: ``(a, c)`` in ``[-1.9, 1.9] x [1.1, 2.9]``),
+so a study draws the unknown parameters from Omega, sweeps the design constants and looks
+at the worst run. :func:`sweep` runs such a study; ``adaptctl sweep`` is its command line
+(``docs/sweeps.md``).
+
+The runs
+    Grids (``NAME=v1,v2,...``) combine as a cartesian product, in the order given (the last
+    grid varies fastest); each grid point is run with ``n`` random draws. Run ``r`` is
+    grid point ``r // n``, draw ``r % n``. The random values of run ``r`` are drawn, in the
+    order the distributions were given, from ``numpy.random.default_rng([seed, r])``: a run
+    is reproducible from the seed and its index alone, whatever else ran.
+
+One compile
+    A swept parameter that is a plain entry of the loop's parameter array (a dotted loop
+    name such as ``plant.a``, or a scenario parameter listed in ``Scenario.loop_names``:
+    ``eps``, ``d``, and for Example 1 the true ``a`` and ``c``) only changes that array:
+    the loop is built once and every run shares its compiled module. Any other scenario
+    parameter changes the design (``gamma``, the saturation levels, ``Ts``); the runs are
+    grouped by the values of those, and each group is built once. A rebuilt design whose
+    structure is unchanged loads the same compiled module (its key is a content hash), so
+    it costs the design only.
+
+The files (``DIR/``)
+    ``study.json`` holds the definition (scenario, feedback, seed, n, grids, distributions,
+    every resolved parameter); ``runs.parquet/`` is a directory of part files
+    ``part-00000.parquet, ...``, one per batch of finished runs, each written to a hidden
+    temporary name and renamed into place (:func:`adaptctl.io.atomic_write_bytes`). A
+    SIGKILL therefore loses at most the batch in flight, never damages a written part, and
+    readers (``pyarrow.parquet.read_table(DIR/"runs.parquet")``, pandas) ignore the hidden
+    temporaries. ``resume=True`` redoes only the runs that no part holds and refuses a
+    changed definition or a part whose rows disagree with it.
+
+Columns of ``runs.parquet`` (a contract, see :func:`columns`)::
+
+    run, <each swept parameter by name>, status, message,
+    rms_error_last_10s, max_error_last_10s, max_abs_u, [time_saturated,]
+    theta_hat.<name>..., theta_err.<name>..., steps
+
+``rms_error_last_10s`` and ``max_error_last_10s`` are the RMS and the maximum of
+``|y - y_r|`` over the last 10 s of the horizon, ``max_abs_u`` the peak of ``|u|``,
+``time_saturated`` the time with ``psi != psi^s`` (the summary of ``adaptctl run``),
+computed in the compiled loop on the save grid (``record="none"``, the loop's
+``summary_reductions``); ``theta_hat.<name>`` the final estimate, ``theta_err.<name>`` the
+final estimate minus the run's true value; ``steps`` the integrator's steps. ``status`` is
+``"ok"``, a stop status of the simulator (``"nonfinite"``, ``"bound"``, ...) or
+``"invalid"`` (a draw outside the parameter's limits or, for Example 1, outside Omega:
+not simulated); ``message`` says why.
+"""
+
+from __future__ import annotations
+
+import io as _io
+import itertools
+import json
+import math
+import os
+import re
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from adaptctl.errors import AdaptctlError, ParameterError
+
+#: The window of the error metrics: the last 10 s of the horizon, as in ``summary.json``.
+LAST = 10.0
+#: Status of a run whose values were refused before it ran.
+INVALID = "invalid"
+_NOT_WRITTEN = {"not run", "interrupted"}
+_PARTS = "runs.parquet"
+_RED_COLUMN = {"rms_e": "rms_error_last_10s", "max_abs_e": "max_error_last_10s"}
+_FEEDBACK = ("output", "state")
+
+# ---------------------------------------------------------------------------------------
+# distributions and grids: a small strict parser (regular expressions, never eval)
+
+_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_DIST_RE = re.compile(rf"^\s*(uniform|normal)\s*\(\s*({_NUM})\s*,\s*({_NUM})\s*\)\s*$")
+_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z0-9_]+)*$")
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """``uniform(lo, hi)`` (``lo < hi``) or ``normal(mu, sigma)`` (``sigma > 0``)."""
+
+    kind: str
+    a: float
+    b: float
+
+    def __post_init__(self):
+        if self.kind not in ("uniform", "normal"):
+            raise ParameterError(f"unknown distribution {self.kind!r}",
+                                 hint="uniform(lo,hi) or normal(mu,sigma)")
+        if not (math.isfinite(self.a) and math.isfinite(self.b)):
+            raise ParameterError(f"{self.text}: the numbers must be finite")
+        if self.kind == "uniform" and not self.a < self.b:
+            raise ParameterError(f"{self.text}: needs lo < hi", hint="e.g. uniform(-1.9,1.9)")
+        if self.kind == "normal" and not self.b > 0:
+            raise ParameterError(f"{self.text}: needs sigma > 0", hint="e.g. normal(0,0.1)")
+
+    @property
+    def text(self) -> str:
+        """Canonical text, e.g. ``uniform(-1.9,1.9)`` (floats by ``repr``: exact)."""
+        return f"{self.kind}({self.a!r},{self.b!r})"
+
+    def draw(self, rng: np.random.Generator) -> float:
+        if self.kind == "uniform":
+            return float(rng.uniform(self.a, self.b))
+        return float(rng.normal(self.a, self.b))
+
+
+def parse_distribution(text: str) -> Distribution:
+    """``"uniform(lo,hi)"`` or ``"normal(mu,sigma)"`` with plain decimal numbers.
+
+    Raises
+    ------
+    ParameterError
+        For anything else (no expressions are evaluated).
+    """
+    if isinstance(text, Distribution):
+        return text
+    m = _DIST_RE.match(str(text))
+    if m is None:
+        raise ParameterError(f"cannot read the distribution {text!r}",
+                             hint="write uniform(LO,HI) or normal(MU,SIGMA) with plain "
+                             "numbers, e.g. uniform(-1.9,1.9)")
+    return Distribution(m.group(1), float(m.group(2)), float(m.group(3)))
+
+
+def _split_assignment(text: str, option: str) -> tuple[str, str]:
+    if not isinstance(text, str) or "=" not in text:
+        raise ParameterError(f"{option} expects NAME=..., got {text!r}",
+                             hint="e.g. --grid gamma=5,10,20 or --random a=uniform(-1.9,1.9)")
+    name, value = (s.strip() for s in text.split("=", 1))
+    if not _NAME_RE.match(name):
+        raise ParameterError(f"{option} {text!r}: {name!r} is not a parameter name")
+    return name, value
+
+
+def parse_grid(text: str) -> tuple[str, list[str]]:
+    """``"NAME=v1,v2,..."`` -> ``(NAME, ["v1", "v2", ...])`` (values parsed later, by name)."""
+    name, value = _split_assignment(text, "--grid")
+    vals = [v.strip() for v in value.split(",")]
+    if not value or any(not v for v in vals):
+        raise ParameterError(f"--grid {text!r}: empty value", hint="e.g. --grid gamma=5,10,20")
+    return name, vals
+
+
+def parse_random(text: str) -> tuple[str, Distribution]:
+    """``"NAME=uniform(lo,hi)"`` -> ``(NAME, Distribution)``."""
+    name, value = _split_assignment(text, "--random")
+    return name, parse_distribution(value)
+
+
+# ---------------------------------------------------------------------------------------
+# the definition
+
+
+@dataclass(frozen=True)
+class SweepDefinition:
+    """What a study runs; stored in ``study.json`` and compared on resume.
+
+    Attributes
+    ----------
+    scenario : str
+    feedback : str
+    seed, n : int
+    grids : tuple of (name, tuple of values)
+    randoms : tuple of (name, Distribution)
+    parameters : dict
+        The resolved scenario parameters that are not swept (``--set`` included).
+    """
+
+    scenario: str
+    feedback: str
+    seed: int
+    n: int
+    grids: tuple
+    randoms: tuple
+    parameters: dict = field(default_factory=dict)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(g[0] for g in self.grids) + tuple(r[0] for r in self.randoms)
+
+    @property
+    def n_points(self) -> int:
+        return math.prod(len(g[1]) for g in self.grids)
+
+    @property
+    def n_runs(self) -> int:
+        return self.n_points * self.n
+
+    def point(self, run: int) -> dict:
+        """The swept values of run ``run`` (grid values, then draws from ``[seed, run]``)."""
+        out = {}
+        g = run // self.n
+        for name, vals in reversed(self.grids):  # the last grid varies fastest
+            out[name] = vals[g % len(vals)]
+            g //= len(vals)
+        out = {name: out[name] for name, _ in self.grids}
+        if self.randoms:
+            rng = np.random.default_rng([self.seed, run])
+            for name, dist in self.randoms:
+                out[name] = dist.draw(rng)
+        return out
+
+    def to_json(self) -> dict:
+        return json.loads(json.dumps({
+            "scenario": self.scenario, "feedback": self.feedback, "seed": self.seed,
+            "n": self.n, "runs": self.n_runs,
+            "grids": [[k, list(v)] for k, v in self.grids],
+            "random": [[k, d.text] for k, d in self.randoms],
+            "metrics_window_s": LAST, "parameters": self.parameters}))
+
+
+def _differences(old: dict, new: dict) -> list[str]:
+    diffs, missing = [], object()
+    for k in sorted(set(old) | set(new)):
+        if k in ("adaptctl", "format"):
+            continue  # informational
+        a, b = old.get(k, missing), new.get(k, missing)
+        if k == "parameters" and isinstance(a, dict) and isinstance(b, dict):
+            for name in sorted(set(a) | set(b)):
+                if a.get(name, missing) != b.get(name, missing):
+                    diffs.append(f"{name}: stored {a.get(name, '(none)')!r}, now "
+                                 f"{b.get(name, '(none)')!r}")
+        elif a != b:
+            diffs.append(f"{k}: stored {'(none)' if a is missing else repr(a)}, now "
+                         f"{'(none)' if b is missing else repr(b)}")
+    return diffs
+
+
+# ---------------------------------------------------------------------------------------
+# what a run needs: the build groups and the parameter rows
+
+
+@dataclass(frozen=True)
+class _Swept:
+    name: str
+    loop_name: str | None  # set in the parameter array, or None: the design changes
+    check: Callable  # value -> checked value (raises ParameterError)
+    text: bool = False  # a string-valued scenario parameter (grid only)
+
+
+def _classify(sc, names, base_loop) -> dict[str, _Swept]:
+    from adaptctl.scenarios.base import LOOP_ALIASES, _loop_value
+
+    by_name = {p.name: p for p in sc.params}
+    loop_names = dict(getattr(sc, "loop_names", {}) or {})
+    pnames = set(base_loop.param_names)
+    out = {}
+    for name in names:
+        if name in by_name:
+            p = by_name[name]
+            ln = loop_names.get(name)
+            out[name] = _Swept(name, ln if ln in pnames else None, p.check,
+                               p.choices is not None)
+            continue
+        dotted = LOOP_ALIASES.get(name, name)
+        if dotted in pnames:
+            out[name] = _Swept(name, dotted, lambda v, n=name: _loop_value(n, v))
+            continue
+        raise ParameterError(f"scenario {sc.name} has no parameter {name!r} to sweep",
+                             hint="valid: " + ", ".join(sc.param_names)
+                             + "; or a loop parameter (adaptctl params --loop "
+                             f"{sc.name})")
+    return out
+
+
+def _grid_value(sw: _Swept, text):
+    """A grid value, checked against its parameter's limits (bad input: refused at once)."""
+    if isinstance(text, str) and not sw.text:
+        try:
+            text = float(text)
+        except ValueError:
+            raise ParameterError(f"--grid {sw.name}: {text!r} is not a number") from None
+    try:
+        v = sw.check(text)
+    except AdaptctlError as exc:
+        raise ParameterError(f"--grid {sw.name}: {exc.message}", hint=exc.hint) from None
+    return v if sw.text else float(v)
+
+
+def columns(theta_names: Sequence[str], swept: Sequence[str], reductions: Sequence[str]
+            ) -> tuple[str, ...]:
+    """The column names of ``runs.parquet``, in order (see the module docstring)."""
+    return (("run", *swept, "status", "message")
+            + tuple(_RED_COLUMN.get(r, r) for r in reductions)
+            + tuple(f"theta_hat.{k}" for k in theta_names)
+            + tuple(f"theta_err.{k}" for k in theta_names) + ("steps",))
+
+
+def _schema(cols, text_cols):
+    import pyarrow as pa
+
+    fields = []
+    for c in cols:
+        if c in ("run", "steps"):
+            fields.append(pa.field(c, pa.int64()))
+        elif c in ("status", "message") or c in text_cols:
+            fields.append(pa.field(c, pa.string()))
+        else:
+            fields.append(pa.field(c, pa.float64()))
+    return pa.schema(fields)
+
+
+def _simulate_chunk(loop, t_final: float, P: np.ndarray, kw: dict, workers: int = 1) -> dict:
+    """Run the rows of ``P`` on ``loop`` (summary only); plain arrays back (a task of
+    :func:`sweep` in a worker process or a Dask worker, or in process)."""
+    from adaptctl.sim.batch import simulate_batch
+
+    b = simulate_batch(loop, t_final, params=P, workers=workers, **kw)
+    return {"status": [str(s) for s in b.status], "messages": list(b.messages),
+            "reductions": {k: np.asarray(v) for k, v in b.reductions.items()},
+            "final": b.final_states, "steps": np.asarray(b.stats["steps"]),
+            "interrupted": b.interrupted}
+
+
+@dataclass
+class _Group:
+    """Runs sharing one built set-up (the same design values)."""
+
+    setup: object
+    runs: list = field(default_factory=list)
+    rows: list = field(default_factory=list)  # parameter arrays, one per run
+
+
+# ---------------------------------------------------------------------------------------
+# the result
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """The finished study.
+
+    Attributes
+    ----------
+    table : pyarrow.Table
+        Every row (earlier calls' included), sorted by ``run``.
+    definition : SweepDefinition
+    out : Path or None
+    new_runs : int
+        Runs computed by this call.
+    wall_time : float
+        Seconds this call spent simulating (the backend's time, start-up excluded).
+    interrupted : bool
+    backend : str
+    """
+
+    table: object
+    definition: SweepDefinition
+    out: Path | None
+    new_runs: int
+    wall_time: float
+    interrupted: bool = False
+    backend: str = "threads"
+
+    @property
+    def failures(self) -> int:
+        """Rows whose status is not ``"ok"``."""
+        return sum(1 for s in self.table.column("status").to_pylist() if s != "ok")
+
+    def column(self, name: str) -> np.ndarray:
+        return np.asarray(self.table.column(name).to_numpy(zero_copy_only=False))
+
+
+# ---------------------------------------------------------------------------------------
+# the files
+
+
+def _read_parts(parts_dir: Path, schema, definition: SweepDefinition, text_cols) -> list:
+    """The tables of the part files already written, checked against the definition."""
+    import pyarrow.parquet as pq
+
+    hint = f"delete {parts_dir.parent} (or use another --out) to start the study over"
+    tables, seen = [], set()
+    if not parts_dir.exists():
+        return tables
+    for tmp in parts_dir.glob(".part-*.tmp"):  # a write that SIGKILL interrupted
+        tmp.unlink(missing_ok=True)
+    for path in sorted(parts_dir.glob("part-*.parquet")):
+        try:
+            t = pq.read_table(path)
+        except Exception as exc:  # pyarrow raises several kinds for a damaged file
+            raise ParameterError(f"cannot read {path}: {exc}", hint=hint) from None
+        if t.schema.names != schema.names:
+            raise ParameterError(f"{path} has the columns {t.schema.names}, not those of "
+                                 "this study", hint=hint)
+        t = t.cast(schema)
+        runs = t.column("run").to_pylist()
+        for i, r in enumerate(runs):
+            if not 0 <= r < definition.n_runs:
+                raise ParameterError(f"{path}: run {r} is not a run of this study", hint=hint)
+            if r in seen:
+                raise ParameterError(f"{path}: run {r} is already in another part", hint=hint)
+            seen.add(r)
+        point_cols = {k: t.column(k).to_pylist() for k in definition.names}
+        for i, r in enumerate(runs):  # the rows were made by this definition
+            expect = definition.point(r)
+            for k, v in expect.items():
+                if point_cols[k][i] != v:
+                    raise ParameterError(f"{path}: run {r} has {k} = {point_cols[k][i]!r}, "
+                                         f"but this study's run {r} has {v!r}", hint=hint)
+        tables.append(t)
+    return tables
+
+
+def _write_part(parts_dir: Path, index: int, rows: list[dict], schema) -> Path:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from adaptctl import io
+
+    table = pa.Table.from_pylist(rows, schema=schema)
+    buf = _io.BytesIO()
+    pq.write_table(table, buf)
+    path = parts_dir / f"part-{index:05d}.parquet"
+    io.atomic_write_bytes(path, buf.getvalue())
+    return path
+
+
+# ---------------------------------------------------------------------------------------
+# backends: each yields (run indices, chunk result) as chunks finish
+
+
+def _threads(groups, t_final, kw, workers, batch, tick):
+    for g in groups:
+        for s in range(0, len(g.runs), batch):
+            runs = g.runs[s:s + batch]
+            res = _simulate_chunk(g.setup.loop, t_final, np.array(g.rows[s:s + batch]),
+                                  {**kw, "progress": lambda k, n: tick()}, workers)
+            yield runs, res
+            if res["interrupted"]:
+                raise KeyboardInterrupt
+
+
+def _futures(submit, wait_next, cancel, groups, t_final, kw, chunk):
+    pending = {}
+    try:
+        for gi, g in enumerate(groups):
+            for s in range(0, len(g.runs), chunk):
+                f = submit(gi, np.array(g.rows[s:s + chunk]))
+                pending[f] = g.runs[s:s + chunk]
+        for f in wait_next(list(pending)):
+            yield pending.pop(f), f.result()
+    finally:
+        if pending:
+            cancel(list(pending))
+
+
+def _processes(groups, t_final, kw, workers, chunk):
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    try:
+        loops = [g.setup.loop for g in groups]
+        yield from _futures(
+            lambda gi, P: pool.submit(_simulate_chunk, loops[gi], t_final, P, kw, 1),
+            as_completed, lambda fs: [f.cancel() for f in fs], groups, t_final, kw, chunk)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _dask(groups, t_final, kw, address, chunk):
+    try:
+        from distributed import Client, as_completed
+    except ImportError:  # pragma: no cover - dask is a dependency of the test extra
+        raise ParameterError("--dask needs dask.distributed",
+                             hint='pip install "adaptctl[dask]"') from None
+    client = address if isinstance(address, Client) else None
+    own = client is None
+    if own:
+        try:
+            client = Client(address, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise ParameterError(f"cannot reach the Dask scheduler at {address}: {exc}",
+                                 hint="start one (dask scheduler; dask worker ADDRESS) or "
+                                 "check the address, e.g. tcp://127.0.0.1:8786") from None
+    try:
+        loops = [client.scatter(g.setup.loop, broadcast=True) for g in groups]
+        yield from _futures(
+            lambda gi, P: client.submit(_simulate_chunk, loops[gi], t_final, P, kw, 1,
+                                        pure=False),
+            lambda fs: as_completed(fs), lambda fs: client.cancel(fs), groups, t_final, kw,
+            chunk)
+    finally:
+        if own:
+            client.close()
+
+
+# ---------------------------------------------------------------------------------------
+# the study
+
+
+def _progress_bar(total: int, initial: int, enabled):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    import sys
+
+    return tqdm(total=total, initial=initial, unit="run", file=sys.stderr, smoothing=0.1,
+                dynamic_ncols=True, mininterval=0.5, desc="sweep")
+
+
+def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = None,
+          random: Mapping[str, str | Distribution] | Sequence[str] | None = None,
+          n: int | None = None, seed: int = 0, feedback: str = "output",
+          overrides: Mapping[str, object] | None = None,
+          out_dir: str | os.PathLike | None = None, resume: bool = False,
+          workers: int | None = None, dask=None, backend: str = "threads",
+          batch_size: int | None = None, flush_s: float = 5.0, progress=True,
+          note: Callable[[str], None] | None = None) -> SweepResult:
+    """Run a scenario over grids and random draws (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario or str
+        A scenario or its name (``adaptctl list``, or a ``.toml`` file).
+    grid : mapping name -> values, or sequence of ``"NAME=v1,v2"``
+        Cartesian product, in order (the last varies fastest).
+    random : mapping name -> ``"uniform(lo,hi)"`` / ``"normal(mu,sigma)"``, or sequence of
+        ``"NAME=uniform(lo,hi)"``
+    n : int, optional
+        Draws per grid point (default 1; with distributions, they are what is drawn).
+    seed : int
+        Run ``r`` draws from ``numpy.random.default_rng([seed, r])``.
+    feedback : {"output", "state"}
+    overrides : mapping, optional
+        Fixed parameters (``--set``); they may not name a swept parameter.
+    out_dir : path, optional
+        Where ``study.json`` and ``runs.parquet/`` go (created and locked). An existing
+        study there is refused unless ``resume``; with ``resume`` a study with the same
+        definition continues (missing runs only), one with another is refused.
+    workers : int, optional
+        Threads (``backend="threads"``, default the number of cores) or processes.
+    dask : str or distributed.Client, optional
+        Run on this Dask cluster (``tcp://host:port``) instead of locally.
+    backend : {"threads", "processes"}
+        The local engine: the batch runner's threads (default, measured faster here, see
+        ``docs/sweeps.md``) or a process pool of pickled loops.
+    batch_size : int, optional
+        Rows per part file at most (default 250); a part is also written every
+        ``flush_s`` seconds once it holds a row.
+    progress : bool or tqdm-like
+        A tqdm bar on stderr (runs done, failures, runs/s, time left).
+    note : callable(str), optional
+        Told about the plan (groups, resumed rows).
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ParameterError
+        Bad input: unknown names, malformed distributions, grid values out of range, a
+        directory holding another study.
+    KeyboardInterrupt
+        On Ctrl-C, after the finished runs are written.
+    """
+    from adaptctl import __version__
+    from adaptctl.scenarios import get
+
+    sc = get(scenario) if isinstance(scenario, str) else scenario
+    if feedback not in _FEEDBACK:
+        raise ParameterError(f"feedback {feedback!r} is not one of: output, state")
+    if backend not in ("threads", "processes"):
+        raise ParameterError(f"backend {backend!r} is not one of: threads, processes")
+    grids = _as_pairs(grid, parse_grid, "--grid")
+    randoms = [(k, parse_distribution(v)) for k, v in _as_pairs(random, parse_random,
+                                                                 "--random")]
+    names = [k for k, _ in grids] + [k for k, _ in randoms]
+    if len(set(names)) != len(names):
+        raise ParameterError("a parameter is swept twice: " + ", ".join(
+            sorted({x for x in names if names.count(x) > 1})), hint="give each name once")
+    n = 1 if n is None else n
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ParameterError(f"-n {n!r}: the number of draws must be a whole number >= 1")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParameterError(f"--seed {seed!r}: the seed must be a whole number >= 0")
+    if workers is not None and (not isinstance(workers, (int, np.integer)) or workers < 1):
+        raise ParameterError(f"--workers {workers!r}: need a whole number >= 1")
+    overrides = dict(overrides or {})
+    clash = sorted(set(overrides) & set(names))
+    if clash:
+        raise ParameterError(f"--set {clash[0]}=... conflicts with the swept values of "
+                             f"{clash[0]}", hint="sweep it or set it, not both")
+    base = sc.resolve(overrides)
+    T = float(base["T"])
+    from adaptctl.analysis.design_cache import reporting_to
+
+    with reporting_to(None):
+        base_setup, _ = sc.build(base, feedback)
+    swept = _classify(sc, names, base_setup.loop)
+    for k, _ in randoms:
+        if swept[k].text:
+            raise ParameterError(f"--random {k}: {k} takes a name, not a number",
+                                 hint=f"use --grid {k}=...")
+    gvals = [(k, tuple(_grid_value(swept[k], v) for v in vals)) for k, vals in grids]
+    for k, vals in gvals:
+        if len(set(vals)) != len(vals):
+            raise ParameterError(f"--grid {k}: a value repeats", hint="give each value once")
+    definition = SweepDefinition(
+        scenario=sc.name, feedback=feedback, seed=int(seed), n=int(n), grids=tuple(gvals),
+        randoms=tuple(randoms),
+        parameters={k: v for k, v in base.items() if k not in names
+                    and not (k == "Ts" and v == 0)})
+    spec = definition.to_json()
+    if isinstance(scenario, str) and scenario.endswith(".toml"):
+        import hashlib
+
+        spec["scenario_file_sha256"] = hashlib.sha256(Path(scenario).read_bytes()).hexdigest()
+    theta = list(base_setup.theta_true)
+    red_names = [r.name for r in _reductions(base_setup.loop, T)]
+    text_cols = {k for k in names if swept[k].text}
+    cols = columns(theta, names, red_names)
+    schema = _schema(cols, text_cols)
+    if out_dir is None:
+        return _execute(sc, definition, base, base_setup, swept, theta, schema, [], None,
+                        workers, dask, backend, batch_size, flush_s, progress, note)
+    from adaptctl import io
+
+    out = io.prepare_output_dir(out_dir)
+    with io.DirectoryLock(out, "sweep"):
+        meta = out / "study.json"
+        hint = f"use --resume to continue it, another --out, or delete {out}"
+        if meta.exists():
+            try:
+                old = json.loads(meta.read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError, ValueError) as exc:
+                raise ParameterError(f"cannot read {meta}: {exc}", hint=hint) from None
+            if not resume:
+                raise ParameterError(f"{out} already holds a study", hint=hint)
+            diffs = _differences(old if isinstance(old, dict) else {}, spec)
+            if diffs:
+                raise ParameterError(f"{out} holds a study with another definition ("
+                                     + "; ".join(diffs) + "); refusing to mix them",
+                                     hint=f"use another --out, or delete {out} to start over")
+        else:
+            if (out / _PARTS).exists() and any((out / _PARTS).iterdir()):
+                raise ParameterError(f"{out / _PARTS} exists but {meta.name} is missing, so "
+                                     "the definition of its rows is unknown",
+                                     hint=f"use another --out, or delete {out}")
+            io.atomic_write_text(meta, json.dumps({**spec, "format": 1,
+                                                   "adaptctl": __version__}, indent=2) + "\n")
+        parts = out / _PARTS
+        parts.mkdir(exist_ok=True)
+        done = _read_parts(parts, schema, definition, text_cols)
+        return _execute(sc, definition, base, base_setup, swept, theta, schema, done, parts,
+                        workers, dask, backend, batch_size, flush_s, progress, note)
+
+
+def _as_pairs(value, parse, option) -> list[tuple]:
+    if value is None:
+        return []
+    if isinstance(value, str):
+        value = [value]
+    if isinstance(value, Mapping):
+        return [(str(k), (list(v) if option == "--grid" and not isinstance(v, str) else
+                          (v.split(",") if option == "--grid" else v)))
+                for k, v in value.items()]
+    return [parse(v) for v in value]
+
+
+def _reductions(loop, T):
+    from adaptctl.sim.recording import Reduction
+
+    fn = getattr(loop, "summary_reductions", None)
+    if fn is not None:
+        return tuple(fn(T, LAST))
+    t0 = T - LAST
+    return (Reduction("rms_e", "rms", "y", "yr", t0=t0),
+            Reduction("max_abs_e", "max_abs", "y", "yr", t0=t0),
+            Reduction("max_abs_u", "max_abs", "u"))
+
+
+def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables, parts,
+             workers, dask, backend, batch_size, flush_s, progress, note):
+    import pyarrow as pa
+
+    from adaptctl.analysis.design_cache import reporting_to
+
+    note = note or (lambda s: None)
+    names = definition.names
+    done = set()
+    for t in done_tables:
+        done.update(t.column("run").to_pylist())
+    todo = [r for r in range(definition.n_runs) if r not in done]
+    if done:
+        note(f"resuming: {len(done)} of {definition.n_runs} runs already in {parts}")
+    T = float(base["T"])
+    design_names = [k for k in names if swept[k].loop_name is None]
+    groups: dict[tuple, _Group] = {}
+    invalid: list[dict] = []
+    blank = {c: None for c in schema.names}
+
+    def invalid_row(r, point, why):
+        return {**blank, "run": r, **point, "status": INVALID, "message": why, "steps": 0,
+                **{c: math.nan for c in schema.names if schema.field(c).type == pa.float64()
+                   and c not in point}}
+
+    for r in todo:
+        point = definition.point(r)
+        try:
+            vals = {k: swept[k].check(v) for k, v in point.items()}
+        except AdaptctlError as exc:
+            invalid.append(invalid_row(r, point, exc.message))
+            continue
+        key = tuple(vals[k] for k in design_names)
+        if key not in groups:
+            over = {**base, **{k: vals[k] for k in design_names}}
+            try:
+                with reporting_to(None):
+                    setup = (base_setup if not design_names else sc.build(over, definition.feedback)[0])
+            except AdaptctlError as exc:
+                groups[key] = _Group(setup=None)
+                groups[key].runs.append(exc.message)  # the reason, kept for the runs
+                setup = None
+            else:
+                groups[key] = _Group(setup=setup)
+        g = groups[key]
+        if g.setup is None:
+            invalid.append(invalid_row(r, point, g.runs[0]))
+            continue
+        scen_vals = {**base, **{k: v for k, v in vals.items() if k in sc.param_names}}
+        if getattr(sc, "point_check", None) is not None:
+            try:
+                sc.point_check(scen_vals)
+            except AdaptctlError as exc:
+                invalid.append(invalid_row(r, point, exc.message))
+                continue
+        over = {swept[k].loop_name: vals[k] for k in names if swept[k].loop_name is not None}
+        g.runs.append(r)
+        g.rows.append(g.setup.loop.params(g.setup.params, **over) if over
+                      else (g.setup.params if g.setup.params is not None
+                            else g.setup.loop.param_vector()))
+    run_groups = [g for g in groups.values() if g.setup is not None and g.runs]
+    if design_names:
+        note(f"{len(groups)} designs (the swept {', '.join(design_names)} change the design: "
+             "one build each)")
+    # the truths per run, for theta_err: the swept value where theta is swept
+    loop_of = {swept[k].loop_name: k for k in names if swept[k].loop_name is not None}
+    truth_name = {}
+    for k in theta:
+        ln = dict(sc.loop_names or {}).get(k)
+        truth_name[k] = k if k in names else loop_of.get(ln)
+    state_names = list(base_setup.loop.state_names)
+    est_cols = {k: state_names.index(f"theta_hat.{k}") for k in theta
+                if f"theta_hat.{k}" in state_names}
+    kw = {"dt_save": base_setup.dt_save, "method": base_setup.method, "h": base_setup.h,
+          "rtol": base_setup.rtol, "atol": base_setup.atol,
+          "reductions": _reductions(base_setup.loop, T)}
+
+    total_new = len(todo)
+    own_bar = progress is None or isinstance(progress, bool)
+    bar = _progress_bar(definition.n_runs, len(done), progress) if own_bar else progress
+    if bar is not None:
+        bar.set_postfix(failures=0, refresh=False)
+    failures = [sum(1 for t in done_tables for s in t.column("status").to_pylist()
+                    if s != "ok")]
+    buffer: list[dict] = []
+    new_tables: list = []
+    part_index = [_next_part(parts) if parts is not None else 0]
+    last_flush = [time.monotonic()]
+    batch = int(batch_size or 250)
+
+    def flush():
+        if not buffer:
+            return
+        buffer.sort(key=lambda row: row["run"])
+        if parts is not None:
+            _write_part(parts, part_index[0], buffer, schema)
+            part_index[0] += 1
+        new_tables.append(pa.Table.from_pylist(list(buffer), schema=schema))
+        buffer.clear()
+        last_flush[0] = time.monotonic()
+
+    def add(row):
+        buffer.append(row)
+        if row["status"] != "ok":
+            failures[0] += 1
+            if bar is not None:
+                bar.set_postfix(failures=failures[0], refresh=False)
+        if len(buffer) >= batch or time.monotonic() - last_flush[0] >= flush_s:
+            flush()
+
+    def tick():
+        if bar is not None:
+            bar.update(1)
+
+    for row in invalid:
+        add(row)
+        tick()
+    w0 = time.perf_counter()
+    interrupted = False
+    ncores = workers or os.cpu_count() or 1
+    if dask is not None:
+        chunk = max(1, min(50, -(-total_new // 16) or 1))
+        stream = _dask(run_groups, T, kw, dask, chunk)
+        backend_used = "dask"
+    elif backend == "processes":
+        chunk = max(1, min(50, -(-total_new // (4 * ncores)) or 1))
+        stream = _processes(run_groups, T, kw, ncores, chunk)
+        backend_used = "processes"
+    else:
+        stream = _threads(run_groups, T, kw, ncores, max(batch, 8 * ncores), tick)
+        backend_used = "threads"
+    try:
+        for runs, res in stream:
+            for i, r in enumerate(runs):
+                st = res["status"][i]
+                if st in _NOT_WRITTEN:
+                    continue
+                point = definition.point(r)
+                row = {"run": r, **point, "status": st,
+                       "message": res["messages"][i], "steps": int(res["steps"][i])}
+                for rn, v in res["reductions"].items():
+                    row[_RED_COLUMN.get(rn, rn)] = float(v[i])
+                fin = res["final"][i]
+                for k in theta:
+                    est = float(fin[est_cols[k]]) if k in est_cols else math.nan
+                    tn = truth_name[k]
+                    true = float(point[tn]) if tn is not None else float(base_setup.theta_true[k])
+                    row[f"theta_hat.{k}"] = est
+                    row[f"theta_err.{k}"] = est - true
+                add(row)
+                if backend_used != "threads":
+                    tick()
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        flush()
+        if bar is not None and own_bar:
+            bar.close()
+    wall = time.perf_counter() - w0
+    tables = list(done_tables) + new_tables
+    table = (pa.concat_tables(tables) if tables else schema.empty_table())
+    table = table.sort_by("run")
+    result = SweepResult(table=table, definition=definition,
+                         out=parts.parent if parts is not None else None,
+                         new_runs=sum(t.num_rows for t in new_tables), wall_time=wall,
+                         interrupted=interrupted, backend=backend_used)
+    if interrupted:
+        raise SweepInterrupted(result)
+    return result
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`sweep`; ``.result`` holds what was computed (and written)."""
+
+    def __init__(self, result: SweepResult):
+        super().__init__("sweep interrupted")
+        self.result = result
+
+
+def _next_part(parts: Path | None) -> int:
+    idx = [int(p.name[5:10]) for p in parts.glob("part-*.parquet") if p.name[5:10].isdigit()]
+    return max(idx) + 1 if idx else 0
+
+
+def read_runs(out_dir: str | os.PathLike):
+    """The rows of a study directory's ``runs.parquet``, sorted by ``run`` (a pyarrow Table)."""
+    import pyarrow.parquet as pq
+
+    path = Path(out_dir) / _PARTS
+    if not path.exists():
+        raise ParameterError(f"{path} does not exist", hint="run adaptctl sweep ... --out DIR")
+    return pq.read_table(path).sort_by("run")
+
+
+# ---------------------------------------------------------------------------------------
+# the command line (``adaptctl sweep``; its options are in adaptctl.cli)
+
+
+def main(args) -> int:
+    """``adaptctl sweep``: exit 0 if every run is ok, 1 if some diverged or were invalid
+    (the table is written), 130 on Ctrl-C (the finished runs are written); bad input raises
+    :class:`ParameterError` (the CLI's exit 2)."""
+    import sys
+
+    from adaptctl.scenarios import parse_assignments
+
+    def note(text):
+        if not args.quiet:
+            print(f"note: {text}", file=sys.stderr)
+
+    try:
+        res = sweep(args.scenario, grid=args.grid, random=args.random, n=args.n,
+                    seed=args.seed, feedback=args.feedback,
+                    overrides=parse_assignments(args.set), out_dir=args.out,
+                    resume=args.resume, workers=args.workers, dask=args.dask,
+                    progress=not args.quiet, note=note)
+    except SweepInterrupted as exc:
+        r = exc.result
+        print(f"interrupted: {r.out}/{_PARTS} keeps {r.table.num_rows} of "
+              f"{r.definition.n_runs} runs; run the same command with --resume to finish",
+              file=sys.stderr)
+        return 130
+    nfail = res.failures
+    rate = res.new_runs / res.wall_time if res.wall_time > 0 else math.nan
+    print(f"wrote {res.out}/study.json, {_PARTS}: {res.table.num_rows} runs "
+          f"({res.new_runs} new, {rate:.0f} runs/s on {res.backend}), {nfail} not ok")
+    if nfail:
+        st = res.table.column("status").to_pylist()
+        i = next(i for i, s in enumerate(st) if s != "ok")
+        print(f"error: {nfail} run(s) stopped early or were invalid (status column), e.g. run "
+              f"{res.table.column('run')[i].as_py()}: {st[i]}: "
+              f"{res.table.column('message')[i].as_py()}", file=sys.stderr)
+        return 1
+    return 0
