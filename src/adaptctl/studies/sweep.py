@@ -270,6 +270,13 @@ def _classify(sc, names, base_loop) -> dict[str, _Swept]:
                              hint="valid: " + ", ".join(sc.param_names)
                              + "; or a loop parameter (adaptctl params --loop "
                              f"{sc.name})")
+    seen: dict[str, str] = {}
+    for sw in out.values():
+        if sw.loop_name is not None:
+            if sw.loop_name in seen:
+                raise ParameterError(f"{seen[sw.loop_name]} and {sw.name} are the same loop "
+                                     f"parameter {sw.loop_name}", hint="sweep one of them")
+            seen[sw.loop_name] = sw.name
     return out
 
 
