@@ -60,6 +60,14 @@ def test_resume_refuses_a_changed_definition(tmp_path, capsys):
     # the same definition resumes: nothing to do, nothing duplicated
     assert main(BASE + OMEGA + ["-n", "4", "--out", str(out), "--quiet", "--resume"]) == 0
     assert sorted(_runs(out)) == [0, 1, 2, 3]
+    assert main(BASE + OMEGA + ["-n", "4", "--out", str(out), "--quiet", "--seed", "1"]) == 2
+    assert "another definition" in capsys.readouterr().err
+    # a study.json without any run (a start that failed) is simply replaced
+    for part in (out / "runs.parquet").iterdir():
+        part.unlink()
+    assert main(BASE + OMEGA + ["-n", "3", "--out", str(out), "--quiet", "--seed", "1"]) == 0
+    assert json.loads((out / "study.json").read_text())["seed"] == 1
+    assert sorted(_runs(out)) == [0, 1, 2]
 
 
 @pytest.mark.parametrize("spec", ["a=uniform(1,)", "a=uniform(2,1)", "a=normal(0,-1)",

@@ -543,9 +543,10 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
     overrides : mapping, optional
         Fixed parameters (``--set``); they may not name a swept parameter.
     out_dir : path, optional
-        Where ``study.json`` and ``runs.parquet/`` go (created and locked). An existing
-        study there is refused unless ``resume``; with ``resume`` a study with the same
-        definition continues (missing runs only), one with another is refused.
+        Where ``study.json`` and ``runs.parquet/`` go (created and locked). A study there
+        with rows is refused unless ``resume`` (one without rows and with the same
+        definition, e.g. after a failed start, simply starts); with ``resume`` a study with
+        the same definition continues (missing runs only), one with another is refused.
     workers : int, optional
         Threads (``backend="threads"``, default the number of cores) or processes.
     dask : str or distributed.Client, optional
@@ -644,18 +645,25 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
                 old = json.loads(meta.read_text(encoding="utf-8"))
             except (OSError, UnicodeDecodeError, ValueError) as exc:
                 raise ParameterError(f"cannot read {meta}: {exc}", hint=hint) from None
-            if not resume:
-                raise ParameterError(f"{out} already holds a study", hint=hint)
             diffs = _differences(old if isinstance(old, dict) else {}, spec)
-            if diffs:
+            started = (out / _PARTS).exists() and any((out / _PARTS).glob("part-*.parquet"))
+            if not resume and started and not diffs:
+                raise ParameterError(f"{out} already holds a study", hint=hint)
+            if diffs and not resume and not started:  # no rows yet: nothing to mix
+                write_meta = True
+            elif diffs:
                 raise ParameterError(f"{out} holds a study with another definition ("
                                      + "; ".join(diffs) + "); refusing to mix them",
                                      hint=f"use another --out, or delete {out} to start over")
+            else:
+                write_meta = False
         else:
-            if (out / _PARTS).exists() and any((out / _PARTS).iterdir()):
+            write_meta = True
+            if (out / _PARTS).exists() and any((out / _PARTS).glob("part-*.parquet")):
                 raise ParameterError(f"{out / _PARTS} exists but {meta.name} is missing, so "
                                      "the definition of its rows is unknown",
                                      hint=f"use another --out, or delete {out}")
+        if write_meta:
             io.atomic_write_text(meta, json.dumps({**spec, "format": 1,
                                                    "adaptctl": __version__}, indent=2) + "\n")
         parts = out / _PARTS
