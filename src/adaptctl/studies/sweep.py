@@ -52,12 +52,9 @@ not simulated); ``message`` says why.
 
 from __future__ import annotations
 
-import io as _io
-import itertools
 import json
 import math
 import os
-import re
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -66,175 +63,34 @@ from pathlib import Path
 import numpy as np
 
 from adaptctl.errors import AdaptctlError, ParameterError
+from adaptctl.studies import sweep_backends as _backends
+from adaptctl.studies.sweep_spec import (
+    LAST,
+    Distribution,
+    SweepDefinition,
+    _differences,
+    parse_distribution,
+    parse_grid,
+    parse_random,
+)
+from adaptctl.studies.sweep_store import (
+    PARTS as _PARTS,
+    RED_COLUMN as _RED_COLUMN,
+    _next_part,
+    _read_parts,
+    _schema,
+    _write_part,
+    columns,
+    read_runs,
+)
 
-#: The window of the error metrics: the last 10 s of the horizon, as in ``summary.json``.
-LAST = 10.0
+__all__ = ["Distribution", "SweepDefinition", "SweepInterrupted", "SweepResult", "columns",
+           "parse_distribution", "read_runs", "sweep"]
+
 #: Status of a run whose values were refused before it ran.
 INVALID = "invalid"
 _NOT_WRITTEN = {"not run", "interrupted"}
-_PARTS = "runs.parquet"
-_RED_COLUMN = {"rms_e": "rms_error_last_10s", "max_abs_e": "max_error_last_10s"}
 _FEEDBACK = ("output", "state")
-
-# ---------------------------------------------------------------------------------------
-# distributions and grids: a small strict parser (regular expressions, never eval)
-
-_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-_DIST_RE = re.compile(rf"^\s*(uniform|normal)\s*\(\s*({_NUM})\s*,\s*({_NUM})\s*\)\s*$")
-_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z0-9_]+)*$")
-
-
-@dataclass(frozen=True)
-class Distribution:
-    """``uniform(lo, hi)`` (``lo < hi``) or ``normal(mu, sigma)`` (``sigma > 0``)."""
-
-    kind: str
-    a: float
-    b: float
-
-    def __post_init__(self):
-        if self.kind not in ("uniform", "normal"):
-            raise ParameterError(f"unknown distribution {self.kind!r}",
-                                 hint="uniform(lo,hi) or normal(mu,sigma)")
-        if not (math.isfinite(self.a) and math.isfinite(self.b)):
-            raise ParameterError(f"{self.text}: the numbers must be finite")
-        if self.kind == "uniform" and not self.a < self.b:
-            raise ParameterError(f"{self.text}: needs lo < hi", hint="e.g. uniform(-1.9,1.9)")
-        if self.kind == "normal" and not self.b > 0:
-            raise ParameterError(f"{self.text}: needs sigma > 0", hint="e.g. normal(0,0.1)")
-
-    @property
-    def text(self) -> str:
-        """Canonical text, e.g. ``uniform(-1.9,1.9)`` (floats by ``repr``: exact)."""
-        return f"{self.kind}({self.a!r},{self.b!r})"
-
-    def draw(self, rng: np.random.Generator) -> float:
-        if self.kind == "uniform":
-            return float(rng.uniform(self.a, self.b))
-        return float(rng.normal(self.a, self.b))
-
-
-def parse_distribution(text: str) -> Distribution:
-    """``"uniform(lo,hi)"`` or ``"normal(mu,sigma)"`` with plain decimal numbers.
-
-    Raises
-    ------
-    ParameterError
-        For anything else (no expressions are evaluated).
-    """
-    if isinstance(text, Distribution):
-        return text
-    m = _DIST_RE.match(str(text))
-    if m is None:
-        raise ParameterError(f"cannot read the distribution {text!r}",
-                             hint="write uniform(LO,HI) or normal(MU,SIGMA) with plain "
-                             "numbers, e.g. uniform(-1.9,1.9)")
-    return Distribution(m.group(1), float(m.group(2)), float(m.group(3)))
-
-
-def _split_assignment(text: str, option: str) -> tuple[str, str]:
-    if not isinstance(text, str) or "=" not in text:
-        raise ParameterError(f"{option} expects NAME=..., got {text!r}",
-                             hint="e.g. --grid gamma=5,10,20 or --random a=uniform(-1.9,1.9)")
-    name, value = (s.strip() for s in text.split("=", 1))
-    if not _NAME_RE.match(name):
-        raise ParameterError(f"{option} {text!r}: {name!r} is not a parameter name")
-    return name, value
-
-
-def parse_grid(text: str) -> tuple[str, list[str]]:
-    """``"NAME=v1,v2,..."`` -> ``(NAME, ["v1", "v2", ...])`` (values parsed later, by name)."""
-    name, value = _split_assignment(text, "--grid")
-    vals = [v.strip() for v in value.split(",")]
-    if not value or any(not v for v in vals):
-        raise ParameterError(f"--grid {text!r}: empty value", hint="e.g. --grid gamma=5,10,20")
-    return name, vals
-
-
-def parse_random(text: str) -> tuple[str, Distribution]:
-    """``"NAME=uniform(lo,hi)"`` -> ``(NAME, Distribution)``."""
-    name, value = _split_assignment(text, "--random")
-    return name, parse_distribution(value)
-
-
-# ---------------------------------------------------------------------------------------
-# the definition
-
-
-@dataclass(frozen=True)
-class SweepDefinition:
-    """What a study runs; stored in ``study.json`` and compared on resume.
-
-    Attributes
-    ----------
-    scenario : str
-    feedback : str
-    seed, n : int
-    grids : tuple of (name, tuple of values)
-    randoms : tuple of (name, Distribution)
-    parameters : dict
-        The resolved scenario parameters that are not swept (``--set`` included).
-    """
-
-    scenario: str
-    feedback: str
-    seed: int
-    n: int
-    grids: tuple
-    randoms: tuple
-    parameters: dict = field(default_factory=dict)
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(g[0] for g in self.grids) + tuple(r[0] for r in self.randoms)
-
-    @property
-    def n_points(self) -> int:
-        return math.prod(len(g[1]) for g in self.grids)
-
-    @property
-    def n_runs(self) -> int:
-        return self.n_points * self.n
-
-    def point(self, run: int) -> dict:
-        """The swept values of run ``run`` (grid values, then draws from ``[seed, run]``)."""
-        out = {}
-        g = run // self.n
-        for name, vals in reversed(self.grids):  # the last grid varies fastest
-            out[name] = vals[g % len(vals)]
-            g //= len(vals)
-        out = {name: out[name] for name, _ in self.grids}
-        if self.randoms:
-            rng = np.random.default_rng([self.seed, run])
-            for name, dist in self.randoms:
-                out[name] = dist.draw(rng)
-        return out
-
-    def to_json(self) -> dict:
-        return json.loads(json.dumps({
-            "scenario": self.scenario, "feedback": self.feedback, "seed": self.seed,
-            "n": self.n, "runs": self.n_runs,
-            "grids": [[k, list(v)] for k, v in self.grids],
-            "random": [[k, d.text] for k, d in self.randoms],
-            "metrics_window_s": LAST, "parameters": self.parameters}))
-
-
-def _differences(old: dict, new: dict) -> list[str]:
-    diffs, missing = [], object()
-    for k in sorted(set(old) | set(new)):
-        if k in ("adaptctl", "format"):
-            continue  # informational
-        a, b = old.get(k, missing), new.get(k, missing)
-        if k == "parameters" and isinstance(a, dict) and isinstance(b, dict):
-            for name in sorted(set(a) | set(b)):
-                if a.get(name, missing) != b.get(name, missing):
-                    diffs.append(f"{name}: stored {a.get(name, '(none)')!r}, now "
-                                 f"{b.get(name, '(none)')!r}")
-        elif a != b:
-            diffs.append(f"{k}: stored {'(none)' if a is missing else repr(a)}, now "
-                         f"{'(none)' if b is missing else repr(b)}")
-    return diffs
-
 
 # ---------------------------------------------------------------------------------------
 # what a run needs: the build groups and the parameter rows
@@ -294,41 +150,6 @@ def _grid_value(sw: _Swept, text):
     return v if sw.text else float(v)
 
 
-def columns(theta_names: Sequence[str], swept: Sequence[str], reductions: Sequence[str]
-            ) -> tuple[str, ...]:
-    """The column names of ``runs.parquet``, in order (see the module docstring)."""
-    return (("run", *swept, "status", "message")
-            + tuple(_RED_COLUMN.get(r, r) for r in reductions)
-            + tuple(f"theta_hat.{k}" for k in theta_names)
-            + tuple(f"theta_err.{k}" for k in theta_names) + ("steps",))
-
-
-def _schema(cols, text_cols):
-    import pyarrow as pa
-
-    fields = []
-    for c in cols:
-        if c in ("run", "steps"):
-            fields.append(pa.field(c, pa.int64()))
-        elif c in ("status", "message") or c in text_cols:
-            fields.append(pa.field(c, pa.string()))
-        else:
-            fields.append(pa.field(c, pa.float64()))
-    return pa.schema(fields)
-
-
-def _simulate_chunk(loop, t_final: float, P: np.ndarray, kw: dict, workers: int = 1) -> dict:
-    """Run the rows of ``P`` on ``loop`` (summary only); plain arrays back (a task of
-    :func:`sweep` in a worker process or a Dask worker, or in process)."""
-    from adaptctl.sim.batch import simulate_batch
-
-    b = simulate_batch(loop, t_final, params=P, workers=workers, **kw)
-    return {"status": [str(s) for s in b.status], "messages": list(b.messages),
-            "reductions": {k: np.asarray(v) for k, v in b.reductions.items()},
-            "final": b.final_states, "steps": np.asarray(b.stats["steps"]),
-            "interrupted": b.interrupted}
-
-
 @dataclass
 class _Group:
     """Runs sharing one built set-up (the same design values)."""
@@ -375,131 +196,6 @@ class SweepResult:
 
     def column(self, name: str) -> np.ndarray:
         return np.asarray(self.table.column(name).to_numpy(zero_copy_only=False))
-
-
-# ---------------------------------------------------------------------------------------
-# the files
-
-
-def _read_parts(parts_dir: Path, schema, definition: SweepDefinition, text_cols) -> list:
-    """The tables of the part files already written, checked against the definition."""
-    import pyarrow.parquet as pq
-
-    hint = f"delete {parts_dir.parent} (or use another --out) to start the study over"
-    tables, seen = [], set()
-    if not parts_dir.exists():
-        return tables
-    for tmp in parts_dir.glob(".part-*.tmp"):  # a write that SIGKILL interrupted
-        tmp.unlink(missing_ok=True)
-    for path in sorted(parts_dir.glob("part-*.parquet")):
-        try:
-            t = pq.read_table(path)
-        except Exception as exc:  # pyarrow raises several kinds for a damaged file
-            raise ParameterError(f"cannot read {path}: {exc}", hint=hint) from None
-        if t.schema.names != schema.names:
-            raise ParameterError(f"{path} has the columns {t.schema.names}, not those of "
-                                 "this study", hint=hint)
-        t = t.cast(schema)
-        runs = t.column("run").to_pylist()
-        for i, r in enumerate(runs):
-            if not 0 <= r < definition.n_runs:
-                raise ParameterError(f"{path}: run {r} is not a run of this study", hint=hint)
-            if r in seen:
-                raise ParameterError(f"{path}: run {r} is already in another part", hint=hint)
-            seen.add(r)
-        point_cols = {k: t.column(k).to_pylist() for k in definition.names}
-        for i, r in enumerate(runs):  # the rows were made by this definition
-            expect = definition.point(r)
-            for k, v in expect.items():
-                if point_cols[k][i] != v:
-                    raise ParameterError(f"{path}: run {r} has {k} = {point_cols[k][i]!r}, "
-                                         f"but this study's run {r} has {v!r}", hint=hint)
-        tables.append(t)
-    return tables
-
-
-def _write_part(parts_dir: Path, index: int, rows: list[dict], schema) -> Path:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from adaptctl import io
-
-    table = pa.Table.from_pylist(rows, schema=schema)
-    buf = _io.BytesIO()
-    pq.write_table(table, buf)
-    path = parts_dir / f"part-{index:05d}.parquet"
-    io.atomic_write_bytes(path, buf.getvalue())
-    return path
-
-
-# ---------------------------------------------------------------------------------------
-# backends: each yields (run indices, chunk result) as chunks finish
-
-
-def _threads(groups, t_final, kw, workers, batch, tick):
-    for g in groups:
-        for s in range(0, len(g.runs), batch):
-            runs = g.runs[s:s + batch]
-            res = _simulate_chunk(g.setup.loop, t_final, np.array(g.rows[s:s + batch]),
-                                  {**kw, "progress": lambda k, n: tick()}, workers)
-            yield runs, res
-            if res["interrupted"]:
-                raise KeyboardInterrupt
-
-
-def _futures(submit, wait_next, cancel, groups, t_final, kw, chunk):
-    pending = {}
-    try:
-        for gi, g in enumerate(groups):
-            for s in range(0, len(g.runs), chunk):
-                f = submit(gi, np.array(g.rows[s:s + chunk]))
-                pending[f] = g.runs[s:s + chunk]
-        for f in wait_next(list(pending)):
-            yield pending.pop(f), f.result()
-    finally:
-        if pending:
-            cancel(list(pending))
-
-
-def _processes(groups, t_final, kw, workers, chunk):
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
-    try:
-        loops = [g.setup.loop for g in groups]
-        yield from _futures(
-            lambda gi, P: pool.submit(_simulate_chunk, loops[gi], t_final, P, kw, 1),
-            as_completed, lambda fs: [f.cancel() for f in fs], groups, t_final, kw, chunk)
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _dask(groups, t_final, kw, address, chunk):
-    try:
-        from distributed import Client, as_completed
-    except ImportError:  # pragma: no cover - dask is a dependency of the test extra
-        raise ParameterError("--dask needs dask.distributed",
-                             hint='pip install "adaptctl[dask]"') from None
-    client = address if isinstance(address, Client) else None
-    own = client is None
-    if own:
-        try:
-            client = Client(address, timeout="20s")
-        except (OSError, TimeoutError) as exc:
-            raise ParameterError(f"cannot reach the Dask scheduler at {address}: {exc}",
-                                 hint="start one (dask scheduler; dask worker ADDRESS) or "
-                                 "check the address, e.g. tcp://127.0.0.1:8786") from None
-    try:
-        loops = [client.scatter(g.setup.loop, broadcast=True) for g in groups]
-        yield from _futures(
-            lambda gi, P: client.submit(_simulate_chunk, loops[gi], t_final, P, kw, 1,
-                                        pure=False),
-            lambda fs: as_completed(fs), lambda fs: client.cancel(fs), groups, t_final, kw,
-            chunk)
-    finally:
-        if own:
-            client.close()
 
 
 # ---------------------------------------------------------------------------------------
@@ -819,14 +515,14 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
     ncores = workers or os.cpu_count() or 1
     if dask is not None:
         chunk = max(1, min(50, -(-total_new // 16) or 1))
-        stream = _dask(run_groups, T, kw, dask, chunk)
+        stream = _backends.dask(run_groups, T, kw, dask, chunk)
         backend_used = "dask"
     elif backend == "processes":
         chunk = max(1, min(50, -(-total_new // (4 * ncores)) or 1))
-        stream = _processes(run_groups, T, kw, ncores, chunk)
+        stream = _backends.processes(run_groups, T, kw, ncores, chunk)
         backend_used = "processes"
     else:
-        stream = _threads(run_groups, T, kw, ncores, max(batch, 8 * ncores), tick)
+        stream = _backends.threads(run_groups, T, kw, ncores, max(batch, 8 * ncores), tick)
         backend_used = "threads"
     try:
         for runs, res in stream:
@@ -874,21 +570,6 @@ class SweepInterrupted(KeyboardInterrupt):
     def __init__(self, result: SweepResult):
         super().__init__("sweep interrupted")
         self.result = result
-
-
-def _next_part(parts: Path | None) -> int:
-    idx = [int(p.name[5:10]) for p in parts.glob("part-*.parquet") if p.name[5:10].isdigit()]
-    return max(idx) + 1 if idx else 0
-
-
-def read_runs(out_dir: str | os.PathLike):
-    """The rows of a study directory's ``runs.parquet``, sorted by ``run`` (a pyarrow Table)."""
-    import pyarrow.parquet as pq
-
-    path = Path(out_dir) / _PARTS
-    if not path.exists():
-        raise ParameterError(f"{path} does not exist", hint="run adaptctl sweep ... --out DIR")
-    return pq.read_table(path).sort_by("run")
 
 
 # ---------------------------------------------------------------------------------------
