@@ -524,6 +524,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true",
                    help="continue the study in DIR: only the missing runs are done; a "
                    "changed definition is refused")
+    p.add_argument("--keep-runs", metavar="R1,R2,...", help="also write the trajectories "
+                   "of these runs to DIR/trajectories/run-NNNNNN.csv")
+    p.add_argument("--keep-worst", type=int, default=0, metavar="K", help="also write the "
+                   "trajectories of the K runs with the largest |--by| metric")
+    p.add_argument("--by", default="rms_error_last_10s", metavar="METRIC",
+                   help="the metric column that ranks the worst runs (default "
+                   "rms_error_last_10s)")
     p.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     p.set_defaults(func=_cmd_sweep)
     p = _subparser(sub, "sampling-study", "sweep the sampling period Ts for a few eps: "

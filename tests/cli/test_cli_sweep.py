@@ -25,7 +25,8 @@ def _runs(out):
 def test_sweep_writes_definition_and_rows(tmp_path, capsys):
     out = tmp_path / "s"
     assert main(BASE + OMEGA + ["-n", "6", "--seed", "3", "--grid", "gamma=5,10",
-                                "--out", str(out), "--quiet"]) == 0
+                                "--out", str(out), "--quiet", "--keep-worst", "1",
+                                "--keep-runs", "0,11"]) == 0
     spec = json.loads((out / "study.json").read_text())
     assert spec["scenario"] == "khalil-ex1-unknown" and spec["seed"] == 3 and spec["n"] == 6
     assert spec["grids"] == [["gamma", [5.0, 10.0]]] and spec["runs"] == 12
@@ -37,10 +38,17 @@ def test_sweep_writes_definition_and_rows(tmp_path, capsys):
                 "theta_hat.c", "theta_err.a", "theta_err.c"):
         assert col in t.column_names
     assert t.column("run").to_pylist() == list(range(12))
+    rms = t.column("rms_error_last_10s").to_pylist()
+    worst = max(range(12), key=lambda i: rms[i])
+    kept = sorted(p.name for p in (out / "trajectories").iterdir())
+    assert kept == sorted({f"run-{r:06d}.csv" for r in (0, 11, worst)})
+    assert (out / "trajectories" / "run-000000.csv").read_text().startswith("t,y,yr,u,")
     assert "wrote" in capsys.readouterr().out
     # an existing study is not overwritten without --resume
     assert main(BASE + OMEGA + ["-n", "6", "--seed", "3", "--grid", "gamma=5,10",
                                 "--out", str(out), "--quiet"]) == 2
+    assert main(BASE + OMEGA + ["-n", "2", "--out", str(tmp_path / "k"), "--quiet",
+                                "--keep-runs", "5"]) == 2
     assert "--resume" in capsys.readouterr().err
 
 

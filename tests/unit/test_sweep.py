@@ -148,3 +148,23 @@ def test_process_pool_gives_the_same_table(omega_sweep):
     res = sweep(SC, random=OMEGA, n=24, seed=7, overrides=FAST, progress=False,
                 backend="processes", workers=2)
     assert res.table.equals(omega_sweep.table)
+
+
+def test_trajectories_of_the_worst_and_of_listed_runs_are_kept(omega_sweep, tmp_path):
+    res = sweep(SC, random=OMEGA, n=24, seed=7, overrides=FAST, progress=False,
+                out_dir=tmp_path / "k", keep_runs=[3], keep_worst=2, by="theta_err.a")
+    err = np.abs(omega_sweep.column("theta_err.a"))
+    worst = set(np.argsort(-err)[:2].tolist())
+    files = sorted(p.name for p in (tmp_path / "k" / "trajectories").iterdir())
+    assert files == [f"run-{r:06d}.csv" for r in sorted(worst | {3})]
+    # the kept trajectory is the run of the table: its final estimate is the row's
+    r = sorted(worst)[0]
+    data = np.loadtxt(tmp_path / "k" / "trajectories" / f"run-{r:06d}.csv", delimiter=",",
+                      skiprows=1)
+    header = (tmp_path / "k" / "trajectories" / f"run-{r:06d}.csv").read_text().split("\n")[0]
+    col = header.split(",").index("theta_hat.a")
+    assert data[-1, col] == pytest.approx(res.column("theta_hat.a")[r], rel=1e-9)
+    assert data[-1, 0] == 10.0
+    with pytest.raises(ParameterError, match="not a metric"):
+        sweep(SC, random=OMEGA, n=2, overrides=FAST, progress=False, out_dir=tmp_path / "x",
+              keep_worst=1, by="status")

@@ -63,6 +63,7 @@ from pathlib import Path
 import numpy as np
 
 from adaptctl.errors import AdaptctlError, ParameterError
+from adaptctl.sim import simulate
 from adaptctl.studies import sweep_backends as _backends
 from adaptctl.studies.sweep_spec import (
     LAST,
@@ -220,7 +221,8 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
           out_dir: str | os.PathLike | None = None, resume: bool = False,
           workers: int | None = None, dask=None, backend: str = "threads",
           batch_size: int | None = None, flush_s: float = 5.0, progress=True,
-          note: Callable[[str], None] | None = None) -> SweepResult:
+          note: Callable[[str], None] | None = None, keep_runs: Sequence[int] = (),
+          keep_worst: int = 0, by: str = "rms_error_last_10s") -> SweepResult:
     """Run a scenario over grids and random draws (see the module docstring).
 
     Parameters
@@ -257,6 +259,13 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
         A tqdm bar on stderr (runs done, failures, runs/s, time left).
     note : callable(str), optional
         Told about the plan (groups, resumed rows).
+    keep_runs : sequence of int
+        Runs whose trajectories are written to ``DIR/trajectories/run-NNNNNN.csv`` (the
+        columns of ``trajectory.csv``) once the study is complete (needs ``out_dir``).
+    keep_worst : int
+        Also keep the trajectories of the ``keep_worst`` runs with the largest ``|by|``.
+    by : str
+        The metric column that ranks the worst runs.
 
     Returns
     -------
@@ -327,6 +336,23 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
     text_cols = {k for k in names if swept[k].text}
     cols = columns(theta, names, red_names)
     schema = _schema(cols, text_cols)
+    keep_runs = sorted({int(r) for r in keep_runs})
+    if keep_runs or keep_worst:
+        if out_dir is None:
+            raise ParameterError("keeping trajectories needs --out DIR")
+        bad = [r for r in keep_runs if not 0 <= r < definition.n_runs]
+        if bad:
+            raise ParameterError(f"--keep-runs {bad[0]}: the study has runs 0 .. "
+                                 f"{definition.n_runs - 1}")
+        import pyarrow as pa
+
+        if by not in cols or by in names or not pa.types.is_float64(schema.field(by).type):
+            raise ParameterError(f"--by {by!r} is not a metric column",
+                                 hint="one of: " + ", ".join(
+                                     c for c in cols[len(names) + 3:] if c != "steps"))
+        if isinstance(keep_worst, bool) or not isinstance(keep_worst, (int, np.integer)) \
+                or keep_worst < 0:
+            raise ParameterError(f"--keep-worst {keep_worst!r}: need a whole number >= 0")
     if out_dir is None:
         return _execute(sc, definition, base, base_setup, swept, theta, schema, [], None,
                         workers, dask, backend, batch_size, flush_s, progress, note)
@@ -365,8 +391,54 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
         parts = out / _PARTS
         parts.mkdir(exist_ok=True)
         done = _read_parts(parts, schema, definition, text_cols)
-        return _execute(sc, definition, base, base_setup, swept, theta, schema, done, parts,
-                        workers, dask, backend, batch_size, flush_s, progress, note)
+        res = _execute(sc, definition, base, base_setup, swept, theta, schema, done, parts,
+                       workers, dask, backend, batch_size, flush_s, progress, note)
+        if keep_runs or keep_worst:
+            chosen = set(keep_runs) | set(_worst(res.table, by, keep_worst))
+            _keep_trajectories(sc, definition, base, base_setup, swept, sorted(chosen),
+                               res.table, out / "trajectories", note)
+        return res
+
+
+def _worst(table, by: str, k: int) -> list[int]:
+    """The ``k`` runs with the largest ``|by|`` (runs without the metric are not ranked)."""
+    if k <= 0:
+        return []
+    v = np.abs(np.asarray(table.column(by).to_numpy(zero_copy_only=False), dtype=float))
+    runs = np.asarray(table.column("run").to_numpy())
+    ok = np.isfinite(v)
+    order = np.lexsort((runs[ok], -v[ok]))  # largest first, ties by run
+    return [int(r) for r in runs[ok][order][:k]]
+
+
+def _keep_trajectories(sc, definition, base, base_setup, swept, runs, table, where, note):
+    """Simulate ``runs`` again, recorded, and write each one's ``trajectory.csv``.
+
+    A run is a pure function of the definition and its index, so the recorded run is the
+    run of the table (its summary agrees with the row to rounding; a test checks it).
+    """
+    from adaptctl import io
+
+    note = note or (lambda s: None)
+    status = dict(zip(table.column("run").to_pylist(), table.column("status").to_pylist()))
+    where.mkdir(exist_ok=True)
+    groups: dict = {}
+    written = []
+    for r in runs:
+        if r not in status:
+            continue  # not computed (an interrupted study)
+        plan = _plan(sc, definition, base, base_setup, swept, groups, r, definition.point(r))
+        if isinstance(plan, str):
+            note(f"run {r} was not simulated ({plan}): no trajectory")
+            continue
+        g, p = plan
+        res = simulate(g.setup.loop, g.setup.t_final, dt_save=g.setup.dt_save,
+                       method=g.setup.method, h=g.setup.h, rtol=g.setup.rtol,
+                       atol=g.setup.atol, params=p)
+        io.write_trajectory(res, where / f"run-{r:06d}.csv")
+        written.append(r)
+    note(f"kept the trajectories of runs {', '.join(map(str, written)) or '(none)'} in "
+         f"{where}")
 
 
 def _as_pairs(value, parse, option) -> list[tuple]:
@@ -393,11 +465,45 @@ def _reductions(loop, T):
             Reduction("max_abs_u", "max_abs", "u"))
 
 
+def _plan(sc, definition, base, base_setup, swept, groups: dict, r: int, point: dict):
+    """Run ``r``'s build group and parameter array, or why it is invalid (a str).
+
+    ``groups`` caches one :class:`_Group` (or the reason its design failed) per distinct
+    value of the design parameters, so each design is built once.
+    """
+    from adaptctl.analysis.design_cache import reporting_to
+
+    names = definition.names
+    design_names = [k for k in names if swept[k].loop_name is None]
+    try:
+        vals = {k: swept[k].check(v) for k, v in point.items()}
+    except AdaptctlError as exc:
+        return exc.message
+    key = tuple(vals[k] for k in design_names)
+    if key not in groups:
+        try:
+            with reporting_to(None):
+                groups[key] = _Group(setup=base_setup if not design_names else sc.build(
+                    {**base, **{k: vals[k] for k in design_names}}, definition.feedback)[0])
+        except AdaptctlError as exc:
+            groups[key] = exc.message  # the reason, for every run of this design
+    g = groups[key]
+    if isinstance(g, str):
+        return g
+    if getattr(sc, "point_check", None) is not None:
+        try:
+            sc.point_check({**base, **{k: v for k, v in vals.items() if k in sc.param_names}})
+        except AdaptctlError as exc:
+            return exc.message
+    over = {swept[k].loop_name: vals[k] for k in names if swept[k].loop_name is not None}
+    p = (g.setup.loop.params(g.setup.params, **over) if over
+         else g.setup.params if g.setup.params is not None else g.setup.loop.param_vector())
+    return g, p
+
+
 def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables, parts,
              workers, dask, backend, batch_size, flush_s, progress, note):
     import pyarrow as pa
-
-    from adaptctl.analysis.design_cache import reporting_to
 
     note = note or (lambda s: None)
     names = definition.names
@@ -409,7 +515,7 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
         note(f"resuming: {len(done)} of {definition.n_runs} runs already in {parts}")
     T = float(base["T"])
     design_names = [k for k in names if swept[k].loop_name is None]
-    groups: dict[tuple, _Group] = {}
+    groups: dict[tuple, object] = {}
     invalid: list[dict] = []
     blank = {c: None for c in schema.names}
 
@@ -420,40 +526,14 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
 
     for r in todo:
         point = definition.point(r)
-        try:
-            vals = {k: swept[k].check(v) for k, v in point.items()}
-        except AdaptctlError as exc:
-            invalid.append(invalid_row(r, point, exc.message))
+        plan = _plan(sc, definition, base, base_setup, swept, groups, r, point)
+        if isinstance(plan, str):
+            invalid.append(invalid_row(r, point, plan))
             continue
-        key = tuple(vals[k] for k in design_names)
-        if key not in groups:
-            over = {**base, **{k: vals[k] for k in design_names}}
-            try:
-                with reporting_to(None):
-                    setup = (base_setup if not design_names else sc.build(over, definition.feedback)[0])
-            except AdaptctlError as exc:
-                groups[key] = _Group(setup=None)
-                groups[key].runs.append(exc.message)  # the reason, kept for the runs
-                setup = None
-            else:
-                groups[key] = _Group(setup=setup)
-        g = groups[key]
-        if g.setup is None:
-            invalid.append(invalid_row(r, point, g.runs[0]))
-            continue
-        scen_vals = {**base, **{k: v for k, v in vals.items() if k in sc.param_names}}
-        if getattr(sc, "point_check", None) is not None:
-            try:
-                sc.point_check(scen_vals)
-            except AdaptctlError as exc:
-                invalid.append(invalid_row(r, point, exc.message))
-                continue
-        over = {swept[k].loop_name: vals[k] for k in names if swept[k].loop_name is not None}
+        g, p = plan
         g.runs.append(r)
-        g.rows.append(g.setup.loop.params(g.setup.params, **over) if over
-                      else (g.setup.params if g.setup.params is not None
-                            else g.setup.loop.param_vector()))
-    run_groups = [g for g in groups.values() if g.setup is not None and g.runs]
+        g.rows.append(p)
+    run_groups = [g for g in groups.values() if isinstance(g, _Group) and g.runs]
     if design_names:
         note(f"{len(groups)} designs (the swept {', '.join(design_names)} change the design: "
              "one build each)")
@@ -593,7 +673,9 @@ def main(args) -> int:
                     seed=args.seed, feedback=args.feedback,
                     overrides=parse_assignments(args.set), out_dir=args.out,
                     resume=args.resume, workers=args.workers, dask=args.dask,
-                    progress=not args.quiet, note=note)
+                    progress=not args.quiet, note=note,
+                    keep_runs=_run_list(args.keep_runs), keep_worst=args.keep_worst,
+                    by=args.by)
     except SweepInterrupted as exc:
         r = exc.result
         print(f"interrupted: {r.out}/{_PARTS} keeps {r.table.num_rows} of "
@@ -612,3 +694,13 @@ def main(args) -> int:
               f"{res.table.column('message')[i].as_py()}", file=sys.stderr)
         return 1
     return 0
+
+
+def _run_list(text: str | None) -> list[int]:
+    if not text:
+        return []
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ParameterError(f"--keep-runs expects comma-separated run indices, got {text!r}",
+                             hint="e.g. --keep-runs 0,17,512") from None
