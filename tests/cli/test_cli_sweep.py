@@ -146,3 +146,25 @@ def test_ctrl_c_then_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
                 n=2000, seed=11, overrides={"T": "5", "dt_save": "0.01"}, progress=False)
     assert t.equals(ref.table)
     assert not [x for x in (out / "runs.parquet").iterdir() if x.name.startswith(".")]
+
+
+def test_resume_refuses_foreign_or_duplicate_rows_and_drops_leftover_temporaries(tmp_path,
+                                                                                 capsys):
+    import pyarrow as pa
+
+    out = tmp_path / "s"
+    args = BASE + OMEGA + ["-n", "3", "--out", str(out), "--quiet", "--resume"]
+    assert main(args) == 0
+    parts = out / "runs.parquet"
+    leftover = parts / ".part-00007.parquet.abc123.tmp"  # what a SIGKILL mid-write leaves
+    leftover.write_bytes(b"PAR1 half a file")
+    assert main(args) == 0 and not leftover.exists()
+    t = pq.read_table(parts / "part-00000.parquet")
+    pq.write_table(t.slice(0, 1), parts / "part-00001.parquet")  # run 0 a second time
+    assert main(args) == 2
+    assert "already in another part" in capsys.readouterr().err
+    pq.write_table(t.slice(1), parts / "part-00000.parquet")  # runs 1, 2
+    wrong = t.slice(0, 1).set_column(1, "a", pa.array([0.123]))  # not run 0's draw
+    pq.write_table(wrong, parts / "part-00001.parquet")
+    assert main(args) == 2
+    assert "run 0 has a = 0.123" in capsys.readouterr().err

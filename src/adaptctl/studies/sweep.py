@@ -210,8 +210,10 @@ def _progress_bar(total: int, initial: int, enabled):
 
     import sys
 
+    tty = bool(getattr(sys.stderr, "isatty", None) and sys.stderr.isatty())
+    # to a file or a pipe, every refresh is kept: one every 10 s instead of 2 a second
     return tqdm(total=total, initial=initial, unit="run", file=sys.stderr, smoothing=0.1,
-                dynamic_ncols=True, mininterval=0.5, desc="sweep")
+                dynamic_ncols=True, mininterval=0.5 if tty else 10.0, desc="sweep")
 
 
 def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = None,
