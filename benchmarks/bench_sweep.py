@@ -15,6 +15,8 @@ accurate default integrator (Rodas4, rtol 1e-6, atol 1e-9), ``(a, c)`` drawn uni
 - the same command with ``--dask ADDRESS`` on a 2-worker ``LocalCluster`` (loopback, one
   thread per worker; its start-up is shown separately), and the ratio to the local time;
 - optionally (``--big``) 10,000 runs as a whole process;
+- a Python loop over ``simulate(record="none")`` on the same loop, every run, each checked
+  against its row of the sweep (``--no-check`` skips it);
 - a Python loop of ``Scenario.run`` (rebuild, record, summarize), a few runs extrapolated.
 
 Targets (issue 12, item 6): 1000 runs <= 6 s as a whole process, 10,000 <= 20 s, Dask on
@@ -48,12 +50,40 @@ def _cli(n: int, out: Path, extra=()) -> float:
     return wall
 
 
+def _one_by_one(res) -> tuple[float, float]:
+    """Every run of ``res`` again, one ``simulate`` call each; (seconds, max rel. diff)."""
+    from adaptctl.scenarios import get
+    from adaptctl.sim import simulate
+
+    setup, _ = get(SC).build({"dt_save": "0.01"})
+    loop = setup.loop
+    reds = loop.summary_reductions(setup.t_final, 10.0)
+    a, c = res.column("a"), res.column("c")
+    cols = {"rms_e": "rms_error_last_10s", "max_abs_e": "max_error_last_10s",
+            "max_abs_u": "max_abs_u", "time_saturated": "time_saturated"}
+    worst = 0.0
+    t0 = time.perf_counter()
+    for r in range(len(a)):
+        p = loop.params(**{"plant.a": a[r], "plant.c": c[r]})
+        one = simulate(loop, setup.t_final, dt_save=setup.dt_save, method=setup.method,
+                       rtol=setup.rtol, atol=setup.atol, params=p, record="none",
+                       reductions=reds)
+        got = [one.reductions[k] for k in cols] + list(one.final_state[-2:])
+        want = [res.column(v)[r] for v in cols.values()] + [res.column("theta_hat.a")[r],
+                                                              res.column("theta_hat.c")[r]]
+        for g, w in zip(got, want):
+            worst = max(worst, abs(g - w) / max(abs(w), 1e-300))
+    return time.perf_counter() - t0, worst
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=1000)
     ap.add_argument("--big", action="store_true", help="also 10,000 runs")
     ap.add_argument("--no-dask", action="store_true")
     ap.add_argument("--peer-runs", type=int, default=5)
+    ap.add_argument("--no-check", action="store_true",
+                    help="skip the one-by-one loop that checks every row")
     args = ap.parse_args()
     from adaptctl.studies.sweep import sweep
 
@@ -85,6 +115,10 @@ def main() -> None:
         print(f"  in Python, threads (batch runner, default):        {thr:7.2f} s")
         print(f"  in Python, process pool (spawn, pickled loops):    {proc:7.2f} s  "
               f"(x{proc / thr:.2f} of threads; tables identical: {same})")
+        if not args.no_check:
+            loop_s, worst = _one_by_one(rt)
+            print(f"  Python loop over simulate(record='none'), {n} runs: {loop_s:7.2f} s  "
+                  f"(each run against its sweep row: max relative difference {worst:.1e})")
         if args.big:
             big = _cli(10_000, tmp / "big", grid10)
             print(f"  adaptctl sweep -n 10000, whole process:          {big:7.2f} s  "
