@@ -526,8 +526,9 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
                 **{c: math.nan for c in schema.names if schema.field(c).type == pa.float64()
                    and c not in point}}
 
+    points: dict[int, dict] = {}  # drawn once per run (a generator costs ~50 us to seed)
     for r in todo:
-        point = definition.point(r)
+        point = points[r] = definition.point(r)
         plan = _plan(sc, definition, base, base_setup, swept, groups, r, point)
         if isinstance(plan, str):
             invalid.append(invalid_row(r, point, plan))
@@ -612,7 +613,7 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
                 st = res["status"][i]
                 if st in _NOT_WRITTEN:
                     continue
-                point = definition.point(r)
+                point = points[r]
                 row = {"run": r, **point, "status": st,
                        "message": res["messages"][i], "steps": int(res["steps"][i])}
                 for rn, v in res["reductions"].items():
