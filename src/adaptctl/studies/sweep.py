@@ -1,0 +1,709 @@
+"""Sweeps and Monte Carlo studies over a scenario: one compiled loop, resumable Parquet rows.
+
+A designer never trusts one simulation: Khalil's Lecture 4 results hold for every true
+parameter in Omega (Example 1, slides 26-35: ``(a, c)`` in ``[-1.9, 1.9] x [1.1, 2.9]``),
+so a study draws the unknown parameters from Omega, sweeps the design constants and looks
+at the worst run. :func:`sweep` runs such a study; ``adaptctl sweep`` is its command line
+(``docs/sweeps.md``).
+
+The runs
+    Grids (``NAME=v1,v2,...``) combine as a cartesian product, in the order given (the last
+    grid varies fastest); each grid point is run with ``n`` random draws. Run ``r`` is
+    grid point ``r // n``, draw ``r % n``. The random values of run ``r`` are drawn, in the
+    order the distributions were given, from ``numpy.random.default_rng([seed, r])``: a run
+    is reproducible from the seed and its index alone, whatever else ran.
+
+One compile
+    A swept parameter that is a plain entry of the loop's parameter array (a dotted loop
+    name such as ``plant.a``, or a scenario parameter listed in ``Scenario.loop_names``:
+    ``eps``, ``d``, and for Example 1 the true ``a`` and ``c``) only changes that array:
+    the loop is built once and every run shares its compiled module. Any other scenario
+    parameter changes the design (``gamma``, the saturation levels, ``Ts``); the runs are
+    grouped by the values of those, and each group is built once. A rebuilt design whose
+    structure is unchanged loads the same compiled module (its key is a content hash), so
+    it costs the design only.
+
+The files (``DIR/``)
+    ``study.json`` holds the definition (scenario, feedback, seed, n, grids, distributions,
+    every resolved parameter); ``runs.parquet/`` is a directory of part files
+    ``part-00000.parquet, ...``, one per batch of finished runs, each written to a hidden
+    temporary name and renamed into place (:func:`adaptctl.io.atomic_write_bytes`). A
+    SIGKILL therefore loses at most the batch in flight, never damages a written part, and
+    readers (``pyarrow.parquet.read_table(DIR/"runs.parquet")``, pandas) ignore the hidden
+    temporaries. ``resume=True`` redoes only the runs that no part holds and refuses a
+    changed definition or a part whose rows disagree with it.
+
+Columns of ``runs.parquet`` (a contract, see :func:`columns`)::
+
+    run, <each swept parameter by name>, status, message,
+    rms_error_last_10s, max_error_last_10s, max_abs_u, [time_saturated,]
+    theta_hat.<name>..., theta_err.<name>..., steps
+
+``rms_error_last_10s`` and ``max_error_last_10s`` are the RMS and the maximum of
+``|y - y_r|`` over the last 10 s of the horizon, ``max_abs_u`` the peak of ``|u|``,
+``time_saturated`` the time with ``psi != psi^s`` (the summary of ``adaptctl run``),
+computed in the compiled loop on the save grid (``record="none"``, the loop's
+``summary_reductions``); ``theta_hat.<name>`` the final estimate, ``theta_err.<name>`` the
+final estimate minus the run's true value; ``steps`` the integrator's steps. ``status`` is
+``"ok"``, a stop status of the simulator (``"nonfinite"``, ``"bound"``, ...) or
+``"invalid"`` (a draw outside the parameter's limits or, for Example 1, outside Omega:
+not simulated); ``message`` says why.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from adaptctl.errors import AdaptctlError, ParameterError
+from adaptctl.sim import simulate
+from adaptctl.studies import sweep_backends as _backends
+from adaptctl.studies.sweep_spec import (
+    LAST,
+    Distribution,
+    SweepDefinition,
+    _differences,
+    parse_distribution,
+    parse_grid,
+    parse_random,
+)
+from adaptctl.studies.sweep_store import (
+    PARTS as _PARTS,
+    RED_COLUMN as _RED_COLUMN,
+    _next_part,
+    _read_parts,
+    _schema,
+    _write_part,
+    columns,
+    read_runs,
+)
+
+__all__ = ["Distribution", "SweepDefinition", "SweepInterrupted", "SweepResult", "columns",
+           "parse_distribution", "read_runs", "sweep"]
+
+#: Status of a run whose values were refused before it ran.
+INVALID = "invalid"
+_NOT_WRITTEN = {"not run", "interrupted"}
+_FEEDBACK = ("output", "state")
+
+# ---------------------------------------------------------------------------------------
+# what a run needs: the build groups and the parameter rows
+
+
+@dataclass(frozen=True)
+class _Swept:
+    name: str
+    loop_name: str | None  # set in the parameter array, or None: the design changes
+    check: Callable  # value -> checked value (raises ParameterError)
+    text: bool = False  # a string-valued scenario parameter (grid only)
+
+
+def _classify(sc, names, base_loop) -> dict[str, _Swept]:
+    from adaptctl.scenarios.base import LOOP_ALIASES, _loop_value
+
+    by_name = {p.name: p for p in sc.params}
+    loop_names = dict(getattr(sc, "loop_names", {}) or {})
+    pnames = set(base_loop.param_names)
+    out = {}
+    for name in names:
+        if name in by_name:
+            p = by_name[name]
+            ln = loop_names.get(name)
+            out[name] = _Swept(name, ln if ln in pnames else None, p.check,
+                               p.choices is not None)
+            continue
+        dotted = LOOP_ALIASES.get(name, name)
+        if dotted in pnames:
+            out[name] = _Swept(name, dotted, lambda v, n=name: _loop_value(n, v))
+            continue
+        raise ParameterError(f"scenario {sc.name} has no parameter {name!r} to sweep",
+                             hint="valid: " + ", ".join(sc.param_names)
+                             + "; or a loop parameter (adaptctl params --loop "
+                             f"{sc.name})")
+    seen: dict[str, str] = {}
+    for sw in out.values():
+        if sw.loop_name is not None:
+            if sw.loop_name in seen:
+                raise ParameterError(f"{seen[sw.loop_name]} and {sw.name} are the same loop "
+                                     f"parameter {sw.loop_name}", hint="sweep one of them")
+            seen[sw.loop_name] = sw.name
+    return out
+
+
+def _grid_value(sw: _Swept, text):
+    """A grid value, checked against its parameter's limits (bad input: refused at once)."""
+    if isinstance(text, str) and not sw.text:
+        try:
+            text = float(text)
+        except ValueError:
+            raise ParameterError(f"--grid {sw.name}: {text!r} is not a number") from None
+    try:
+        v = sw.check(text)
+    except AdaptctlError as exc:
+        raise ParameterError(f"--grid {sw.name}: {exc.message}", hint=exc.hint) from None
+    return v if sw.text else float(v)
+
+
+@dataclass
+class _Group:
+    """Runs sharing one built set-up (the same design values)."""
+
+    setup: object
+    runs: list = field(default_factory=list)
+    rows: list = field(default_factory=list)  # parameter arrays, one per run
+
+
+# ---------------------------------------------------------------------------------------
+# the result
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """The finished study.
+
+    Attributes
+    ----------
+    table : pyarrow.Table
+        Every row (earlier calls' included), sorted by ``run``.
+    definition : SweepDefinition
+    out : Path or None
+    new_runs : int
+        Runs computed by this call.
+    wall_time : float
+        Seconds this call spent simulating (the backend's time, start-up excluded).
+    interrupted : bool
+    backend : str
+    """
+
+    table: object
+    definition: SweepDefinition
+    out: Path | None
+    new_runs: int
+    wall_time: float
+    interrupted: bool = False
+    backend: str = "threads"
+
+    @property
+    def failures(self) -> int:
+        """Rows whose status is not ``"ok"``."""
+        return sum(1 for s in self.table.column("status").to_pylist() if s != "ok")
+
+    def column(self, name: str) -> np.ndarray:
+        return np.asarray(self.table.column(name).to_numpy(zero_copy_only=False))
+
+
+# ---------------------------------------------------------------------------------------
+# the study
+
+
+def _progress_bar(total: int, initial: int, enabled):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    import sys
+
+    tty = bool(getattr(sys.stderr, "isatty", None) and sys.stderr.isatty())
+    # to a file or a pipe, every refresh is kept: one every 10 s instead of 2 a second
+    return tqdm(total=total, initial=initial, unit="run", file=sys.stderr, smoothing=0.1,
+                dynamic_ncols=True, mininterval=0.5 if tty else 10.0, desc="sweep")
+
+
+def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = None,
+          random: Mapping[str, str | Distribution] | Sequence[str] | None = None,
+          n: int | None = None, seed: int = 0, feedback: str = "output",
+          overrides: Mapping[str, object] | None = None,
+          out_dir: str | os.PathLike | None = None, resume: bool = False,
+          workers: int | None = None, dask=None, backend: str = "threads",
+          batch_size: int | None = None, flush_s: float = 5.0, progress=True,
+          note: Callable[[str], None] | None = None, keep_runs: Sequence[int] = (),
+          keep_worst: int = 0, by: str = "rms_error_last_10s") -> SweepResult:
+    """Run a scenario over grids and random draws (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario or str
+        A scenario or its name (``adaptctl list``, or a ``.toml`` file).
+    grid : mapping name -> values, or sequence of ``"NAME=v1,v2"``
+        Cartesian product, in order (the last varies fastest).
+    random : mapping name -> ``"uniform(lo,hi)"`` / ``"normal(mu,sigma)"``, or sequence of
+        ``"NAME=uniform(lo,hi)"``
+    n : int, optional
+        Draws per grid point (default 1; with distributions, they are what is drawn).
+    seed : int
+        Run ``r`` draws from ``numpy.random.default_rng([seed, r])``.
+    feedback : {"output", "state"}
+    overrides : mapping, optional
+        Fixed parameters (``--set``); they may not name a swept parameter.
+    out_dir : path, optional
+        Where ``study.json`` and ``runs.parquet/`` go (created and locked). A study there
+        with rows is refused unless ``resume`` (one without rows and with the same
+        definition, e.g. after a failed start, simply starts); with ``resume`` a study with
+        the same definition continues (missing runs only), one with another is refused.
+    workers : int, optional
+        Threads (``backend="threads"``, default the number of cores) or processes.
+    dask : str or distributed.Client, optional
+        Run on this Dask cluster (``tcp://host:port``) instead of locally.
+    backend : {"threads", "processes"}
+        The local engine: the batch runner's threads (default, measured faster here, see
+        ``docs/sweeps.md``) or a process pool of pickled loops.
+    batch_size : int, optional
+        Rows per part file at most (default 250); a part is also written every
+        ``flush_s`` seconds once it holds a row.
+    progress : bool or tqdm-like
+        A tqdm bar on stderr (runs done, failures, runs/s, time left).
+    note : callable(str), optional
+        Told about the plan (groups, resumed rows).
+    keep_runs : sequence of int
+        Runs whose trajectories are written to ``DIR/trajectories/run-NNNNNN.csv`` (the
+        columns of ``trajectory.csv``) once the study is complete (needs ``out_dir``).
+    keep_worst : int
+        Also keep the trajectories of the ``keep_worst`` runs with the largest ``|by|``.
+    by : str
+        The metric column that ranks the worst runs.
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ParameterError
+        Bad input: unknown names, malformed distributions, grid values out of range, a
+        directory holding another study.
+    KeyboardInterrupt
+        On Ctrl-C, after the finished runs are written.
+    """
+    from adaptctl import __version__
+    from adaptctl.scenarios import get
+
+    sc = get(scenario) if isinstance(scenario, str) else scenario
+    if feedback not in _FEEDBACK:
+        raise ParameterError(f"feedback {feedback!r} is not one of: output, state")
+    if backend not in ("threads", "processes"):
+        raise ParameterError(f"backend {backend!r} is not one of: threads, processes")
+    grids = _as_pairs(grid, parse_grid, "--grid")
+    randoms = [(k, parse_distribution(v)) for k, v in _as_pairs(random, parse_random,
+                                                                 "--random")]
+    names = [k for k, _ in grids] + [k for k, _ in randoms]
+    if len(set(names)) != len(names):
+        raise ParameterError("a parameter is swept twice: " + ", ".join(
+            sorted({x for x in names if names.count(x) > 1})), hint="give each name once")
+    n = 1 if n is None else n
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ParameterError(f"-n {n!r}: the number of draws must be a whole number >= 1")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParameterError(f"--seed {seed!r}: the seed must be a whole number >= 0")
+    if workers is not None and (not isinstance(workers, (int, np.integer)) or workers < 1):
+        raise ParameterError(f"--workers {workers!r}: need a whole number >= 1")
+    overrides = dict(overrides or {})
+    clash = sorted(set(overrides) & set(names))
+    if clash:
+        raise ParameterError(f"--set {clash[0]}=... conflicts with the swept values of "
+                             f"{clash[0]}", hint="sweep it or set it, not both")
+    base = sc.resolve(overrides)
+    T = float(base["T"])
+    from adaptctl.analysis.design_cache import reporting_to
+
+    with reporting_to(None):
+        base_setup, _ = sc.build(base, feedback)
+    swept = _classify(sc, names, base_setup.loop)
+    for k, _ in randoms:
+        if swept[k].text:
+            raise ParameterError(f"--random {k}: {k} takes a name, not a number",
+                                 hint=f"use --grid {k}=...")
+    gvals = [(k, tuple(_grid_value(swept[k], v) for v in vals)) for k, vals in grids]
+    for k, vals in gvals:
+        if len(set(vals)) != len(vals):
+            raise ParameterError(f"--grid {k}: a value repeats", hint="give each value once")
+    definition = SweepDefinition(
+        scenario=sc.name, feedback=feedback, seed=int(seed), n=int(n), grids=tuple(gvals),
+        randoms=tuple(randoms),
+        parameters={k: v for k, v in base.items() if k not in names
+                    and not (k == "Ts" and v == 0)})
+    spec = definition.to_json()
+    if isinstance(scenario, str) and scenario.endswith(".toml"):
+        import hashlib
+
+        spec["scenario_file_sha256"] = hashlib.sha256(Path(scenario).read_bytes()).hexdigest()
+    theta = list(base_setup.theta_true)
+    red_names = [r.name for r in _reductions(base_setup.loop, T)]
+    text_cols = {k for k in names if swept[k].text}
+    cols = columns(theta, names, red_names)
+    schema = _schema(cols, text_cols)
+    keep_runs = sorted({int(r) for r in keep_runs})
+    if keep_runs or keep_worst:
+        if out_dir is None:
+            raise ParameterError("keeping trajectories needs --out DIR")
+        bad = [r for r in keep_runs if not 0 <= r < definition.n_runs]
+        if bad:
+            raise ParameterError(f"--keep-runs {bad[0]}: the study has runs 0 .. "
+                                 f"{definition.n_runs - 1}")
+        import pyarrow as pa
+
+        if by not in cols or by in names or not pa.types.is_float64(schema.field(by).type):
+            raise ParameterError(f"--by {by!r} is not a metric column",
+                                 hint="one of: " + ", ".join(
+                                     c for c in cols[len(names) + 3:] if c != "steps"))
+        if isinstance(keep_worst, bool) or not isinstance(keep_worst, (int, np.integer)) \
+                or keep_worst < 0:
+            raise ParameterError(f"--keep-worst {keep_worst!r}: need a whole number >= 0")
+    if out_dir is None:
+        return _execute(sc, definition, base, base_setup, swept, theta, schema, [], None,
+                        workers, dask, backend, batch_size, flush_s, progress, note)
+    from adaptctl import io
+
+    out = io.prepare_output_dir(out_dir)
+    with io.DirectoryLock(out, "sweep"):
+        meta = out / "study.json"
+        hint = f"use --resume to continue it, another --out, or delete {out}"
+        if meta.exists():
+            try:
+                old = json.loads(meta.read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError, ValueError) as exc:
+                raise ParameterError(f"cannot read {meta}: {exc}", hint=hint) from None
+            diffs = _differences(old if isinstance(old, dict) else {}, spec)
+            started = (out / _PARTS).exists() and any((out / _PARTS).glob("part-*.parquet"))
+            if not resume and started and not diffs:
+                raise ParameterError(f"{out} already holds a study", hint=hint)
+            if diffs and not resume and not started:  # no rows yet: nothing to mix
+                write_meta = True
+            elif diffs:
+                raise ParameterError(f"{out} holds a study with another definition ("
+                                     + "; ".join(diffs) + "); refusing to mix them",
+                                     hint=f"use another --out, or delete {out} to start over")
+            else:
+                write_meta = False
+        else:
+            write_meta = True
+            if (out / _PARTS).exists() and any((out / _PARTS).glob("part-*.parquet")):
+                raise ParameterError(f"{out / _PARTS} exists but {meta.name} is missing, so "
+                                     "the definition of its rows is unknown",
+                                     hint=f"use another --out, or delete {out}")
+        if write_meta:
+            io.atomic_write_text(meta, json.dumps({**spec, "format": 1,
+                                                   "adaptctl": __version__}, indent=2) + "\n")
+        parts = out / _PARTS
+        parts.mkdir(exist_ok=True)
+        done = _read_parts(parts, schema, definition, text_cols)
+        res = _execute(sc, definition, base, base_setup, swept, theta, schema, done, parts,
+                       workers, dask, backend, batch_size, flush_s, progress, note)
+        if keep_runs or keep_worst:
+            chosen = set(keep_runs) | set(_worst(res.table, by, keep_worst))
+            _keep_trajectories(sc, definition, base, base_setup, swept, sorted(chosen),
+                               res.table, out / "trajectories", note)
+        return res
+
+
+def _worst(table, by: str, k: int) -> list[int]:
+    """The ``k`` runs with the largest ``|by|`` (runs without the metric are not ranked)."""
+    if k <= 0:
+        return []
+    v = np.abs(np.asarray(table.column(by).to_numpy(zero_copy_only=False), dtype=float))
+    runs = np.asarray(table.column("run").to_numpy())
+    ok = np.isfinite(v)
+    order = np.lexsort((runs[ok], -v[ok]))  # largest first, ties by run
+    return [int(r) for r in runs[ok][order][:k]]
+
+
+def _keep_trajectories(sc, definition, base, base_setup, swept, runs, table, where, note):
+    """Simulate ``runs`` again, recorded, and write each one's ``trajectory.csv``.
+
+    A run is a pure function of the definition and its index, so the recorded run is the
+    run of the table (its summary agrees with the row to rounding; a test checks it).
+    """
+    from adaptctl import io
+
+    note = note or (lambda s: None)
+    status = dict(zip(table.column("run").to_pylist(), table.column("status").to_pylist()))
+    where.mkdir(exist_ok=True)
+    groups: dict = {}
+    written = []
+    for r in runs:
+        if r not in status:
+            continue  # not computed (an interrupted study)
+        plan = _plan(sc, definition, base, base_setup, swept, groups, r, definition.point(r))
+        if isinstance(plan, str):
+            note(f"run {r} was not simulated ({plan}): no trajectory")
+            continue
+        g, p = plan
+        res = simulate(g.setup.loop, g.setup.t_final, dt_save=g.setup.dt_save,
+                       method=g.setup.method, h=g.setup.h, rtol=g.setup.rtol,
+                       atol=g.setup.atol, params=p)
+        io.write_trajectory(res, where / f"run-{r:06d}.csv")
+        written.append(r)
+    note(f"kept the trajectories of runs {', '.join(map(str, written)) or '(none)'} in "
+         f"{where}")
+
+
+def _as_pairs(value, parse, option) -> list[tuple]:
+    if value is None:
+        return []
+    if isinstance(value, str):
+        value = [value]
+    if isinstance(value, Mapping):
+        return [(str(k), (list(v) if option == "--grid" and not isinstance(v, str) else
+                          (v.split(",") if option == "--grid" else v)))
+                for k, v in value.items()]
+    return [parse(v) for v in value]
+
+
+def _reductions(loop, T):
+    from adaptctl.sim.recording import Reduction
+
+    fn = getattr(loop, "summary_reductions", None)
+    if fn is not None:
+        return tuple(fn(T, LAST))
+    t0 = T - LAST
+    return (Reduction("rms_e", "rms", "y", "yr", t0=t0),
+            Reduction("max_abs_e", "max_abs", "y", "yr", t0=t0),
+            Reduction("max_abs_u", "max_abs", "u"))
+
+
+def _plan(sc, definition, base, base_setup, swept, groups: dict, r: int, point: dict):
+    """Run ``r``'s build group and parameter array, or why it is invalid (a str).
+
+    ``groups`` caches one :class:`_Group` (or the reason its design failed) per distinct
+    value of the design parameters, so each design is built once.
+    """
+    from adaptctl.analysis.design_cache import reporting_to
+
+    names = definition.names
+    design_names = [k for k in names if swept[k].loop_name is None]
+    try:
+        vals = {k: swept[k].check(v) for k, v in point.items()}
+    except AdaptctlError as exc:
+        return exc.message
+    key = tuple(vals[k] for k in design_names)
+    if key not in groups:
+        try:
+            with reporting_to(None):
+                groups[key] = _Group(setup=base_setup if not design_names else sc.build(
+                    {**base, **{k: vals[k] for k in design_names}}, definition.feedback)[0])
+        except AdaptctlError as exc:
+            groups[key] = exc.message  # the reason, for every run of this design
+    g = groups[key]
+    if isinstance(g, str):
+        return g
+    if getattr(sc, "point_check", None) is not None:
+        try:
+            sc.point_check({**base, **{k: v for k, v in vals.items() if k in sc.param_names}})
+        except AdaptctlError as exc:
+            return exc.message
+    over = {swept[k].loop_name: vals[k] for k in names if swept[k].loop_name is not None}
+    p = (g.setup.loop.params(g.setup.params, **over) if over
+         else g.setup.params if g.setup.params is not None else g.setup.loop.param_vector())
+    return g, p
+
+
+def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables, parts,
+             workers, dask, backend, batch_size, flush_s, progress, note):
+    import pyarrow as pa
+
+    note = note or (lambda s: None)
+    names = definition.names
+    done = set()
+    for t in done_tables:
+        done.update(t.column("run").to_pylist())
+    todo = [r for r in range(definition.n_runs) if r not in done]
+    if done:
+        note(f"resuming: {len(done)} of {definition.n_runs} runs already in {parts}")
+    T = float(base["T"])
+    design_names = [k for k in names if swept[k].loop_name is None]
+    groups: dict[tuple, object] = {}
+    invalid: list[dict] = []
+    blank = {c: None for c in schema.names}
+
+    def invalid_row(r, point, why):
+        return {**blank, "run": r, **point, "status": INVALID, "message": why, "steps": 0,
+                **{c: math.nan for c in schema.names if schema.field(c).type == pa.float64()
+                   and c not in point}}
+
+    points: dict[int, dict] = {}  # drawn once per run (a generator costs ~50 us to seed)
+    for r in todo:
+        point = points[r] = definition.point(r)
+        plan = _plan(sc, definition, base, base_setup, swept, groups, r, point)
+        if isinstance(plan, str):
+            invalid.append(invalid_row(r, point, plan))
+            continue
+        g, p = plan
+        g.runs.append(r)
+        g.rows.append(p)
+    run_groups = [g for g in groups.values() if isinstance(g, _Group) and g.runs]
+    if design_names:
+        note(f"{len(groups)} designs (the swept {', '.join(design_names)} change the design: "
+             "one build each)")
+    # the truths per run, for theta_err: the swept value where theta is swept
+    loop_of = {swept[k].loop_name: k for k in names if swept[k].loop_name is not None}
+    truth_name = {}
+    for k in theta:
+        ln = dict(sc.loop_names or {}).get(k)
+        truth_name[k] = k if k in names else loop_of.get(ln)
+    state_names = list(base_setup.loop.state_names)
+    est_cols = {k: state_names.index(f"theta_hat.{k}") for k in theta
+                if f"theta_hat.{k}" in state_names}
+    kw = {"dt_save": base_setup.dt_save, "method": base_setup.method, "h": base_setup.h,
+          "rtol": base_setup.rtol, "atol": base_setup.atol,
+          "reductions": _reductions(base_setup.loop, T)}
+
+    total_new = len(todo)
+    own_bar = progress is None or isinstance(progress, bool)
+    bar = _progress_bar(definition.n_runs, len(done), progress) if own_bar else progress
+    if bar is not None:
+        bar.set_postfix(failures=0, refresh=False)
+    failures = [sum(1 for t in done_tables for s in t.column("status").to_pylist()
+                    if s != "ok")]
+    buffer: list[dict] = []
+    new_tables: list = []
+    part_index = [_next_part(parts) if parts is not None else 0]
+    last_flush = [time.monotonic()]
+    batch = int(batch_size or 250)
+
+    def flush():
+        if not buffer:
+            return
+        buffer.sort(key=lambda row: row["run"])
+        if parts is not None:
+            _write_part(parts, part_index[0], buffer, schema)
+            part_index[0] += 1
+        new_tables.append(pa.Table.from_pylist(list(buffer), schema=schema))
+        buffer.clear()
+        last_flush[0] = time.monotonic()
+
+    def add(row):
+        buffer.append(row)
+        if row["status"] != "ok":
+            failures[0] += 1
+            if bar is not None:
+                bar.set_postfix(failures=failures[0], refresh=False)
+        if len(buffer) >= batch or time.monotonic() - last_flush[0] >= flush_s:
+            flush()
+
+    def tick():
+        if bar is not None:
+            bar.update(1)
+
+    for row in invalid:
+        add(row)
+        tick()
+    w0 = time.perf_counter()
+    interrupted = False
+    ncores = workers or os.cpu_count() or 1
+    if dask is not None:
+        chunk = max(1, min(50, -(-total_new // 16) or 1))
+        stream = _backends.dask(run_groups, T, kw, dask, chunk)
+        backend_used = "dask"
+    elif backend == "processes":
+        chunk = max(1, min(50, -(-total_new // (4 * ncores)) or 1))
+        stream = _backends.processes(run_groups, T, kw, ncores, chunk)
+        backend_used = "processes"
+    else:
+        stream = _backends.threads(run_groups, T, kw, ncores, max(batch, 8 * ncores), tick)
+        backend_used = "threads"
+    try:
+        for runs, res in stream:
+            for i, r in enumerate(runs):
+                st = res["status"][i]
+                if st in _NOT_WRITTEN:
+                    continue
+                point = points[r]
+                row = {"run": r, **point, "status": st,
+                       "message": res["messages"][i], "steps": int(res["steps"][i])}
+                for rn, v in res["reductions"].items():
+                    row[_RED_COLUMN.get(rn, rn)] = float(v[i])
+                fin = res["final"][i]
+                for k in theta:
+                    est = float(fin[est_cols[k]]) if k in est_cols else math.nan
+                    tn = truth_name[k]
+                    true = float(point[tn]) if tn is not None else float(base_setup.theta_true[k])
+                    row[f"theta_hat.{k}"] = est
+                    row[f"theta_err.{k}"] = est - true
+                add(row)
+                if backend_used != "threads":
+                    tick()
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        flush()
+        if bar is not None and own_bar:
+            bar.close()
+    wall = time.perf_counter() - w0
+    tables = list(done_tables) + new_tables
+    table = (pa.concat_tables(tables) if tables else schema.empty_table())
+    table = table.sort_by("run")
+    result = SweepResult(table=table, definition=definition,
+                         out=parts.parent if parts is not None else None,
+                         new_runs=sum(t.num_rows for t in new_tables), wall_time=wall,
+                         interrupted=interrupted, backend=backend_used)
+    if interrupted:
+        raise SweepInterrupted(result)
+    return result
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`sweep`; ``.result`` holds what was computed (and written)."""
+
+    def __init__(self, result: SweepResult):
+        super().__init__("sweep interrupted")
+        self.result = result
+
+
+# ---------------------------------------------------------------------------------------
+# the command line (``adaptctl sweep``; its options are in adaptctl.cli)
+
+
+def main(args) -> int:
+    """``adaptctl sweep``: exit 0 if every run is ok, 1 if some diverged or were invalid
+    (the table is written), 130 on Ctrl-C (the finished runs are written); bad input raises
+    :class:`ParameterError` (the CLI's exit 2)."""
+    import sys
+
+    from adaptctl.scenarios import parse_assignments
+
+    def note(text):
+        if not args.quiet:
+            print(f"note: {text}", file=sys.stderr)
+
+    try:
+        res = sweep(args.scenario, grid=args.grid, random=args.random, n=args.n,
+                    seed=args.seed, feedback=args.feedback,
+                    overrides=parse_assignments(args.set), out_dir=args.out,
+                    resume=args.resume, workers=args.workers, dask=args.dask,
+                    progress=not args.quiet, note=note,
+                    keep_runs=_run_list(args.keep_runs), keep_worst=args.keep_worst,
+                    by=args.by)
+    except SweepInterrupted as exc:
+        r = exc.result
+        print(f"interrupted: {r.out}/{_PARTS} keeps {r.table.num_rows} of "
+              f"{r.definition.n_runs} runs; run the same command with --resume to finish",
+              file=sys.stderr)
+        return 130
+    nfail = res.failures
+    rate = res.new_runs / res.wall_time if res.wall_time > 0 else math.nan
+    print(f"wrote {res.out}/study.json, {_PARTS}: {res.table.num_rows} runs "
+          f"({res.new_runs} new, {rate:.0f} runs/s on {res.backend}), {nfail} not ok")
+    if nfail:
+        st = res.table.column("status").to_pylist()
+        i = next(i for i, s in enumerate(st) if s != "ok")
+        print(f"error: {nfail} run(s) stopped early or were invalid (status column), e.g. run "
+              f"{res.table.column('run')[i].as_py()}: {st[i]}: "
+              f"{res.table.column('message')[i].as_py()}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _run_list(text: str | None) -> list[int]:
+    if not text:
+        return []
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ParameterError(f"--keep-runs expects comma-separated run indices, got {text!r}",
+                             hint="e.g. --keep-runs 0,17,512") from None
