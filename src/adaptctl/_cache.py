@@ -70,6 +70,23 @@ generated module (:func:`repair_module`, called by ``codegen.load``) and every p
 kernel (``_jit.kernel``) is wrapped, so the repair does not depend on which call site
 compiles first: a callee's cache is read while its caller is being compiled.
 
+Concurrent processes
+--------------------
+Several processes may fill one cache at the same time (``pytest -n 2``, a batch of runs).
+Every file is written to a temporary name in its own directory and renamed into place
+(:func:`os.replace`): numba does so for its ``.nbi``/``.nbc`` files, ``codegen`` for the
+generated modules, whose name is the hash of their content, so two writers of one name
+write the same bytes. What numba does not do is serialise the *update* of an index: its
+``IndexDataCacheFile.save`` reads the index, picks the first free data file number, writes
+the index, then the data file. Two processes saving different signatures of one function
+at once can both pick ``.1.nbc``; the index then names one signature and the data file
+holds the other's machine code, which a later process would load and call with the wrong
+argument types. A reader can also read a new index before its data file is written and
+load a stale data file of the same number left by an older version of the source. Hence
+:class:`_RepairingCache` holds an ``fcntl.flock`` on ``<entry>.lock`` beside the index:
+exclusive while saving (index and data together), shared while loading. Without ``fcntl``
+(Windows) or where the lock file cannot be created, numba's behaviour applies unchanged.
+
 What this does not cover: a data file that unpickles cleanly but holds wrong machine code
 (numba does not checksum it) would run as it is; that needs write access to a private
 directory, which the rules above deny to others.
@@ -85,6 +102,11 @@ import sys
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - Windows: no flock, numba's behaviour applies
+    fcntl = None
 
 _MEMO: dict[tuple, Path] = {}
 _NUMBA_DIRS: dict[tuple, str | None] = {}
@@ -321,6 +343,32 @@ class _RepairingCache:
             raise AttributeError(name)
         return getattr(self._inner, name)
 
+    def lock_path(self) -> str:
+        """``<entry>.lock`` beside the index: held while the entry is read or written."""
+        return self._inner._cache_file._index_path[: -len(".nbi")] + ".lock"
+
+    @contextmanager
+    def _locked(self, exclusive: bool):
+        """Hold the entry's flock (exclusive to save, shared to load) for the block.
+
+        Only what others cannot see yet is skipped: no ``fcntl``, or a cache directory
+        that does not exist (nothing to load; numba creates it before saving) or in which
+        the lock file cannot be created (then numba cannot write there either).
+        """
+        fd = None
+        if fcntl is not None:
+            try:
+                fd = os.open(self.lock_path(), os.O_RDWR | os.O_CREAT, 0o600)
+            except OSError:
+                fd = None
+        try:
+            if fd is not None:
+                fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+            yield
+        finally:
+            if fd is not None:
+                os.close(fd)  # releases the flock
+
     def _files(self) -> list[str]:
         index = self._inner._cache_file._index_path
         base = index[: -len(".nbi")]
@@ -328,7 +376,8 @@ class _RepairingCache:
 
     def load_overload(self, sig, target_context):
         try:
-            return self._inner.load_overload(sig, target_context)
+            with self._locked(exclusive=False):
+                return self._inner.load_overload(sig, target_context)
         except Exception as exc:  # noqa: BLE001 - any failure to load is a damaged entry
             entry = self._inner._cache_file._index_path[: -len(".nbi")]
             try:
@@ -349,7 +398,12 @@ class _RepairingCache:
 
     def save_overload(self, sig, data):
         try:
-            self._inner.save_overload(sig, data)
+            # the cache directory first (numba would create it inside save_overload), so
+            # that the lock file beside the index can be created on a first save
+            if getattr(self._inner, "_enabled", True):
+                self._inner._impl.locator.ensure_cache_path()
+            with self._locked(exclusive=True):
+                self._inner.save_overload(sig, data)
         except Exception as exc:  # noqa: BLE001 - a cache that cannot be written is not fatal
             note(f"could not write the kernel cache in {self._inner.cache_path} "
                  f"({type(exc).__name__}: {exc}); continuing without it")
