@@ -139,3 +139,20 @@ def test_entry_lock_is_held_while_numba_reads_or_writes_an_entry(tmp_path, monke
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     finally:
         os.close(fd)
+
+
+def test_a_failed_module_write_leaves_neither_a_module_nor_a_temporary_file(tmp_path,
+                                                                           monkeypatch):
+    from adaptctl import _cache
+
+    monkeypatch.setattr(_cache, "_MEMO", {})
+    monkeypatch.setenv("ADAPTCTL_CACHE_DIR", str(tmp_path / "cache"))
+
+    def full_disk(src, dst):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(codegen.os, "replace", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        codegen.ensure_module("adaptctl_k_failed_write_test", "X = 1\n")
+    assert list((tmp_path / "cache" / "kernels").iterdir()) == []
+    assert "adaptctl_k_failed_write_test" not in sys.modules

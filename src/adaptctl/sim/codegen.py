@@ -127,10 +127,19 @@ def ensure_module(name: str, source: str) -> ModuleType:
     path = cache_dir() / f"{name}.py"
     if not path.exists() or path.read_text() != source:
         # atomic replace so that concurrent processes never import a half-written file
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(source)
-        os.replace(tmp, path)
+        # (the name is the content's hash: two processes racing here write the same bytes,
+        # and a reader sees either no file or a complete one)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(source)
+            os.replace(tmp, path)
+        except BaseException:
+            try:  # a full disk or an interrupt leaves no temporary file behind
+                os.unlink(tmp)
+            except OSError:
+                pass
+            raise
     spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
