@@ -1,3 +1,11 @@
+import os
+
+# One BLAS thread per process: the suite runs on 2 pytest-xdist workers on 2 cores, and
+# OpenBLAS's default of one thread per core made the approximation designs' least-squares
+# fits 10-20 times slower under that load (measured: 22.5 s instead of 1.4 s). Set before
+# numpy is imported (matplotlib imports it); subprocesses of the CLI tests inherit it.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import matplotlib
 from hypothesis import settings
 

@@ -6,7 +6,6 @@ import pytest
 
 from adaptctl.components.approx_controller import (
     ApproximationController,
-    _approx_control,
     _saturated_estimate,
     robust_control,
 )

@@ -35,8 +35,7 @@ regressor ``phi_f`` and the weights ``theta_w``; writes ``e_s``, ``x_hat``, ``u`
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np

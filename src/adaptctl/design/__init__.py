@@ -24,8 +24,8 @@ from adaptctl.design.polynomials import (
 from adaptctl.design.sliding import equivalent_matrix, observer_gamma, theta_gains
 from adaptctl.design.sets import Box, c1_box, c2_box, check_gain_nonvanishing
 
-_LAZY = ("ApproximationSetup", "SKDesign", "approximation_setup", "approximator_for",
-         "robust_rho", "robust_term", "seshagiri_khalil_design")
+_LAZY = ("ApproximationSetup", "SKDesign", "advised_eps", "approximation_setup",
+         "approximator_for", "robust_rho", "robust_term", "seshagiri_khalil_design")
 
 
 def __getattr__(name: str):
@@ -41,6 +41,7 @@ def __dir__():
 __all__ = [
     "ApproximationSetup",
     "SKDesign",
+    "advised_eps",
     "approximation_setup",
     "approximator_for",
     "robust_rho",

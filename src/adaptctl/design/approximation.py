@@ -580,3 +580,35 @@ def robust_term(s, rho, lam, k0, mu):
     """
     z = np.clip(rho * np.asarray(s) / (2.0 * mu), -1.0, 1.0)
     return -(lam * rho / (1.0 - lam / k0)) * z
+
+
+#: output feedback recovers the design when the observer is much faster than the weights:
+#: ``eps * adaptation_rate <= EPS_RATE`` [G] (measured on the pendulum of
+#: docs/approximation-control.md: spline, N = 36, eps times rate 0.19 keeps ||e|| <= 0.08
+#: over the last 10 s of 30; RBF, N = 36, at 8 loses the bound, ||e|| = 4)
+EPS_RATE = 0.2
+
+
+def advised_eps(design: SKDesign, rate_factor: float = EPS_RATE, n_points: int = 2000) -> dict:
+    """The weights' speed and the largest high-gain-observer eps advised for it.
+
+    The speed is ``sqrt(2 gamma max||phi_f||^2 |(PB)_n|)`` (rad/s): the frequency of the
+    linearised exchange between ``e_n`` and the weights, ``e' = A_m e - B phi' theta~``,
+    ``theta~' = 2 gamma phi B'P e``, at the largest ``||phi_f||`` on X (``n_points`` Halton
+    points). The observer must be faster (slides 23-25: the singular-perturbation
+    argument needs ``eps`` small against the slow subsystem), so
+    ``eps_advised = rate_factor / speed``.
+
+    Returns
+    -------
+    dict
+        ``adaptation_rate``, ``max_phi_norm2`` and ``eps_advised``.
+    """
+    from adaptctl.approx.fit import sample_domain
+
+    a = design.setup.approximator
+    phi = a.basis(sample_domain(a, int(n_points), seed=0, halton=True))
+    phi2 = float(np.max(np.sum(phi ** 2, axis=1)))
+    rate = float(np.sqrt(2.0 * design.gamma * phi2 * abs(float(design.PB[-1]))))
+    return {"adaptation_rate": rate, "max_phi_norm2": phi2,
+            "eps_advised": _positive(rate_factor, "rate_factor") / rate}

@@ -108,6 +108,41 @@ class ApproximationLoop(AssemblyPickle):
                          record=self.RECORD)
         object.__setattr__(self, "_eng", eng)
 
+    @classmethod
+    def seshagiri_khalil(cls, design, plant: NormalFormPlant, reference, *, eps: float,
+                         alpha=None, feedback: str = "output",
+                         noise: MeasurementNoise | None = None) -> ApproximationLoop:
+        """The loop of a :func:`~adaptctl.design.seshagiri_khalil_design` (slides 53-61).
+
+        Parameters
+        ----------
+        design : SKDesign
+        plant : NormalFormPlant
+            Of the design's order n.
+        reference : reference component (``y_r`` up to ``y_r^(n)``)
+        eps : float
+            The high-gain observer's epsilon.
+        alpha : sequence of float, shape (n,), optional
+            Observer polynomial (default ``(s + 1)^n``).
+        feedback : {"output", "state"}
+        noise : MeasurementNoise, optional
+        """
+        from math import comb
+
+        s = design.setup
+        n = len(design.K)
+        alpha = tuple(alpha) if alpha is not None else tuple(float(comb(n, i))
+                                                             for i in range(1, n + 1))
+        law = ApproximationLaw(tuple(s.theta_prior) + (s.g_initial,),
+                               tuple(s.theta_lo) + (s.g_lo,), tuple(s.theta_hi) + (s.g_hi,),
+                               gamma=design.gamma, gamma_g=design.gamma_g,
+                               delta_f=s.delta_f, delta_g=s.delta_g)
+        ctrl = ApproximationController(tuple(design.K), tuple(design.PB), lam=s.lam, k0=s.k0,
+                                       mu=design.mu, robust=True, e_sat=tuple(design.e_sat))
+        return cls(plant, reference, HighGainObserver(alpha, eps),
+                   ApproximatorComponent(s.approximator), ctrl, law, feedback=feedback,
+                   noise=noise)
+
     @property
     def engine(self) -> ClosedLoop:
         return self._eng

@@ -24,6 +24,7 @@ evaluations per Jacobian, and the stiffness here is mild (observer poles ``-1/ep
 
 from __future__ import annotations
 
+
 import numpy as np
 
 from adaptctl.approx import FAMILIES
@@ -70,7 +71,10 @@ def _common(N: int, T: float, eps: float) -> tuple[Param, ...]:
         Param("g_lo", 0.5, "Theta_g = [g_lo, g_hi]: the known range of the input gain G", "G",
               positive=True, hi=1e3),
         Param("g_hi", 2.0, "Theta_g = [g_lo, g_hi]", "G", positive=True, hi=1e3),
-        Param("eps", eps, "high-gain observer epsilon (alpha = (2, 1))", "G", lo=1e-6, hi=1.0),
+        Param("eps", eps, "high-gain observer epsilon (alpha = (2, 1))"
+              + ("; 0: the design's advised eps, at most 1e-3 (in state feedback, where the "
+                 "observer is only recorded, 1e-2)" if eps == 0 else ""), "G",
+              lo=0.0 if eps == 0 else 1e-6, hi=1.0),
         Param("T", T, "horizon [s]", "G", positive=True, hi=1e6),
         Param("dt_save", 0.01, "save interval [s]", "G", lo=1e-6, hi=1e6),
     )
@@ -85,12 +89,13 @@ FP_PARAMS = _common(100, 50.0, 0.01) + (
                        "1e-10 (N = 40, 15 s)", method="dopri5"),
 )
 
-#: Seshagiri-Khalil defaults [G], measured (docs/approximation-control.md): eps = 1e-3, since
-#: the designed gamma ~ 1e5 makes the weights as fast as the observer at eps = 1e-2
-#: (||e|| over the last 10 s: 0.53 at eps = 1e-2, 0.084 at 1e-3, state feedback 7e-5);
+#: Seshagiri-Khalil defaults [G], measured (docs/approximation-control.md): eps = 0 selects
+#: min(1e-3, EPS_RATE / the weights' speed), since the designed gamma ~ 1e5 makes the weights
+#: as fast as the observer at eps = 1e-2 (spline, N = 40: ||e|| over the last 10 s 0.53 at
+#: eps = 1e-2, 0.084 at 1e-3, state feedback 7e-5);
 #: rtol 1e-10, since u has bursts (|du/dt| ~ 6e3 /s) that make it sensitive (u within
 #: 4.5e-4 of rtol 1e-11 at 1e-10, 1.7e-3 at 1e-9)
-SK_PARAMS = _common(100, 30.0, 1e-3) + (
+SK_PARAMS = _common(100, 30.0, 0.0) + (
     Param("b", 0.5, "desired ultimate bound on ||e|| (slide 60)", "G", positive=True, hi=1e3),
     Param("g_share", 0.5, "share of the weights' term given to the G weight theta_g (its "
           "regressor u is large: a larger share lowers gamma_g and the stiffness of its "
@@ -149,14 +154,31 @@ def _plant(v: dict) -> NormalFormPlant:
                            description="pendulum with unknown friction and gravity")
 
 
-def _observer(v: dict) -> HighGainObserver:
-    return HighGainObserver((2.0, 1.0), v["eps"])
+def _observer(eps: float) -> HighGainObserver:
+    return HighGainObserver((2.0, 1.0), eps)
 
 
 def _setup(loop, v, design: dict, theta_true: dict) -> Setup:
     return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], method=v["method"],
                  h=v["h"] if v["h"] > 0 else None, theta_true=theta_true, design=design,
                  rtol=v["rtol"], atol=v["atol"], record=loop.record_columns)
+
+
+def _eps_advice(d, eps: float) -> dict:
+    """:func:`adaptctl.design.approximation.advised_eps`, with a warning through the design
+    reporter when ``eps`` is above it (``eps = 0``, automatic, never warns)."""
+    from adaptctl.analysis.design_cache import reporter
+    from adaptctl.design.approximation import EPS_RATE, advised_eps
+
+    out = advised_eps(d)
+    if eps > out["eps_advised"]:
+        msg = (f"eps = {eps:g} is above {out['eps_advised']:.3g} = {EPS_RATE} / (weights' "
+               f"speed {out['adaptation_rate']:.4g} rad/s): output feedback may not recover "
+               f"the designed bound; lower eps (--set eps={out['eps_advised']:.2g}), or "
+               "shrink gamma (raise b or N)")
+        out["warning"] = msg
+        reporter()(f"warning: {msg}")
+    return out
 
 
 def _build_sk(values: dict, feedback: str) -> Setup:
@@ -172,17 +194,19 @@ def _build_sk(values: dict, feedback: str) -> Setup:
         g_range=(v["g_lo"], v["g_hi"]), b=v["b"], c=v["c_factor"] * _c0(P, v),
         F_prior=pm.F_nominal, g_initial=min(max(pm.NOMINAL["G"], v["g_lo"]), v["g_hi"]),
         split=v["split"], options=FAMILY_OPTIONS.get(v["approximator"]), g_share=v["g_share"])
-    s = d.setup
-    law = ApproximationLaw(tuple(np.r_[s.theta_prior, s.g_initial]),
-                           tuple(np.r_[s.theta_lo, s.g_lo]), tuple(np.r_[s.theta_hi, s.g_hi]),
-                           gamma=d.gamma, gamma_g=d.gamma_g, delta_f=s.delta_f,
-                           delta_g=s.delta_g)
-    ctrl = ApproximationController(tuple(d.K), tuple(d.PB), lam=s.lam, k0=s.k0, mu=d.mu,
-                                   robust=True, e_sat=tuple(d.e_sat))
-    loop = ApproximationLoop(_plant(v), _reference(v), _observer(v),
-                             ApproximatorComponent(s.approximator), ctrl, law,
-                             feedback=feedback, noise=MeasurementNoise())
+    advice = _eps_advice(d, v["eps"])
+    # automatic eps: the advised one in output feedback; in state feedback the observer is
+    # only recorded, so a lenient 1e-2 spares its steps (at 1e-4 it alone forced 2.2e6 steps)
+    eps = (v["eps"] if v["eps"] > 0 else 1e-2 if feedback == "state"
+           else min(1e-3, advice["eps_advised"]))
+    if 0 < v["eps"] < 1e-6:
+        raise ParameterError(f"eps = {v['eps']:g} is below 1e-6", hint="0 selects the advised eps")
+    loop = ApproximationLoop.seshagiri_khalil(d, _plant(v), _reference(v), eps=eps,
+                                              alpha=(2.0, 1.0), feedback=feedback,
+                                              noise=MeasurementNoise())
     design = d.summary()
+    design.update(advice)
+    design["eps"] = eps
     design["scenario"] = "seshagiri-khalil"
     e0 = _e0(v)
     design["e0"] = e0
@@ -218,7 +242,7 @@ def _build_fp(values: dict, feedback: str) -> Setup:
     ctrl = ApproximationController(tuple(K), tuple(P[:, -1]), lam=0.0, k0=s.k0, mu=1.0,
                                    robust=False, f0=pm.pendulum_F, g0=pm.pendulum_G,
                                    nominal=pm.NOMINAL)
-    loop = ApproximationLoop(_plant(v), _reference(v), _observer(v),
+    loop = ApproximationLoop(_plant(v), _reference(v), _observer(v["eps"]),
                              ApproximatorComponent(s.approximator), ctrl, law,
                              feedback=feedback, noise=MeasurementNoise())
     design = {"scenario": "farrell-polycarpou", "setup": s.summary(), "K": K.tolist(), "P": P.tolist(), "c0": c0, "c": c,
