@@ -17,7 +17,9 @@ family's size closest to N), the ``farrell-polycarpou`` scenario in state feedba
    2 s and extrapolated to 50 s (marked ``~``).
 
 The table prints ms per run, us per evaluation, the ratio t(N) / t(N_small) beside
-N / N_small, and a least-squares fit ``t = a + b N`` per family with its residual.
+N / N_small, and the marginal cost per weight between successive sizes: the cost is linear
+in N when that does not grow (it falls where a fixed part, the plant, the observer and the
+driver, or a compact-support kernel whose active set does not grow with N, dominates).
 
 Run: ``python benchmarks/bench_approx.py [--repeats 3] [--families spline,rbf]``.
 """
@@ -115,13 +117,11 @@ def main():
             print(f"{fam:8s} {N:5d} {1e3 * t_rk4:9.1f} {1e6 * t_rk4 / 2e5:8.2f} "
                   f"{t_rk4 / t0r:9.2f} {N / N0:9.1f} {1e3 * t_def:10.1f} {steps:7d} "
                   f"{t_design:8.2f}")
-        if len(rows) >= 2:
-            Ns = np.array([r[0] for r in rows], float)
-            ts = np.array([r[1] for r in rows])
-            b, a = np.polyfit(Ns, ts, 1)
-            res = np.max(np.abs(a + b * Ns - ts) / ts)
-            print(f"{'':8s} linear fit t = {1e3 * a:.1f} ms + {1e6 * b:.2f} us x N "
-                  f"(max relative residual {res:.2f})")
+        if len(rows) >= 2:  # linear in N: the marginal cost per weight does not grow
+            marg = [(r2[1] - r1[1]) / (r2[0] - r1[0]) for r1, r2 in zip(rows, rows[1:])]
+            print(f"{'':8s} marginal cost per weight per 50-s run: "
+                  + ", ".join(f"N {r1[0]}->{r2[0]}: {1e3 * m:.2f} ms"
+                              for (r1, r2), m in zip(zip(rows, rows[1:]), marg)))
     for n in (100, 1000):
         setup, _ = sc.build({"approximator": "spline", "N": n, "T": T}, "state")
         t_peer, nfev = _peer(setup, 2.0)

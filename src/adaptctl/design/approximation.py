@@ -224,7 +224,7 @@ class ApproximationSetup:
 def approximation_setup(F, G, *, family: str, N: int, X, F_prior=None, g_range,
                         g_initial=None, r=None, r_margin=1.25, delta_f=None, delta_g=0.05,
                         ridge=1e-6, n_test=20000, boundary_grid=41, seed=0,
-                        options=None) -> ApproximationSetup:
+                        options=None, require_lambda_below_k0=True) -> ApproximationSetup:
     """Fit F and G on X and build the parameter sets of slides 55 and 58-59.
 
     Parameters
@@ -260,6 +260,10 @@ def approximation_setup(F, G, *, family: str, N: int, X, F_prior=None, g_range,
         Test set of the fits (the boundary grid is added to both sets).
     options : dict, optional
         Constructor options of the approximator (e.g. ``{"width": 2.0}``).
+    require_lambda_below_k0 : bool
+        Refuse ``lam >= k0`` (slide 55's assumption, needed by the robust term). A loop
+        without the robust term (Farrell-Polycarpou) passes False: ``G_hat >= k0`` holds by
+        projection whatever lambda, which then only limits the tracking accuracy.
 
     Returns
     -------
@@ -327,7 +331,7 @@ def approximation_setup(F, G, *, family: str, N: int, X, F_prior=None, g_range,
         raise ParameterError(f"g_initial = {g_initial:g} is outside g_range "
                              f"[{g_lo:g}, {g_hi:g}]")
     lam = max(fr.max_error, lam_g)
-    if lam >= k0:
+    if require_lambda_below_k0 and lam >= k0:
         raise DesignError(f"approximation error lambda = {lam:.6g} is not below k0 = "
                           f"{k0:.6g}: increase N, or narrow X, or raise g_lo",
                           hint="slide 55 assumes G_hat >= k0 > lambda")

@@ -233,7 +233,8 @@ def _build_fp(values: dict, feedback: str) -> Setup:
     s = approximation_setup(pm.f_unknown, pm.TRUE["G"], family=v["approximator"],
                             N=int(v["N"]), X=X, F_prior=None, g_range=(v["g_lo"], v["g_hi"]),
                             g_initial=min(max(g0, v["g_lo"]), v["g_hi"]),
-                            options=FAMILY_OPTIONS.get(v["approximator"]))
+                            options=FAMILY_OPTIONS.get(v["approximator"]),
+                            require_lambda_below_k0=False)
     law = ApproximationLaw(tuple(np.r_[s.theta_prior, s.g_initial - g0]),
                            tuple(np.r_[s.theta_lo, s.g_lo - g0]),
                            tuple(np.r_[s.theta_hi, s.g_hi - g0]),
@@ -322,6 +323,8 @@ SESHAGIRI_KHALIL = Scenario(
     summary="robust adaptive approximation-based output feedback (slides 53-61) of a pendulum "
             "with unknown friction and gravity; any approximator family",
     citation=CITATION_SK, params=SK_PARAMS, builder=_build_sk, figure=_figure,
-    metrics=metrics, loop_names=_loop_names())
+    # eps is not a plain loop entry here: 0 means "the advised eps" (resolved by the design),
+    # so studies rebuild per eps (the design takes ~0.1 s; the compiled loop is reused)
+    metrics=metrics, loop_names={})
 
 __all__ = ["FARRELL_POLYCARPOU", "SESHAGIRI_KHALIL", "metrics"]
