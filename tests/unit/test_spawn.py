@@ -37,9 +37,13 @@ def pool():
         yield p
 
 
+#: the approximation scenarios with the 40 weights their other tests compile (not 100)
+SMALL = {"farrell-polycarpou": {"N": "40"}, "seshagiri-khalil": {"N": "40"}}
+
+
 @pytest.mark.parametrize("name, feedback", CASES)
 def test_pickled_loop_simulates_identically_in_a_spawned_process(pool, name, feedback):
-    setup, _ = get(name).build({"T": "1"}, feedback)
+    setup, _ = get(name).build({"T": "1", **SMALL.get(name, {})}, feedback)
     blob = pickle.dumps(setup.loop)
     status, X, S, key = pool.apply(_run_pickled, (blob, setup.method, setup.h))
     here = _run(setup.loop, setup.method, setup.h)

@@ -49,8 +49,8 @@ _REGISTRY: dict[str, tuple[str, str, str]] = {
         "with unknown friction and gravity; any approximator family"),
     "seshagiri-khalil": (
         "adaptctl.scenarios.approximation", "SESHAGIRI_KHALIL",
-        "robust adaptive approximation-based output feedback (slides 53-61) of a pendulum "
-        "with unknown friction and gravity; any approximator family"),
+        "robust adaptive approximation-based control with a high-gain observer (slides 53-61) "
+        "of a pendulum with unknown friction and gravity; any approximator family"),
 }
 
 

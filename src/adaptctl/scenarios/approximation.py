@@ -71,10 +71,7 @@ def _common(N: int, T: float, eps: float) -> tuple[Param, ...]:
         Param("g_lo", 0.5, "Theta_g = [g_lo, g_hi]: the known range of the input gain G", "G",
               positive=True, hi=1e3),
         Param("g_hi", 2.0, "Theta_g = [g_lo, g_hi]", "G", positive=True, hi=1e3),
-        Param("eps", eps, "high-gain observer epsilon (alpha = (2, 1))"
-              + ("; 0: the design's advised eps, at most 1e-3 (in state feedback, where the "
-                 "observer is only recorded, 1e-2)" if eps == 0 else ""), "G",
-              lo=0.0 if eps == 0 else 1e-6, hi=1.0),
+        Param("eps", eps, "high-gain observer epsilon (alpha = (2, 1))", "G", lo=1e-6, hi=1.0),
         Param("T", T, "horizon [s]", "G", positive=True, hi=1e6),
         Param("dt_save", 0.01, "save interval [s]", "G", lo=1e-6, hi=1e6),
     )
@@ -89,14 +86,17 @@ FP_PARAMS = _common(100, 50.0, 0.01) + (
                        "1e-10 (N = 40, 15 s)", method="dopri5"),
 )
 
-#: Seshagiri-Khalil defaults [G], measured (docs/approximation-control.md): eps = 0 selects
-#: min(1e-3, EPS_RATE / the weights' speed), since the designed gamma ~ 1e5 makes the weights
+#: Seshagiri-Khalil defaults [G], measured (docs/approximation-control.md): auto_eps = 1 uses
+#: min(eps = 1e-3, EPS_RATE / the weights' speed) in output feedback, since the designed gamma ~ 1e5 makes the weights
 #: as fast as the observer at eps = 1e-2 (spline, N = 40: ||e|| over the last 10 s 0.53 at
 #: eps = 1e-2, 0.084 at 1e-3, state feedback 7e-5);
 #: rtol 1e-10, since u has bursts (|du/dt| ~ 6e3 /s) that make it sensitive (u within
 #: 4.5e-4 of rtol 1e-11 at 1e-10, 1.7e-3 at 1e-9)
-SK_PARAMS = _common(100, 30.0, 0.0) + (
+SK_PARAMS = _common(100, 30.0, 1e-3) + (
     Param("b", 0.5, "desired ultimate bound on ||e|| (slide 60)", "G", positive=True, hi=1e3),
+    Param("auto_eps", 1.0, "1: in output feedback use min(eps, the design's advised eps); "
+          "0: eps as given (a warning when above the advice)", "G", lo=0.0, hi=1.0,
+          integer=True),
     Param("g_share", 0.5, "share of the weights' term given to the G weight theta_g (its "
           "regressor u is large: a larger share lowers gamma_g and the stiffness of its "
           "projection)", "G", lo=0.001, hi=0.999),
@@ -164,18 +164,18 @@ def _setup(loop, v, design: dict, theta_true: dict) -> Setup:
                  rtol=v["rtol"], atol=v["atol"], record=loop.record_columns)
 
 
-def _eps_advice(d, eps: float) -> dict:
+def _eps_advice(d, eps: float, warn: bool = True) -> dict:
     """:func:`adaptctl.design.approximation.advised_eps`, with a warning through the design
-    reporter when ``eps`` is above it (``eps = 0``, automatic, never warns)."""
+    reporter when ``eps`` is above it and ``warn``."""
     from adaptctl.analysis.design_cache import reporter
     from adaptctl.design.approximation import EPS_RATE, advised_eps
 
     out = advised_eps(d)
-    if eps > out["eps_advised"]:
+    if warn and eps > out["eps_advised"]:
         msg = (f"eps = {eps:g} is above {out['eps_advised']:.3g} = {EPS_RATE} / (weights' "
                f"speed {out['adaptation_rate']:.4g} rad/s): output feedback may not recover "
                f"the designed bound; lower eps (--set eps={out['eps_advised']:.2g}), or "
-               "shrink gamma (raise b or N)")
+               "let auto_eps=1 choose it, or shrink gamma (raise b or N)")
         out["warning"] = msg
         reporter()(f"warning: {msg}")
     return out
@@ -194,13 +194,11 @@ def _build_sk(values: dict, feedback: str) -> Setup:
         g_range=(v["g_lo"], v["g_hi"]), b=v["b"], c=v["c_factor"] * _c0(P, v),
         F_prior=pm.F_nominal, g_initial=min(max(pm.NOMINAL["G"], v["g_lo"]), v["g_hi"]),
         split=v["split"], options=FAMILY_OPTIONS.get(v["approximator"]), g_share=v["g_share"])
-    advice = _eps_advice(d, v["eps"])
-    # automatic eps: the advised one in output feedback; in state feedback the observer is
-    # only recorded, so a lenient 1e-2 spares its steps (at 1e-4 it alone forced 2.2e6 steps)
-    eps = (v["eps"] if v["eps"] > 0 else 1e-2 if feedback == "state"
-           else min(1e-3, advice["eps_advised"]))
-    if 0 < v["eps"] < 1e-6:
-        raise ParameterError(f"eps = {v['eps']:g} is below 1e-6", hint="0 selects the advised eps")
+    auto = bool(v["auto_eps"]) and feedback == "output"
+    advice = _eps_advice(d, v["eps"], warn=not auto)
+    # automatic eps (output feedback): the advised one when smaller; in state feedback the
+    # observer is only recorded, and eps is used as given
+    eps = min(v["eps"], advice["eps_advised"]) if auto else v["eps"]
     loop = ApproximationLoop.seshagiri_khalil(d, _plant(v), _reference(v), eps=eps,
                                               alpha=(2.0, 1.0), feedback=feedback,
                                               noise=MeasurementNoise())
@@ -320,11 +318,9 @@ FARRELL_POLYCARPOU = Scenario(
 
 SESHAGIRI_KHALIL = Scenario(
     name="seshagiri-khalil",
-    summary="robust adaptive approximation-based output feedback (slides 53-61) of a pendulum "
-            "with unknown friction and gravity; any approximator family",
+    summary="robust adaptive approximation-based control with a high-gain observer (slides 53-61) "
+            "of a pendulum with unknown friction and gravity; any approximator family",
     citation=CITATION_SK, params=SK_PARAMS, builder=_build_sk, figure=_figure,
-    # eps is not a plain loop entry here: 0 means "the advised eps" (resolved by the design),
-    # so studies rebuild per eps (the design takes ~0.1 s; the compiled loop is reused)
-    metrics=metrics, loop_names={})
+    metrics=metrics, loop_names=_loop_names())
 
 __all__ = ["FARRELL_POLYCARPOU", "SESHAGIRI_KHALIL", "metrics"]
