@@ -40,7 +40,7 @@ from adaptctl.design.polynomials import gain_for_polynomial, tracking_matrix
 from adaptctl.errors import ParameterError
 from adaptctl.loops.approximation import ApproximationLoop
 from adaptctl.models import pendulum as pm
-from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params
+from adaptctl.scenarios.base import COMMON_LIMITS, Param, Scenario, Setup, integrator_params
 
 CITATION_FP = ("Khalil, High-Gain Observers in Nonlinear Feedback Control, Lecture 4, slides "
                "48-52 (Farrell and Polycarpou 2006); reconstruction: adaptctl docs/equations.md "
@@ -80,8 +80,8 @@ def _common(N: int, T: float, eps: float) -> tuple[Param, ...]:
 FP_PARAMS = _common(100, 50.0, 0.01) + (
     Param("gamma", 200.0, "adaptation gain of the f weights (measured, N = 40, state "
           "feedback: max |e| over the last 10 s 0.093 at gamma = 20, 0.0015 at 200)", "G",
-          positive=True, hi=1e9),
-    Param("gamma_g", 20.0, "adaptation gain of g_hat", "G", positive=True, hi=1e9),
+          **COMMON_LIMITS["gamma"]),
+    Param("gamma_g", 20.0, "adaptation gain of g_hat", "G", **COMMON_LIMITS["gamma"]),
     *integrator_params(1e-7, 1e-9, "measured: theta_hat.g and u within 1e-3 of dopri5 at "
                        "1e-10 (N = 40, 15 s)", method="dopri5"),
 )
