@@ -10,6 +10,7 @@ vector field; :class:`adaptctl.loops.KhalilLoop` assembles Khalil's loop from th
 from adaptctl.components.adaptation import ProjectionLaw
 from adaptctl.components.controller import CertaintyEquivalenceController
 from adaptctl.components.disturbance import Disturbance
+from adaptctl.components.linear import ExternalInput, LinearPlant, StateSpaceReference
 from adaptctl.components.model import IOModel
 from adaptctl.components.monitor import TrackingError
 from adaptctl.components.observer import HighGainObserver
@@ -29,8 +30,10 @@ __all__ = [
     "ConstantCommand",
     "DiscreteHighGainObserver",
     "Disturbance",
+    "ExternalInput",
     "HighGainObserver",
     "IOModel",
+    "LinearPlant",
     "LinearReferenceModel",
     "MultiSineCommand",
     "MultiSineReference",
@@ -40,5 +43,6 @@ __all__ = [
     "Sampler",
     "SineCommand",
     "SinusoidReference",
+    "StateSpaceReference",
     "TrackingError",
 ]
