@@ -131,7 +131,10 @@ def _abc(A, B, C, what: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def relative_degree(A, B, C, tol: float = 1e-12) -> int:
-    """Smallest ``rho >= 1`` with ``C A^(rho-1) B != 0`` (``nx + 1``: the output never sees ``u``)."""
+    """Smallest ``rho >= 1`` with ``C A^(rho-1) B != 0`` (relative to the matrices' scale).
+
+    ``nx + 1`` when no such ``rho`` exists (the input never reaches the output).
+    """
     A, B, C = _abc(A, B, C, "linear system")
     scale = max(1.0, float(np.abs(A).max()))
     v = B.copy()
@@ -157,6 +160,11 @@ class LinearPlant(Plant):
     Build it with :meth:`from_matrices` (or :func:`adaptctl.interop.control.plant_from_tf`
     from a python-control transfer function). Its parameters are ``plant.A_i_j``,
     ``plant.B_i``, ``plant.C_i``; its states ``plant.x1 .. plant.x<nx>``.
+
+    Its ``output_derivatives`` kernel takes one argument more than the :class:`Plant`
+    contract, ``(t, x, z, p, work, out)``: the ``2 nx`` scratch floats of (1), the loop
+    signal ``<name>_work`` its own :meth:`declare` passes; call
+    :meth:`output_derivatives_at` from Python.
     """
 
     def declare(self, context: Mapping) -> Declaration:
@@ -179,7 +187,10 @@ class LinearPlant(Plant):
     @classmethod
     def from_matrices(cls, A, B, C, x0: Sequence[float] = (), name: str = "plant",
                       description: str = "") -> LinearPlant:
-        """The plant of a strictly proper realisation ``(A, B, C)``, shapes (nx, nx), (nx,), (nx,)."""
+        """The plant of a strictly proper realisation ``(A, B, C)``.
+
+        Shapes (nx, nx), (nx,), (nx,); ``x0`` shape (nx,) (default 0).
+        """
         A, B, C = _abc(A, B, C, "linear plant")
         if relative_degree(A, B, C) > A.shape[0]:
             raise ParameterError("linear plant: C A^k B = 0 for every k, the input never "
