@@ -109,7 +109,7 @@ def linear_run():
     loop = ClosedLoop((plant, ExternalInput(("u",), (1.0,)), ref), context={"n": 2})
     res = simulate(loop, t_eval=t, **TIGHT)
     assert res.ok
-    return G, Gm, plant, ref, t, res
+    return G, Gm, plant, ref, t, res, loop
 
 
 def test_all_pole_tf_reference_is_the_lectures_model(setup):
@@ -121,7 +121,7 @@ def test_all_pole_tf_reference_is_the_lectures_model(setup):
 
 
 def test_tf_reference_model_matches_lsim(linear_run):
-    _, Gm, _, ref, t, res = linear_run
+    _, Gm, _, ref, t, res, _ = linear_run
     assert type(ref).__name__ == "StateSpaceReference" and ref.max_derivative == 2
     num, den = Gm.num[0][0], Gm.den[0][0]
     np.testing.assert_allclose(res.signal("yr.d0"), _lsim(num, den, 1.5, t), atol=1e-7)
@@ -136,12 +136,21 @@ def test_tf_reference_model_matches_lsim(linear_run):
 
 
 def test_tf_plant_step_response_matches_control(linear_run):
-    G, _, plant, _, t, res = linear_run
+    G, _, plant, _, t, res, loop = linear_run
     assert plant.param_names[0] == "A_1_1" and len(plant.states) == 3
     np.testing.assert_allclose(res.signal("y"), control.step_response(G, t).outputs, atol=1e-7)
     # the true output derivative Y.d1 = y' is the impulse response (u a unit step)
     np.testing.assert_allclose(res.signal("Y.d1"), control.impulse_response(G, t).outputs,
                                atol=1e-7)
+    # a loop parameter as a python-control input: u = input.u driven by sin(2t)
+    sysio = ic.to_iosys(loop, inputs={"u": "input.u"}, outputs=("y", "Y.d0"))
+    assert sysio.input_labels == ["u"] and sysio.output_labels == ["y", "Y_d0"]
+    u_t = np.sin(2.0 * t)
+    got = control.input_output_response(sysio, t, u_t, loop.initial_state(),
+                                        solve_ivp_kwargs=TIGHT)
+    want = control.forced_response(G, t, u_t)  # the same piecewise-linear input
+    np.testing.assert_allclose(got.outputs[0], want.outputs, atol=1e-6)
+    np.testing.assert_allclose(got.outputs[1], want.outputs, atol=1e-6)
     # with a dynamic extension (m = 1): y'' = C A^2 x + C A B u (C B = 0, relative degree 2)
     A, B, C = plant.matrices()
     x, u = np.array([1.0, 0.5, 0.2]), 0.7
@@ -164,5 +173,7 @@ def test_refusals(setup):
         ic.to_iosys(setup.loop, inputs={"r": "reference.cmd.valu"})
     with pytest.raises(ParameterError, match="no state or signal"):
         ic.to_iosys(setup.loop, outputs=("uu",))
+    with pytest.raises(ParameterError, match="not allowed"):
+        ic.to_iosys(setup.loop, outputs={"yr.d1": "yr.d1"})
     with pytest.raises(ParameterError, match="TransferFunction"):
         ic.plant_from_tf([1.0, 2.0])

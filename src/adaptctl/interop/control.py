@@ -143,20 +143,38 @@ def _inputs(eng, inputs) -> dict[str, str]:
     if isinstance(inputs, str):
         inputs = (inputs,)
     if not isinstance(inputs, Mapping):
-        inputs = {n: n for n in inputs}
+        inputs = {_signal_name(n): n for n in inputs}
     for alias, name in inputs.items():
         eng.param_index(name)  # a ParameterError naming the closest names
-    return dict(inputs)
+    return _checked_names(dict(inputs), "input")
 
 
-def _outputs(eng, outputs, default) -> tuple[str, ...]:
+def _outputs(eng, outputs, default) -> dict[str, str]:
     if outputs is None:
         outputs = tuple(s for s in default if s in eng.labels)
     elif isinstance(outputs, str):
         outputs = (outputs,)
-    for lab in outputs:
+    if not isinstance(outputs, Mapping):
+        outputs = {_signal_name(lab): lab for lab in outputs}
+    for lab in outputs.values():
         eng.column(lab)  # a ParameterError naming the closest labels
-    return tuple(outputs)
+    return _checked_names(dict(outputs), "output")
+
+
+def _signal_name(label: str) -> str:
+    """python-control's name for an adaptctl label: ``'.'`` (not allowed there) -> ``'_'``."""
+    return label.replace(".", "_")
+
+
+def _checked_names(names: dict[str, str], what: str) -> dict[str, str]:
+    for alias, target in names.items():
+        if not isinstance(alias, str) or not alias or "." in alias:
+            raise ParameterError(f"{what} name {alias!r} (for {target!r}) is not a valid "
+                                 "python-control signal name ('.' is not allowed)",
+                                 hint=f"map it: {{{_signal_name(str(alias))!r}: {target!r}}}")
+    if len(set(names.values())) != len(names):
+        raise ParameterError(f"an {what} is listed twice: {list(names.values())}")
+    return names
 
 
 def to_iosys(loop, *, outputs: Sequence[str] | None = None,
@@ -168,13 +186,16 @@ def to_iosys(loop, *, outputs: Sequence[str] | None = None,
     ----------
     loop : ClosedLoop or KhalilLoop (any assembly with an ``engine``)
         A continuous-time loop.
-    outputs : sequence of str, optional
+    outputs : sequence of str or mapping name -> label, optional
         State or signal labels (``loop.labels``); default those of ``("y", "u", "yr")``
-        the loop has.
+        the loop has. python-control allows no ``'.'`` in signal names: a label's name is
+        the label with ``'.'`` replaced by ``'_'`` (``"yr.d1"`` -> ``yr_d1``) unless a
+        mapping names it.
     inputs : sequence of str or mapping name -> parameter, optional
         Loop parameters driven by the system's inputs (e.g. ``{"r":
-        "reference.cmd.value"}`` for a :class:`~adaptctl.components.ConstantCommand`);
-        default none (the reference is inside the loop).
+        "reference.cmd.value"}`` for a :class:`~adaptctl.components.ConstantCommand`;
+        a sequence names each by the parameter with ``'.'`` -> ``'_'``); default none
+        (the reference is inside the loop).
     params : ndarray, shape (np,), or mapping, optional
         Base parameter values (default the loop's); python-control's own ``params=``
         arguments (adaptctl names) override them per call.
@@ -196,7 +217,8 @@ def to_iosys(loop, *, outputs: Sequence[str] | None = None,
     eng = _engine(loop)
     ins = _inputs(eng, inputs)
     outs = _outputs(eng, outputs, ("y", "u", "yr"))
-    vf = _VectorField(eng, _param_array(eng, params), tuple(ins.values()), outs)
+    vf = _VectorField(eng, _param_array(eng, params), tuple(ins.values()),
+                      tuple(outs.values()))
     return ct.NonlinearIOSystem(vf.updfcn, vf.outfcn, inputs=list(ins), outputs=list(outs),
                                 states=list(eng.state_names), name=name)
 
@@ -251,8 +273,8 @@ def controller_iosys(loop, *, measured: Sequence[str] | None = None,
     loop : ClosedLoop or KhalilLoop
     measured : sequence of str, optional
         The system's inputs, signals of the plant (default its measured ones, ``y``).
-    outputs : sequence of str
-        Labels of the controller loop (default ``u``).
+    outputs : sequence of str or mapping name -> label
+        Labels of the controller loop (default ``u``), named as in :func:`to_iosys`.
     params : ndarray, shape (np,) of ``loop``, or mapping, optional
         Parameter values of the full loop; those of the controller's components are kept.
     name : str
@@ -273,7 +295,7 @@ def controller_iosys(loop, *, measured: Sequence[str] | None = None,
             p[i] = p_full[eng.param_index(n)]
     ins = ctrl.component("input").signals
     outs = _outputs(ctrl, outputs, ("u",))
-    vf = _VectorField(ctrl, p, tuple(f"input.{s}" for s in ins), outs)
+    vf = _VectorField(ctrl, p, tuple(f"input.{s}" for s in ins), tuple(outs.values()))
     return ct.NonlinearIOSystem(vf.updfcn, vf.outfcn, inputs=list(ins), outputs=list(outs),
                                 states=list(ctrl.state_names), name=name)
 
