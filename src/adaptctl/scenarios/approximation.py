@@ -94,9 +94,9 @@ FP_PARAMS = _common(100, 50.0, 0.01) + (
 #: 4.5e-4 of rtol 1e-11 at 1e-10, 1.7e-3 at 1e-9)
 SK_PARAMS = _common(100, 30.0, 1e-3) + (
     Param("b", 0.5, "desired ultimate bound on ||e|| (slide 60)", "G", positive=True, hi=1e3),
-    Param("auto_eps", 1.0, "1: in output feedback use min(eps, the design's advised eps); "
-          "0: eps as given (a warning when above the advice)", "G", lo=0.0, hi=1.0,
-          integer=True),
+    Param("auto_eps", 1.0, "1: in output feedback use min(eps, the design's advised eps), in "
+          "state feedback (observer only recorded) max(eps, 1e-2); 0: eps as given (a "
+          "warning when above the advice)", "G", lo=0.0, hi=1.0, integer=True),
     Param("g_share", 0.5, "share of the weights' term given to the G weight theta_g (its "
           "regressor u is large: a larger share lowers gamma_g and the stiffness of its "
           "projection)", "G", lo=0.001, hi=0.999),
@@ -194,11 +194,13 @@ def _build_sk(values: dict, feedback: str) -> Setup:
         g_range=(v["g_lo"], v["g_hi"]), b=v["b"], c=v["c_factor"] * _c0(P, v),
         F_prior=pm.F_nominal, g_initial=min(max(pm.NOMINAL["G"], v["g_lo"]), v["g_hi"]),
         split=v["split"], options=FAMILY_OPTIONS.get(v["approximator"]), g_share=v["g_share"])
-    auto = bool(v["auto_eps"]) and feedback == "output"
-    advice = _eps_advice(d, v["eps"], warn=not auto)
-    # automatic eps (output feedback): the advised one when smaller; in state feedback the
-    # observer is only recorded, and eps is used as given
-    eps = min(v["eps"], advice["eps_advised"]) if auto else v["eps"]
+    auto = bool(v["auto_eps"])
+    advice = _eps_advice(d, v["eps"], warn=not auto and feedback == "output")
+    # automatic eps: in output feedback the advised one when smaller; in state feedback the
+    # observer is only recorded, so at least 1e-2 (at 1e-3 it alone forced 354 000 steps
+    # in 30 s instead of 25 000)
+    eps = v["eps"] if not auto else (min(v["eps"], advice["eps_advised"])
+                                     if feedback == "output" else max(v["eps"], 1e-2))
     loop = ApproximationLoop.seshagiri_khalil(d, _plant(v), _reference(v), eps=eps,
                                               alpha=(2.0, 1.0), feedback=feedback,
                                               noise=MeasurementNoise())
