@@ -21,16 +21,23 @@ The constant weight ``theta_g`` is the regressor ``phi_g = 1`` (docs/approximati
 With the saturation and the robust term, ``V' <= -e'Qe + lambda mu`` (C.25; a test samples
 it). ``u`` is limited to ``|u| <= u_max`` when ``u_max > 0`` (default: no limit).
 
+Dynamic extension (``m > 0``; slides 53-54, spec A.2): for ``y^(n) = F(x, z) + G(x, z)
+u^(m)`` the controller owns the integrators ``z_1 = u, ..., z_m = u^(m-1)`` (``z_i' =
+z_(i+1)``, ``z_m' = v``, started from ``z0``), the law above gives ``v = u^(m)`` (the
+limit ``u_max`` then applies to ``v``), the plant receives ``u = z_1``, and ``F_hat``,
+``G_hat`` (with ``f_0, g_0``) are evaluated at ``xz_hat = [x_hat, z]`` (n + m entries).
+
 Kernel contracts: ``_saturated_estimate(e_hat, YR, sat, out)`` writes ``[e_s | x_hat]``;
 ``_approx_control(e_s, YR, phi, th, f0, g0, p, out)`` writes ``[u, F_hat, G_hat, s, v_1,
 rho]``, with ``p = [K (n) | PB (n) | lambda, k_0, mu, robust, u_max]``.
 
-Loop declaration: no states; parameters ``controller.K.<i>``, ``controller.PB.<i>``,
+Loop declaration: states ``z.1 .. z.m`` (none for ``m = 0``); parameters ``controller.K.<i>``, ``controller.PB.<i>``,
 ``controller.lam``, ``controller.k0``, ``controller.mu``, ``controller.robust``,
 ``controller.u_max``, ``controller.e_sat.<i>`` and ``controller.nominal.<name>`` (the known
 ``f_0, g_0``); reads ``e_hat`` (``e`` in the explicit state-feedback mode), ``YR``, the
-regressor ``phi_f`` and the weights ``theta_w``; writes ``e_s``, ``x_hat``, ``u``,
-``F_hat``, ``G_hat``, ``ePB``, ``v1`` and ``rho``.
+regressor ``phi_f`` and the weights ``theta_w``; writes ``e_s``, ``x_hat``, ``u``, ``v``
+(``v = u`` for ``m = 0``, ``v = u^(m)`` otherwise), ``F_hat``, ``G_hat``, ``ePB``, ``v1``
+and ``rho``; for ``m > 0`` also ``z`` (the integrators) and ``xz_hat = [x_hat, z]``.
 """
 
 from __future__ import annotations
@@ -40,7 +47,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from adaptctl._jit import kernel
+from adaptctl._jit import inline_kernel, kernel
 from adaptctl.components._base import as_tuple, finite_array, kernel_ref
 from adaptctl.errors import ParameterError
 from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
@@ -67,6 +74,25 @@ def _saturated_estimate(e_hat, YR, sat, out):
                 e = -m
         out[i] = e
         out[n + i] = e + YR[i]
+
+
+@inline_kernel  # small: a call would cost more than its body
+def _join(x, z, out):
+    # xz = [x, z]: the approximator's point on X x Z (slide 55)
+    n = x.size
+    for i in range(n):
+        out[i] = x[i]
+    for i in range(z.size):
+        out[n + i] = z[i]
+
+
+@inline_kernel  # small: a call would cost more than its body
+def _integrator_chain(z, v, dz):
+    # dynamic extension (slide 53): z_i' = z_(i+1), z_m' = v
+    m = z.size
+    for i in range(m - 1):
+        dz[i] = z[i + 1]
+    dz[m - 1] = v
 
 
 @kernel
@@ -147,7 +173,11 @@ class ApproximationController(Component):
     nominal : mapping str -> float
         The parameters of ``f0`` and ``g0``.
     u_max : float
-        Amplitude limit of ``u`` (0: none).
+        Amplitude limit of ``u`` (of ``v = u^(m)`` when ``m > 0``; 0: none).
+    m : int
+        Number of input integrators of the dynamic extension (slide 53; default 0).
+    z0 : tuple of float, shape (m,)
+        ``z(0) = (u, ..., u^(m-1))(0)`` (default 0).
     name : str
     """
 
@@ -162,6 +192,8 @@ class ApproximationController(Component):
     g0: Callable | None = None
     nominal: Mapping[str, float] = field(default_factory=dict)
     u_max: float = 0.0
+    m: int = 0
+    z0: tuple[float, ...] = ()
     name: str = "controller"
 
     kind = "controller"
@@ -192,6 +224,23 @@ class ApproximationController(Component):
                 kernel_ref(f)
         object.__setattr__(self, "nominal", dict(self.nominal))
         finite_array(list(self.nominal.values()) or [0.0], "nominal parameters")
+        m = self.m
+        if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 0:
+            raise ParameterError(f"m (input integrators) must be an integer >= 0, got {m!r}")
+        object.__setattr__(self, "m", int(m))
+        z0 = self.z0 if len(self.z0) else np.zeros(self.m)
+        object.__setattr__(self, "z0", as_tuple(finite_array(z0, "z0 = (u, ..., u^(m-1))(0)",
+                                                             self.m)) if self.m else ())
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        """The integrators ``z.1 .. z.m`` (``z_i = u^(i-1)``); empty for ``m = 0``."""
+        return tuple(f"z.{i + 1}" for i in range(self.m))
+
+    @property
+    def input_signal(self) -> str:
+        """The approximator's input: ``x_hat`` (``m = 0``) or ``xz_hat = [x_hat, z]``."""
+        return "xz_hat" if self.m else "x_hat"
 
     @property
     def n(self) -> int:
@@ -208,28 +257,43 @@ class ApproximationController(Component):
                                             1.0 if self.robust else 0.0, self.u_max), float)
 
     def declare(self, context: Mapping) -> Declaration:
-        n = self.n
+        n, m = self.n, self.m
         nominal = tuple(f"nominal.{k}" for k in self.nominal) or ("nominal.unused",)
         nominal_v = tuple(self.nominal.values()) or (0.0,)
         f0 = self.f0 if self.f0 is not None else _zero
         g0 = self.g0 if self.g0 is not None else _zero
+        point = self.input_signal
+        # the law's output: u for m = 0, v = u^(m) for m > 0 (then u = z_1)
+        out0 = "v" if m else "u"
+        names = (out0,) + OUTPUTS[1:]
+        signals = [Signal("ex", shape=2 * n,
+                          labels=tuple(f"e_s.{i + 1}" for i in range(n))
+                          + tuple(f"x_hat.{i + 1}" for i in range(n))),
+                   Signal("e_s", shape=n, source=f"ex[0:{n}]",
+                          labels=tuple(f"e_s.{i + 1}" for i in range(n))),
+                   Signal("x_hat", shape=n, source=f"ex[{n}:{2 * n}]",
+                          labels=tuple(f"x_hat.{i + 1}" for i in range(n))),
+                   Signal("f0"), Signal("g0"),
+                   Signal("ac", shape=len(OUTPUTS), labels=tuple(f"ac.{k}" for k in names)),
+                   *(Signal(k, source=f"ac[{i}]", labels=(k,)) for i, k in enumerate(names))]
+        calls = [Call(_saturated_estimate, ("e_hat", "YR", "p.sat", "out:ex"))]
+        if m:
+            signals += [Signal("z", shape=m, source="x"),
+                        Signal("u", source="x[0]", labels=("u",)),
+                        Signal("xz_hat", shape=n + m)]
+            calls.append(Call(_join, ("x_hat", "z", "out:xz_hat")))
+        else:
+            signals.append(Signal("v", source="ac[0]", labels=("v",)))
+        calls += [Call(f0, (point, "p.nominal"), returns="f0"),
+                  Call(g0, (point, "p.nominal"), returns="g0"),
+                  Call(_approx_control, ("e_s", "YR", "phi_f", "theta_w", "f0", "g0", "p.ctrl",
+                                         "out:ac"))]
+        if m:
+            calls.append(Call(_integrator_chain, ("x", "v", "dx")))
         return Declaration(
+            states=self.states, x0=self.z0,
             params=(ParamGroup("ctrl", self.param_names, tuple(self.param_vector())),
                     ParamGroup("sat", tuple(f"e_sat.{i + 1}" for i in range(n)), self.e_sat),
                     ParamGroup("nominal", nominal, nominal_v)),
-            signals=(Signal("ex", shape=2 * n,
-                            labels=tuple(f"e_s.{i + 1}" for i in range(n))
-                            + tuple(f"x_hat.{i + 1}" for i in range(n))),
-                     Signal("e_s", shape=n, source=f"ex[0:{n}]",
-                            labels=tuple(f"e_s.{i + 1}" for i in range(n))),
-                     Signal("x_hat", shape=n, source=f"ex[{n}:{2 * n}]",
-                            labels=tuple(f"x_hat.{i + 1}" for i in range(n))),
-                     Signal("f0"), Signal("g0"),
-                     Signal("ac", shape=len(OUTPUTS), labels=tuple(f"ac.{k}" for k in OUTPUTS)),
-                     *(Signal(k, source=f"ac[{i}]", labels=(k,)) for i, k in enumerate(OUTPUTS))),
-            calls=(Call(_saturated_estimate, ("e_hat", "YR", "p.sat", "out:ex")),
-                   Call(f0, ("x_hat", "p.nominal"), returns="f0"),
-                   Call(g0, ("x_hat", "p.nominal"), returns="g0"),
-                   Call(_approx_control, ("e_s", "YR", "phi_f", "theta_w", "f0", "g0", "p.ctrl",
-                                          "out:ac"))),
+            signals=tuple(signals), calls=tuple(calls),
             state_feedback={"e_hat": "e"})

@@ -2,7 +2,9 @@
 operator of slides 12-13, spec A.5; the corrected law of A.13 in docs/equations.md)::
 
     theta_f' = Proj(2 gamma   (e'PB) phi_f)
-    theta_g' = Proj(2 gamma_g (e'PB) u)          (psi = [phi_f; phi_g v], phi_g = 1, v = u)
+    theta_g' = Proj(2 gamma_g (e'PB) v)          (psi = [phi_f; phi_g v], phi_g = 1)
+
+with ``v = u^(m)`` the controller's output (slide 55), ``v = u`` for ``m = 0``.
 
 Each weight has its own interval ``[lo_i, hi_i]``. The operator is component by component
 (A.5), with margins ``delta_f`` (the F weights) and ``delta_g`` (the G weight). It keeps
@@ -13,12 +15,12 @@ of slide 57 needs [X].
 
 Cost per evaluation: ``O(N)``, no allocation.
 
-Kernel contract: ``_approx_law(th, phi, u, s, p, dth)`` with ``p = [gamma, gamma_g,
+Kernel contract: ``_approx_law(th, phi, v, s, p, dth)`` with ``p = [gamma, gamma_g,
 delta_f, delta_g, lo (N+1), hi (N+1)]``.
 
 Loop declaration: states ``w.1 .. w.N`` (the F weights) and ``theta_hat.g``; parameters
 ``law.gamma``, ``law.gamma_g``, ``law.delta_f``, ``law.delta_g``, ``law.lo.<i>``,
-``law.hi.<i>`` (``i = 1 .. N`` then ``g``); reads ``phi_f``, ``u`` and ``ePB``; writes
+``law.hi.<i>`` (``i = 1 .. N`` then ``g``); reads ``phi_f``, ``v`` and ``ePB``; writes
 ``theta_w`` (a view of all ``N + 1`` weights).
 """
 
@@ -132,10 +134,11 @@ class ApproximationLaw(Component):
             states=self.states, x0=self.theta0,
             params=(ParamGroup("", self.param_names, tuple(self.param_vector())),),
             signals=(Signal("theta_w", shape=self.N + 1, source="x"),),
-            calls=(Call(_approx_law, ("x", "phi_f", "u", "ePB", "p", "dx")),))
+            calls=(Call(_approx_law, ("x", "phi_f", "v", "ePB", "p", "dx")),))
 
     def dynamics(self, theta, phi, u: float, s: float) -> np.ndarray:
-        """Checked ``theta_hat'``, shape (N + 1,)."""
+        """Checked ``theta_hat'``, shape (N + 1,); ``u`` is the G weight's regressor ``v``
+        (``u`` itself for ``m = 0``)."""
         th = finite_array(theta, "theta_hat", self.N + 1)
         ph = finite_array(phi, "phi", self.N)
         out = np.empty(self.N + 1)

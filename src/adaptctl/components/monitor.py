@@ -7,15 +7,27 @@ the recorder may read it; in the explicit state-feedback mode the controller rea
 instead of the observer's ``e_hat`` (slides 9-20).
 
 Loop declaration: reads ``Y`` and ``YR``; writes ``e`` (labels ``e.1 .. e.n``).
+
+:class:`ApproximationMonitor` records ``F - F_hat``, ``G - G_hat`` and ``||theta_f||``. With
+a :class:`~adaptctl.components.NormalFormPlant` it reads the plant's ``F_true`` and
+``G_true``. A general :class:`~adaptctl.components.Plant` (the dynamic extension, ``m > 0``;
+Khalil, Lecture 4, slides 53-54) has no such signals: its input-output form ``y^(n) =
+F(x, z) + G(x, z) u^(m)`` is then given to the monitor as kernels ``F(xz, p)``, ``G(xz, p)``
+with the true parameters, evaluated at the true ``xz = [Y, z]`` (the plant's output
+derivatives and the controller's integrators). Those parameters duplicate the plant's:
+the monitor cannot check that they agree, and a wrong copy only corrupts the recorded
+``approx_error``, never the loop.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 
 from adaptctl._jit import inline_kernel
-from adaptctl.sim.contract import Call, Component, Declaration, Signal
+from adaptctl.components._base import finite_array, kernel_ref
+from adaptctl.errors import ParameterError
+from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal, check_name
 
 
 @inline_kernel  # small: a call would cost more than its body
@@ -56,6 +68,16 @@ def _approximation_errors(F, G, Fh, Gh, th, out):
     out[2] = acc ** 0.5
 
 
+@inline_kernel
+def _join_true(Y, z, out):
+    # xz = [Y, z]: the true point of the input-output form (slide 53)
+    n = Y.size
+    for i in range(n):
+        out[i] = Y[i]
+    for i in range(z.size):
+        out[n + i] = z[i]
+
+
 @dataclass(frozen=True)
 class ApproximationMonitor(Component):
     """What approximation-based control is judged by, along the trajectory.
@@ -69,18 +91,63 @@ class ApproximationMonitor(Component):
     Reads the plant's privileged ``F_true`` and ``G_true``, the controller's ``F_hat`` and
     ``G_hat``, and the law's ``theta_w``. As a monitor it runs only where the trajectory
     is recorded, so the ``O(N)`` norm costs nothing per step.
+
+    With ``F`` and ``G`` given (a plant that does not write ``F_true``, ``G_true``: the
+    dynamic extension), the monitor writes them itself: ``xz_true = [Y, z]`` (``Y`` alone
+    for ``m = 0``), ``F_true = F(xz_true, p)``, ``G_true = G(xz_true, p)``, with ``p`` the
+    true parameters ``params`` (a copy of the plant's, module docstring).
+
+    Parameters
+    ----------
+    F, G : numba dispatchers, optional
+        ``F(xz, p) -> float``, ``G(xz, p) -> float``, ``xz`` shape (n + m,); both or none.
+    params : mapping str -> float
+        Their true parameters, in kernel order (parameters ``approx_monitor.<name>``).
+    name : str
     """
 
+    F: Callable | None = None
+    G: Callable | None = None
+    params: Mapping[str, float] = field(default_factory=dict)
     name: str = "approx_monitor"
 
     kind = "monitor"
 
+    def __post_init__(self):
+        if (self.F is None) != (self.G is None):
+            raise ParameterError("give both F and G of the input-output form, or neither")
+        if self.F is not None:
+            kernel_ref(self.F)
+            kernel_ref(self.G)
+        if not isinstance(self.params, Mapping):
+            raise ParameterError("monitor params must be a mapping name -> value")
+        for k in self.params:
+            check_name(k, "monitor parameter")
+        object.__setattr__(self, "params", dict(self.params))
+        finite_array(list(self.params.values()) or [0.0], "monitor parameters")
+
+    @property
+    def has_truth(self) -> bool:
+        """Whether the monitor computes ``F_true``, ``G_true`` itself."""
+        return self.F is not None
+
     def declare(self, context: Mapping) -> Declaration:
-        return Declaration(
-            signals=(Signal("am", shape=3, labels=("am.approx_error", "am.g_error",
-                                                   "am.weight_norm")),
-                     Signal("approx_error", source="am[0]", labels=("approx_error",)),
-                     Signal("g_error", source="am[1]", labels=("g_error",)),
-                     Signal("weight_norm", source="am[2]", labels=("weight_norm",))),
-            calls=(Call(_approximation_errors,
-                        ("F_true", "G_true", "F_hat", "G_hat", "theta_w", "out:am")),))
+        signals = [Signal("am", shape=3, labels=("am.approx_error", "am.g_error",
+                                                 "am.weight_norm")),
+                   Signal("approx_error", source="am[0]", labels=("approx_error",)),
+                   Signal("g_error", source="am[1]", labels=("g_error",)),
+                   Signal("weight_norm", source="am[2]", labels=("weight_norm",))]
+        calls = []
+        params = ()
+        if self.has_truth:
+            n, m = int(context["n"]), int(context.get("m", 0))
+            names = tuple(self.params) or ("unused",)
+            values = tuple(self.params.values()) or (0.0,)
+            params = (ParamGroup("", names, values),)
+            signals += [Signal("xz_true", shape=n + m), Signal("F_true"), Signal("G_true")]
+            calls += [Call(_join_true, ("Y", "z" if m else "empty", "out:xz_true")),
+                      Call(self.F, ("xz_true", "p"), returns="F_true"),
+                      Call(self.G, ("xz_true", "p"), returns="G_true")]
+        calls.append(Call(_approximation_errors,
+                          ("F_true", "G_true", "F_hat", "G_hat", "theta_w", "out:am")))
+        return Declaration(params=params, signals=tuple(signals), calls=tuple(calls))

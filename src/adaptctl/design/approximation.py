@@ -34,6 +34,12 @@ Sets (slides 58-60): ``e(0) in E0 within {e'Pe <= c0}``, ``c > c0``, ``V <= c =>
 
 with ``k = lambda_min(Q) / lambda_max(P)``; then ``{V <= c}`` is positively invariant and
 ``|e| <= b`` is reached in finite time.
+
+Dynamic extension (slides 53-54, 58; spec A.2): for ``y^(n) = F(x, z) + G(x, z) u^(m)``
+with the integrators ``z = (u, ..., u^(m-1))`` the approximation is on ``X x Z``; the
+compact box ``Z`` (``z_box``) is the user's: slide 58 obtains it from the ISS of the zero
+dynamics, which this design cannot check. The sets and gains above are unchanged (they
+involve ``e`` and the weights only).
 """
 
 from __future__ import annotations
@@ -405,6 +411,7 @@ class SKDesign:
     c2_g: float
     theta_term: float
     robust_term: float
+    m: int = 0
 
     def inequalities(self) -> dict:
         """The three design inequalities, each with both sides and whether it holds."""
@@ -421,8 +428,9 @@ class SKDesign:
         }
 
     def summary(self) -> dict:
-        """JSON-friendly numbers: the setup's summary, the gains and the inequalities."""
-        return {
+        """JSON-friendly numbers: the setup's summary, the gains and the inequalities
+        (and ``m``, ``z_box`` with the dynamic extension)."""
+        out = {
             "setup": self.setup.summary(), "ultimate_bound": self.b,
             "K": self.K.tolist(), "Q": self.Q.tolist(), "P": self.P.tolist(),
             "k": self.k, "lmin_P": self.lmin_P, "c0": self.c0, "c": self.c,
@@ -431,6 +439,12 @@ class SKDesign:
             "c2_f": self.c2_f, "c2_g": self.c2_g, "theta_term": self.theta_term,
             "robust_term": self.robust_term, "inequalities": self.inequalities(),
         }
+        if self.m:
+            n = len(self.K)
+            X = self.setup.X
+            out["m"] = self.m
+            out["z_box"] = [[X.lo[i], X.hi[i]] for i in range(n, n + self.m)]
+        return out
 
 
 def _pairs(value, n: int, what: str) -> np.ndarray:
@@ -446,7 +460,7 @@ def _pairs(value, n: int, what: str) -> np.ndarray:
 
 def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b, Q=None,
                             c=None, F_prior=None, g_initial=None, r=None, split=0.5,
-                            margin=0.9, g_share=None, **setup_options) -> SKDesign:
+                            margin=0.9, g_share=None, z_box=None, **setup_options) -> SKDesign:
     """The Seshagiri-Khalil design of slides 53-61 for ``x_n' = F(x) + G(x) u``.
 
     Steps: ``P`` from ``P (A-BK) + (A-BK)'P = -Q`` (Q default I); ``c0 = max e'Pe`` over the
@@ -468,7 +482,8 @@ def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b
     Parameters
     ----------
     F, G : callable, callable or float
-        As in :func:`approximation_setup`; points of shape (M, n).
+        As in :func:`approximation_setup`; points of shape (M, n), or (M, n + m) (columns
+        ``x, z``) with ``z_box``.
     family : str
     N : int
     K : array_like, shape (n,)
@@ -492,6 +507,10 @@ def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b
         The budget's fraction of ``lambda_min(P) b^2`` (the slide-60 inequality is strict).
     g_share : float in (0, 1), optional
         Share of the theta term for the G weight (default: ``1/(N+1)``, every weight alike).
+    z_box : sequence of m (lo, hi) pairs, optional
+        The compact set ``Z`` of the integrators ``z = (u, ..., u^(m-1))`` of the dynamic
+        extension (slides 53, 58; bounded by the user from the ISS zero dynamics). Then
+        ``X x Z`` is the approximator's domain (n + m inputs) and ``design.m = m``.
     **setup_options
         Further keywords of :func:`approximation_setup` (ridge, n_test, options, ...).
 
@@ -531,7 +550,18 @@ def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b
         raise DesignError(f"c = {c:.6g} must exceed c0 = {c0:.6g} (slide 58)",
                           hint="raise c or shrink e0_box")
     e_sat = np.sqrt(c * np.diag(np.linalg.inv(P)))
-    X = Domain(tuple(yr[:, 0] - e_sat), tuple(yr[:, 1] + e_sat))
+    lo, hi = tuple(yr[:, 0] - e_sat), tuple(yr[:, 1] + e_sat)
+    m = 0
+    if z_box is not None:
+        m = len(z_box) if hasattr(z_box, "__len__") else -1
+        if m < 1:
+            raise ParameterError(f"z_box must be m >= 1 (lo, hi) pairs, got {z_box!r}",
+                                 hint="leave z_box=None for m = 0")
+        Z = _pairs(z_box, m, "z_box")
+        if np.any(Z[:, 0] >= Z[:, 1]):
+            raise ParameterError(f"z_box must have lo < hi in every entry, got {Z.tolist()}")
+        lo, hi = lo + tuple(Z[:, 0]), hi + tuple(Z[:, 1])
+    X = Domain(lo, hi)
     setup = approximation_setup(F, G, family=family, N=N, X=X, F_prior=F_prior,
                                 g_range=g_range, g_initial=g_initial, r=r, **setup_options)
     if setup.lam <= 0:
@@ -558,7 +588,7 @@ def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b
     d = SKDesign(setup=setup, K=K, Q=Q, P=P, PB=PB, k=k, lmin_P=lmin_P, c0=c0, c=c,
                  e_sat=e_sat, yr_bounds=yr, b=b, gamma=float(gamma), gamma_g=float(gamma_g),
                  mu=float(mu), c2_f=float(c2_f), c2_g=float(c2_g),
-                 theta_term=float(theta_term), robust_term=float(robust))
+                 theta_term=float(theta_term), robust_term=float(robust), m=m)
     hints = ["raise c (or shrink b)", "lower margin", "raise c, or shrink e0_box or b"]
     for (name, q), hint in zip(d.inequalities().items(), hints):
         if not q["holds"]:
