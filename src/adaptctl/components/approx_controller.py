@@ -31,13 +31,14 @@ Kernel contracts: ``_saturated_estimate(e_hat, YR, sat, out)`` writes ``[e_s | x
 ``_approx_control(e_s, YR, phi, th, f0, g0, p, out)`` writes ``[u, F_hat, G_hat, s, v_1,
 rho]``, with ``p = [K (n) | PB (n) | lambda, k_0, mu, robust, u_max]``.
 
-Loop declaration: states ``z.1 .. z.m`` (none for ``m = 0``); parameters ``controller.K.<i>``, ``controller.PB.<i>``,
-``controller.lam``, ``controller.k0``, ``controller.mu``, ``controller.robust``,
-``controller.u_max``, ``controller.e_sat.<i>`` and ``controller.nominal.<name>`` (the known
-``f_0, g_0``); reads ``e_hat`` (``e`` in the explicit state-feedback mode), ``YR``, the
-regressor ``phi_f`` and the weights ``theta_w``; writes ``e_s``, ``x_hat``, ``u``, ``v``
-(``v = u`` for ``m = 0``, ``v = u^(m)`` otherwise), ``F_hat``, ``G_hat``, ``ePB``, ``v1``
-and ``rho``; for ``m > 0`` also ``z`` (the integrators) and ``xz_hat = [x_hat, z]``.
+Loop declaration: states ``z.1 .. z.m`` (none for ``m = 0``); parameters
+``controller.K.<i>``, ``controller.PB.<i>``, ``controller.lam``, ``controller.k0``,
+``controller.mu``, ``controller.robust``, ``controller.u_max``, ``controller.e_sat.<i>``
+and ``controller.nominal.<name>`` (the known ``f_0, g_0``); reads ``e_hat`` (``e`` in the
+explicit state-feedback mode), ``YR``, the regressor ``phi_f`` and the weights
+``theta_w``; writes ``e_s``, ``x_hat``, ``u``, ``v`` (``v = u`` for ``m = 0``, ``v =
+u^(m)`` otherwise), ``F_hat``, ``G_hat``, ``ePB``, ``v1`` and ``rho``; for ``m > 0`` also
+``z`` (the integrators) and ``xz_hat = [x_hat, z]``.
 """
 
 from __future__ import annotations

@@ -13,10 +13,11 @@ slides 53-54: ``y^(n) = F(x, z) + G(x, z) u^(m)``, the controller's ``m`` integr
 ``z``, its output ``v = u^(m)``, the approximator on ``xz_hat = [x_hat, z]``) the plant is a
 general :class:`~adaptctl.components.Plant` with ``output_derivatives``, and the monitor is
 given the true ``F``, ``G`` of the input-output form (an
-:class:`~adaptctl.components.monitor.ApproximationMonitor` with ``F``, ``G``, ``params``). The observer is Khalil's high-gain observer
-(slide 61), and the controller reads its ``e_hat``. In the explicit state-feedback mode
-the controller reads the true error ``e`` instead (Farrell-Polycarpou's setting, and the
-reference the output-feedback runs recover as eps -> 0). The monitor records
+:class:`~adaptctl.components.monitor.ApproximationMonitor` with ``F``, ``G``,
+``params``). The observer is Khalil's high-gain observer (slide 61), and the controller
+reads its ``e_hat``. In the explicit state-feedback mode the controller reads the true
+error ``e`` instead (Farrell-Polycarpou's setting, and the reference the output-feedback
+runs recover as eps -> 0). The monitor records
 ``approx_error``, ``g_error`` and ``weight_norm``.
 
 State layout::
