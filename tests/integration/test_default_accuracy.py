@@ -31,6 +31,9 @@ DEFAULT_REFERENCE = ((1e-10, 1e-12), (1e-9, 1e-11))
 #: at rtol 1e-10 costs minutes)
 OVERRIDES = {"farrell-polycarpou": {"N": 40, "T": 15.0},
              "seshagiri-khalil": {"N": 40, "T": 15.0}}
+#: checked in this feedback mode instead of output feedback: Farrell-Polycarpou is the
+#: slides' state-feedback design (and its loop is the one its other tests compile)
+FEEDBACK = {"farrell-polycarpou": "state"}
 TOL = 1e-3
 
 
@@ -50,7 +53,7 @@ def _columns(res, cols):
 @pytest.mark.parametrize("name,make", _scenarios(), ids=[n for n, _ in _scenarios()])
 def test_default_run_matches_a_converged_reference(name, make):
     sc = make()
-    setup, values = sc.build(OVERRIDES.get(name, {}))
+    setup, values = sc.build(OVERRIDES.get(name, {}), FEEDBACK.get(name, "output"))
     loop = setup.loop
     cols = [c for c in loop.state_names if c.startswith("theta_hat")] + ["u"]
     res = sc.simulate(setup, record=cols)

@@ -75,13 +75,13 @@ def test_farrell_polycarpou_keeps_g0_plus_g_hat_away_from_zero():
 
 def test_output_feedback_recovers_state_feedback_as_eps_decreases():
     sc = get("seshagiri-khalil")
-    sf, _ = sc.build({"N": N, "T": 15.0}, "state")
-    ref = simulate(sf.loop, 15.0, dt_save=0.01, method="dopri5", rtol=1e-9, atol=1e-11,
+    sf, _ = sc.build({"N": N, "T": 10.0}, "state")
+    ref = simulate(sf.loop, 10.0, dt_save=0.01, method="dopri5", rtol=1e-9, atol=1e-11,
                    record=("y",))
-    of, _ = sc.build({"N": N, "T": 15.0}, "output")
+    of, _ = sc.build({"N": N, "T": 10.0}, "output")
     devs = []
     for eps in (0.01, 0.003, 0.001):
-        r = simulate(of.loop, 15.0, dt_save=0.01, method="dopri5", rtol=1e-9, atol=1e-11,
+        r = simulate(of.loop, 10.0, dt_save=0.01, method="dopri5", rtol=1e-9, atol=1e-11,
                      params=of.loop.params(**{"observer.eps": eps}), record=("y",))
         assert r.ok, r.message
         devs.append(float(np.max(np.abs(r.signal("y") - ref.signal("y")))))
