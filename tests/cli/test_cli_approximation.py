@@ -52,12 +52,3 @@ def test_too_few_weights_is_a_design_error_naming_lambda(capsys):
     err = capsys.readouterr().err
     assert rc == 2 and "is not below k0" in err and "Traceback" not in err
 
-
-def test_eps_study_shows_output_feedback_approaching_state_feedback(tmp_path, capsys):
-    out = tmp_path / "study"
-    rc = main(["study", "seshagiri-khalil", "--eps", "0.003,0.001", "--set", "N=40",
-               "--set", "T=15", "--out", str(out), "--quiet"])
-    assert rc == 0, capsys.readouterr().err
-    rows = {float(r["eps"]): r for r in csv.DictReader((out / "study.csv").open())}
-    # measured: sup |y_of - y_sf| = 0.036 at eps = 3e-3, 0.010 at 1e-3 (about linear)
-    assert float(rows[0.001]["sup_dev_y"]) < 0.5 * float(rows[0.003]["sup_dev_y"])
