@@ -50,6 +50,7 @@ import numpy as np
 
 from adaptctl._jit import inline_kernel, kernel
 from adaptctl.components._base import as_tuple, finite_array, kernel_ref
+from adaptctl.components.controller import _clip, _integrator_chain  # slide 53's z chain
 from adaptctl.errors import ParameterError
 from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
 
@@ -87,15 +88,6 @@ def _join(x, z, out):
         out[n + i] = z[i]
 
 
-@inline_kernel  # small: a call would cost more than its body
-def _integrator_chain(z, v, dz):
-    # dynamic extension (slide 53): z_i' = z_(i+1), z_m' = v
-    m = z.size
-    for i in range(m - 1):
-        dz[i] = z[i + 1]
-    dz[m - 1] = v
-
-
 @kernel
 def _approx_control(e_s, YR, phi, th, f0, g0, p, out):
     n = e_s.size
@@ -115,19 +107,11 @@ def _approx_control(e_s, YR, phi, th, f0, g0, p, out):
     rho = 1.0 + abs(w) / k0
     v1 = 0.0
     if p[2 * n + 3] != 0.0 and lam > 0.0:
-        z = rho * s / (2.0 * mu)
-        if z > 1.0:
-            z = 1.0
-        elif z < -1.0:
-            z = -1.0
-        v1 = -lam * rho / (1.0 - lam / k0) * z
+        v1 = -lam * rho / (1.0 - lam / k0) * _clip(rho * s / (2.0 * mu), 1.0)
     u = (w + v1) / Gh
     umax = p[2 * n + 4]
     if umax > 0.0:
-        if u > umax:
-            u = umax
-        elif u < -umax:
-            u = -umax
+        u = _clip(u, umax)
     out[0] = u
     out[1] = Fh
     out[2] = Gh

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from adaptctl._jit import kernel
+from adaptctl._jit import inline_kernel, kernel
 from adaptctl.components._base import as_tuple, finite_array
 from adaptctl.components.plant import Plant
 from adaptctl.components.reference import _Reference
@@ -63,10 +63,10 @@ def _ss_output(t, x, p):
     return acc
 
 
-@kernel
-def _ss_derivatives(t, x, w, p, work, out):
-    # out[i] = y^(i) by (1), w = (w, w', ...) the known input derivatives (missing: 0);
-    # work = [w_i | A w_i] (2 nx)
+@inline_kernel
+def _ss_output_derivatives(x, w, w0, p, work, out):
+    # out[i] = y^(i) = C A^i x + ... by (1): the input's i-th derivative is w[i] (missing: 0)
+    # plus w0 for i = 0; work = [w_i | A w_i] (2 nx)
     k = x.size
     for j in range(k):
         work[j] = x[j]
@@ -75,7 +75,7 @@ def _ss_derivatives(t, x, w, p, work, out):
         for j in range(k):
             acc += p[k * k + k + j] * work[j]
         out[i] = acc
-        wi = w[i] if i < w.size else 0.0
+        wi = (w[i] if i < w.size else 0.0) + (w0 if i == 0 else 0.0)
         for r in range(k):
             s = p[k * k + r] * wi
             for j in range(k):
@@ -86,24 +86,15 @@ def _ss_derivatives(t, x, w, p, work, out):
 
 
 @kernel
+def _ss_derivatives(t, x, w, p, work, out):
+    # w = (w, w', ...) the known input derivatives
+    _ss_output_derivatives(x, w, 0.0, p, work, out)
+
+
+@kernel
 def _ss_reference_signals(t, x, r, p, work, out):
     # Y_R by (1) with w = (r, 0, 0, ...): exact up to y_r^(rho)
-    k = x.size
-    for j in range(k):
-        work[j] = x[j]
-    for i in range(out.size):
-        acc = 0.0
-        for j in range(k):
-            acc += p[k * k + k + j] * work[j]
-        out[i] = acc
-        wi = r if i == 0 else 0.0
-        for q in range(k):
-            s = p[k * k + q] * wi
-            for j in range(k):
-                s += p[q * k + j] * work[j]
-            work[k + q] = s
-        for j in range(k):
-            work[j] = work[k + j]
+    _ss_output_derivatives(x, work[:0], r, p, work, out)
 
 
 @kernel

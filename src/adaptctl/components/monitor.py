@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 from adaptctl._jit import inline_kernel
 from adaptctl.components._base import finite_array, kernel_ref
+from adaptctl.components.approx_controller import _join  # xz = [Y, z], slide 53
 from adaptctl.errors import ParameterError
 from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal, check_name
 
@@ -68,14 +69,6 @@ def _approximation_errors(F, G, Fh, Gh, th, out):
     out[2] = acc ** 0.5
 
 
-@inline_kernel
-def _join_true(Y, z, out):
-    # xz = [Y, z]: the true point of the input-output form (slide 53)
-    n = Y.size
-    for i in range(n):
-        out[i] = Y[i]
-    for i in range(z.size):
-        out[n + i] = z[i]
 
 
 @dataclass(frozen=True)
@@ -145,7 +138,7 @@ class ApproximationMonitor(Component):
             values = tuple(self.params.values()) or (0.0,)
             params = (ParamGroup("", names, values),)
             signals += [Signal("xz_true", shape=n + m), Signal("F_true"), Signal("G_true")]
-            calls += [Call(_join_true, ("Y", "z" if m else "empty", "out:xz_true")),
+            calls += [Call(_join, ("Y", "z" if m else "empty", "out:xz_true")),
                       Call(self.F, ("xz_true", "p"), returns="F_true"),
                       Call(self.G, ("xz_true", "p"), returns="G_true")]
         calls.append(Call(_approximation_errors,

@@ -458,6 +458,22 @@ def _pairs(value, n: int, what: str) -> np.ndarray:
     return a
 
 
+def tracking_box(P, c: float, yr_bounds) -> tuple[np.ndarray, tuple, tuple]:
+    """The box of slide 58 that ``{e'Pe <= c}`` keeps the state in.
+
+    ``e_sat_i = sqrt(c (P^-1)_ii)`` is the largest ``|e_i|`` on the ellipsoid, so
+    ``x = e + Y_r`` lies in ``[yr_lo_i - e_sat_i, yr_hi_i + e_sat_i]``.
+
+    Returns
+    -------
+    e_sat : ndarray, shape (n,)
+    lo, hi : tuple of float, shape (n,)
+    """
+    yr = np.asarray(yr_bounds, dtype=float)
+    e_sat = np.sqrt(c * np.diag(np.linalg.inv(np.asarray(P, dtype=float))))
+    return e_sat, tuple(yr[:, 0] - e_sat), tuple(yr[:, 1] + e_sat)
+
+
 def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b, Q=None,
                             c=None, F_prior=None, g_initial=None, r=None, split=0.5,
                             margin=0.9, g_share=None, z_box=None, **setup_options) -> SKDesign:
@@ -549,8 +565,7 @@ def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b
     if c <= c0:
         raise DesignError(f"c = {c:.6g} must exceed c0 = {c0:.6g} (slide 58)",
                           hint="raise c or shrink e0_box")
-    e_sat = np.sqrt(c * np.diag(np.linalg.inv(P)))
-    lo, hi = tuple(yr[:, 0] - e_sat), tuple(yr[:, 1] + e_sat)
+    e_sat, lo, hi = tracking_box(P, c, yr)
     m = 0
     if z_box is not None:
         m = len(z_box) if hasattr(z_box, "__len__") else -1

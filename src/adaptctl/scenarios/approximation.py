@@ -36,6 +36,7 @@ from adaptctl.components.noise import MeasurementNoise
 from adaptctl.components.normal_form_plant import NormalFormPlant
 from adaptctl.components.observer import HighGainObserver
 from adaptctl.design.lyapunov import lyapunov_P
+from adaptctl.design.sets import c1_box
 from adaptctl.design.polynomials import gain_for_polynomial, tracking_matrix
 from adaptctl.errors import ParameterError
 from adaptctl.loops.approximation import ApproximationLoop
@@ -143,9 +144,8 @@ def _gains(v: dict) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _c0(P: np.ndarray, v: dict) -> float:
-    """``max e'Pe`` over ``E_0`` (at a vertex: a convex function on a box)."""
-    corners = np.array([[s1 * v["e1_max"], s2 * v["e2_max"]] for s1 in (-1, 1) for s2 in (-1, 1)])
-    return float(max(e @ P @ e for e in corners))
+    """``c0 = max e'Pe`` over ``E_0`` (slide 58)."""
+    return c1_box(P, (v["e1_max"], v["e2_max"]))
 
 
 def _plant(v: dict) -> NormalFormPlant:
@@ -216,18 +216,16 @@ def _build_sk(values: dict, feedback: str) -> Setup:
 
 
 def _build_fp(values: dict, feedback: str) -> Setup:
-    from adaptctl.design.approximation import approximation_setup
+    from adaptctl.design.approximation import approximation_setup, tracking_box
 
     v = values
     _check_values(v)
     K, P = _gains(v)
-    n = 2
     # X as for Seshagiri-Khalil (slide 58): Y_r's range widened by max |e_i| on e'Pe <= c
     c0 = _c0(P, v)
     c = v["c_factor"] * c0
-    e_sat = np.sqrt(c * np.diag(np.linalg.inv(P)))
-    yb = _yr_bounds(v, n)
-    X = [(float(yb[i, 0] - e_sat[i]), float(yb[i, 1] + e_sat[i])) for i in range(n)]
+    _, lo, hi = tracking_box(P, c, _yr_bounds(v, 2))
+    X = [(float(a), float(b)) for a, b in zip(lo, hi)]
     g0 = pm.NOMINAL["G"]
     # the total gain g0 + g_hat lies in [g_lo, g_hi]; the weight is g_hat = total - g0
     s = approximation_setup(pm.f_unknown, pm.TRUE["G"], family=v["approximator"],

@@ -195,13 +195,19 @@ def _row(res, sf, eps: float, d: float, t_skip: float, wall: float) -> dict:
 # the files: manifest, validated rows, whole-line appends
 
 
-def _differences(old: dict, new: dict) -> list[str]:
-    """What differs between a stored manifest and the current settings, in words."""
+def _differences(old: dict, new: dict, *, unordered=("eps", "d"), ignore=()) -> list[str]:
+    """What differs between a stored manifest and the current settings, in words.
+
+    Keys in ``unordered`` hold lists compared as sets of points; keys in ``ignore`` are
+    informational (the sweep's manifest passes its version fields).
+    """
     diffs = []
     missing = object()
     for k in sorted(set(old) | set(new), key=str):
+        if k in ignore:
+            continue
         a, b = old.get(k, missing), new.get(k, missing)
-        if (k in ("eps", "d") and isinstance(a, list) and isinstance(b, list)
+        if (k in unordered and isinstance(a, list) and isinstance(b, list)
                 and sorted(a, key=repr) == sorted(b, key=repr)):
             continue  # the same points in another order
         if k == "parameters" and isinstance(a, dict) and isinstance(b, dict):

@@ -159,17 +159,8 @@ class SweepDefinition:
 
 
 def _differences(old: dict, new: dict) -> list[str]:
-    diffs, missing = [], object()
-    for k in sorted(set(old) | set(new)):
-        if k in ("adaptctl", "format"):
-            continue  # informational
-        a, b = old.get(k, missing), new.get(k, missing)
-        if k == "parameters" and isinstance(a, dict) and isinstance(b, dict):
-            for name in sorted(set(a) | set(b)):
-                if a.get(name, missing) != b.get(name, missing):
-                    diffs.append(f"{name}: stored {a.get(name, '(none)')!r}, now "
-                                 f"{b.get(name, '(none)')!r}")
-        elif a != b:
-            diffs.append(f"{k}: stored {'(none)' if a is missing else repr(a)}, now "
-                         f"{'(none)' if b is missing else repr(b)}")
-    return diffs
+    """The stored definition against the current one, in words (the eps study's rule, with
+    the version fields informational)."""
+    from adaptctl.studies.epsilon import _differences as differences
+
+    return differences(old, new, unordered=(), ignore=("adaptctl", "format"))
