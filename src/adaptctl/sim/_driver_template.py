@@ -10,6 +10,12 @@
 # factoring it into a helper (even with inline='always') measured 21 ms instead of 17.6 ms
 # for Example 1's 50 s run.
 #
+# The small helpers below are ordinary calls, not numba's IR-level inline='always': LLVM
+# inlines them anyway when it optimises the linked module, and numba's inlining copies and
+# re-types their IR at every call site. Measured on Example 1 (alternating the two): the
+# first compile of a loop 16.3 s -> 13.0 s, warm runs unchanged (dopri5 3.4-3.5 ms against
+# 3.8 ms, RK4 23.6 against 28.2 ms, Rodas4 4.6-4.8 against 4.7-5.1 ms).
+#
 # A call integrates from the current time ``t`` (between save points ``tg[k]`` and
 # ``tg[k + 1]``) towards ``tg[k1]`` and returns early after ``call_steps`` step attempts
 # (status 5, "paused"), so that the Python caller regains control often enough to show
@@ -50,14 +56,14 @@
 # column indices below nx are states, nx + j is signal j; rb[r] < 0 means b = 0.
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@njit(cache=True, error_model='numpy')
 def _sample_tol(t, Ts):
     # a sampling instant this close to a stop (a save time, a chunk's end) is that stop: the
     # two are computed as t0 + k dt_save and t0 + j Ts and may differ by a few ulps
     return 1e-9 * Ts + 4e-16 * abs(t)
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@njit(cache=True, error_model='numpy')
 def _sample_stop(t, t_end, t0, Ts, ks):
     # where a step starting at t must stop on its way to t_end, and whether the sample calls
     # run there: the next sampling instant t0 + ks Ts if it comes first (one within
@@ -77,7 +83,7 @@ def _sample_stop(t, t_end, t0, Ts, ks):
 EVENT_LEFT = 1e-6
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@njit(cache=True, error_model='numpy')
 def _event_stop(t_lim, at_sample, erate, ke):
     # the next declared time event ke / erate if it comes before t_lim (then the step stops
     # there instead); returns (stop, sample calls there, event there)
@@ -90,7 +96,7 @@ def _event_stop(t_lim, at_sample, erate, ke):
     return t_lim, at_sample, te <= t_lim + tol
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@njit(cache=True, error_model='numpy')
 def _take_samples(t, x, p, sig, t0, Ts, ks):
     # run the sample calls for the sampling instant at t (and any missed before it, within
     # tolerance); returns the index of the next instant
@@ -101,7 +107,7 @@ def _take_samples(t, x, p, sig, t0, Ts, ks):
     return ks
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@njit(cache=True, error_model='numpy')
 def _record(k, tk, tprev, xk, p, sig, dxs, X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1,
             acc, cnt):
     # save point k at time tk from the state xk (the rows in place when every column is
@@ -133,14 +139,14 @@ def _first_bad(xn, bounds):
     return -1
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@njit(cache=True, error_model='numpy')
 def _column(xk, sig, c):
     if c < xk.size:
         return xk[c]
     return sig[c - xk.size]
 
 
-@njit(cache=True, error_model='numpy', inline='always')  # a call per save point costs ~0.4 us
+@njit(cache=True, error_model='numpy')
 def _reduce(t, tprev, xk, sig, rk, ra, rb, rt0, rt1, acc, cnt):
     for r in range(rk.size):
         if not (t >= rt0[r] and t <= rt1[r]):
@@ -175,7 +181,7 @@ def _reduce(t, tprev, xk, sig, rk, ra, rb, rt0, rt1, acc, cnt):
         cnt[r] += 1
 
 
-@njit(cache=True, error_model='numpy', inline='always')  # a call per save point costs ~0.4 us
+@njit(cache=True, error_model='numpy')
 def _save(k, t, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, acc, cnt):
     # a save point when only some columns are recorded (or none): gather them
     _eval(t, xk, p, dxs, sig)
@@ -241,7 +247,7 @@ def _lu_solve(M, piv, b):
         b[i] = s / M[i, i]
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@njit(cache=True, error_model='numpy')
 def _pi_factor(err, errold, rejected, expo1, expo2):
     # PI step-size control (Gustafsson; Hairer-Wanner II, IV.2 (2.43)): the factor grows
     # with a falling error and is damped by the previous one, which keeps the step from
@@ -263,7 +269,7 @@ def _pi_factor(err, errold, rejected, expo1, expo2):
 SQRT_EPS = 1.4901161193847656e-08
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@njit(cache=True, error_model='numpy')
 def _finish(stats, nsteps, nfev, nrej, njev, h, t_fail, i_fail, k, status, t, ks, ke, errold,
             rejected):
     # the call's counts and the stepping state that carries over a pause (layout above)
