@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from adaptctl.cli import main
+from adaptctl.errors import ParameterError
 from adaptctl.scenarios import get
 from adaptctl.sim import Reduction, simulate
 from adaptctl.studies import epsilon
@@ -47,7 +48,13 @@ def test_summary_only_run_equals_reductions_of_the_recorded_run():
     loop = setup.loop
     reds = loop.summary_reductions(20.0) + (
         Reduction("iae", "integral_abs", "y", "yr"), Reduction("max_c", "max", "theta_hat.c"),
-        Reduction("min_u", "min", "u"), Reduction("final_a", "final", "theta_hat.a"))
+        Reduction("min_u", "min", "u"), Reduction("final_a", "final", "theta_hat.a"),
+        # the true a from the run's parameter array, the true c as a constant offset
+        Reduction("err_a", "final", "theta_hat.a", "plant.a"),
+        Reduction("conv_a", "last_outside", "theta_hat.a", "plant.a", tol=0.1),
+        Reduction("conv_c", "last_outside", "theta_hat.c", tol=0.1, offset=2.0),
+        Reduction("inside", "last_outside", "y", "yr", tol=1e9, t0=5.0),
+        Reduction("e2_late", "integral_square", "y", "yr", t0=10.0))
     full = simulate(loop, 20.0, dt_save=1e-3, method="dopri5", reductions=reds)
     summ = simulate(loop, 20.0, dt_save=1e-3, method="dopri5", record="none", reductions=reds)
     assert summ.states.shape == (1, loop.nx) and summ.t[-1] == 20.0
@@ -67,6 +74,35 @@ def test_summary_only_run_equals_reductions_of_the_recorded_run():
     assert r["time_saturated"] == pytest.approx(np.sum(np.diff(t)[sat]), rel=1e-12)
     assert 0.05 < r["time_saturated"] < 1.0  # u saturates during the peaking only (slide 35)
     assert summ.estimates["c"][-1] == full.estimates["c"][-1]
+    # the issue-12 metrics, against numpy on the recorded trajectory
+    dt = np.diff(t)
+    assert r["integral_abs_error"] == r["iae"]
+    assert r["peak_error"] == np.max(np.abs(e))
+    assert r["control_energy"] == pytest.approx(np.sum(u[1:] ** 2 * dt), rel=1e-12)
+    assert r["e2_late"] == pytest.approx(np.sum((e[1:] ** 2 * dt)[t[1:] >= 10.0]), rel=1e-12)
+
+    def last_outside(v, tol):
+        out = np.flatnonzero(~(np.abs(v) <= tol))
+        return t[out[-1]] if out.size else t[0]
+
+    assert r["settling_time"] == last_outside(e, 0.05)
+    assert 0.5 < r["settling_time"] < 20.0  # leaves the band after the peaking, settles
+    for i in (1, 2):
+        assert r[f"peak_e_hat.{i}"] == np.max(np.abs(full.state(f"e_hat.{i}")))
+    assert r["peak_e_hat.2"] > 5 * np.max(np.abs(full.signal("e.2")))  # peaking (slide 35)
+    a_hat, c_hat = full.state("theta_hat.a"), full.state("theta_hat.c")
+    assert setup.theta_true == {"a": -1.0, "c": 2.0}
+    assert r["err_a"] == a_hat[-1] - (-1.0)
+    assert r["conv_a"] == last_outside(a_hat + 1.0, 0.1)
+    assert r["conv_c"] == last_outside(c_hat - 2.0, 0.1)
+    assert 0.0 < r["conv_a"] and 0.0 < r["conv_c"]
+    assert r["inside"] == 5.0  # never outside: the window's first save time
+    with pytest.raises(ParameterError, match="tol > 0"):
+        Reduction("x", "last_outside", "y", "yr")
+    with pytest.raises(ParameterError, match="last_outside only"):
+        Reduction("x", "max_abs", "y", tol=0.1)
+    with pytest.raises(ParameterError, match="no state or signal 'plant.b'"):
+        simulate(loop, 1.0, record="none", reductions=(Reduction("x", "final", "y", "plant.b"),))
 
 
 def test_recording_chosen_columns_only():

@@ -46,7 +46,7 @@ from adaptctl.components.plant import Plant
 from adaptctl.errors import ParameterError
 from adaptctl.loops._pickle import AssemblyPickle
 from adaptctl.sim.closed_loop import ClosedLoop
-from adaptctl.sim.recording import Reduction
+from adaptctl.sim.recording import SETTLING_BAND, Reduction, tracking_reductions
 
 
 @dataclass(frozen=True)
@@ -225,11 +225,12 @@ class ApproximationLoop(AssemblyPickle):
             raise AttributeError(name)
         return getattr(self._eng, name)
 
-    def summary_reductions(self, t_final: float, last: float = 10.0) -> tuple[Reduction, ...]:
+    def summary_reductions(self, t_final: float, last: float = 10.0,
+                           band: float = SETTLING_BAND) -> tuple[Reduction, ...]:
         """``rms_e``, ``max_abs_e`` over the last ``last`` s, ``max_abs_u`` and
-        ``max_abs_approx_error`` (last ``last`` s) for a summary-only run."""
+        ``max_abs_approx_error`` (last ``last`` s) for a summary-only run, then the
+        tracking metrics of :func:`adaptctl.sim.recording.tracking_reductions`."""
         t0 = float(t_final) - float(last)
-        return (Reduction("rms_e", "rms", "y", "yr", t0=t0),
-                Reduction("max_abs_e", "max_abs", "y", "yr", t0=t0),
-                Reduction("max_abs_u", "max_abs", "u"),
-                Reduction("max_abs_approx_error", "max_abs", "approx_error", t0=t0))
+        std = tracking_reductions(self, t_final, last, band)
+        return std[:3] + (Reduction("max_abs_approx_error", "max_abs", "approx_error",
+                                    t0=t0),) + std[3:]

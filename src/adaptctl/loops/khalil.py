@@ -49,7 +49,7 @@ from adaptctl.components.sampled import (
 from adaptctl.errors import ParameterError
 from adaptctl.loops._pickle import AssemblyPickle
 from adaptctl.sim.closed_loop import ClosedLoop
-from adaptctl.sim.recording import Reduction
+from adaptctl.sim.recording import SETTLING_BAND, Reduction, tracking_reductions
 
 Feedback = Literal["output", "state"]
 
@@ -200,16 +200,16 @@ class KhalilLoop(AssemblyPickle):
             raise AttributeError(name)
         return getattr(self._cache_engine, name)
 
-    def summary_reductions(self, t_final: float, last: float = 10.0) -> tuple[Reduction, ...]:
+    def summary_reductions(self, t_final: float, last: float = 10.0,
+                           band: float = SETTLING_BAND) -> tuple[Reduction, ...]:
         """The reductions behind ``summary.json`` for a summary-only run (``record="none"``).
 
         ``rms_e`` and ``max_abs_e`` (``e = y - y_r``) over ``[t_final - last, t_final]``,
-        ``max_abs_u`` over the run, and ``time_saturated`` (time with ``psi != psi^s``).
-        Final estimates are the run's final state.
+        ``max_abs_u`` over the run, ``time_saturated`` (time with ``psi != psi^s``), then
+        the tracking metrics of :func:`adaptctl.sim.recording.tracking_reductions`
+        (settling time to ``band``, control energy, the peaks of ``e_hat``). Final
+        estimates are the run's final state.
         """
-        t0 = float(t_final) - float(last)
-        return (Reduction("rms_e", "rms", "y", "yr", t0=t0),
-                Reduction("max_abs_e", "max_abs", "y", "yr", t0=t0),
-                Reduction("max_abs_u", "max_abs", "u"),
-                Reduction("time_saturated", "time_ne", "psi", "psi_s"))
+        std = tracking_reductions(self, t_final, last, band)
+        return std[:3] + (Reduction("time_saturated", "time_ne", "psi", "psi_s"),) + std[3:]
 

@@ -31,7 +31,7 @@ from adaptctl.design.sliding import observer_gamma, theta_gains
 from adaptctl.errors import ParameterError
 from adaptctl.loops._pickle import AssemblyPickle
 from adaptctl.sim.closed_loop import ClosedLoop
-from adaptctl.sim.recording import Reduction
+from adaptctl.sim.recording import SETTLING_BAND, Reduction, tracking_reductions
 
 
 @dataclass(frozen=True)
@@ -183,8 +183,9 @@ class SlidingLoop(AssemblyPickle):
             raise AttributeError(name)
         return getattr(self._eng, name)
 
-    def summary_reductions(self, t_final: float, last: float = 10.0) -> tuple[Reduction, ...]:
-        t0 = float(t_final) - float(last)
-        return (Reduction("rms_e", "rms", "y", "yr", t0=t0),
-                Reduction("max_abs_e", "max_abs", "y", "yr", t0=t0),
-                Reduction("max_abs_u", "max_abs", "u"))
+    def summary_reductions(self, t_final: float, last: float = 10.0,
+                           band: float = SETTLING_BAND) -> tuple[Reduction, ...]:
+        """The tracking metrics of :func:`adaptctl.sim.recording.tracking_reductions`, with
+        the peaks of the observer's ``z_hat`` (the chattering measure needs the recorded
+        trajectory: :mod:`adaptctl.analysis.chattering`)."""
+        return tracking_reductions(self, t_final, last, band, observer="z_hat.")

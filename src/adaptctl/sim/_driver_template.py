@@ -52,8 +52,11 @@
 # X[k], S[k] (when ``store``); with ``direct`` (every column, in layout order) the rows are
 # written in place instead of gathered (measured: the gather cost 0.6 ms of a 2 ms run). Reductions r (kinds: 0 max |a - b|, 1 sum (a - b)^2 (the
 # mean square is acc / cnt), 2 final a - b, 3 time with a != b, 4 integral |a - b| dt,
-# 5 max (a - b), 6 min (a - b)) run over the save points with rt0[r] <= t <= rt1[r];
-# column indices below nx are states, nx + j is signal j; rb[r] < 0 means b = 0.
+# 5 max (a - b), 6 min (a - b), 7 integral (a - b)^2 dt, 8 the last save time with
+# |a - b| > rc[r, 0] (the window's first save time if none)) run over the save points with
+# rt0[r] <= t <= rt1[r]; b includes the constant offset rc[r, 1] (a - b - offset is reduced);
+# column indices below nx are states, nx + j is signal j, nx + NSIG + i is the parameter
+# p[i] (so a true parameter set per run is read from the run's own p); rb[r] < 0 means b = 0.
 
 
 @njit(cache=True, error_model='numpy')
@@ -108,7 +111,7 @@ def _take_samples(t, x, p, sig, t0, Ts, ks):
 
 
 @njit(cache=True, error_model='numpy')
-def _record(k, tk, tprev, xk, p, sig, dxs, X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1,
+def _record(k, tk, tprev, xk, p, sig, dxs, X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1, rc,
             acc, cnt):
     # save point k at time tk from the state xk (the rows in place when every column is
     # recorded, as in the fixed-step branch)
@@ -117,9 +120,9 @@ def _record(k, tk, tprev, xk, p, sig, dxs, X, S, ix, isg, store, direct, rk, ra,
             X[k, i] = xk[i]
         _eval(tk, xk, p, dxs, S[k])
         if rk.size:
-            _reduce(tk, tprev, X[k], S[k], rk, ra, rb, rt0, rt1, acc, cnt)
+            _reduce(tk, tprev, X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
     else:
-        _save(k, tk, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, acc,
+        _save(k, tk, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, rc, acc,
               cnt)
 
 
@@ -140,21 +143,23 @@ def _first_bad(xn, bounds):
 
 
 @njit(cache=True, error_model='numpy')
-def _column(xk, sig, c):
+def _column(xk, sig, p, c):
     if c < xk.size:
         return xk[c]
-    return sig[c - xk.size]
+    if c < xk.size + NSIG:
+        return sig[c - xk.size]
+    return p[c - xk.size - NSIG]
 
 
 @njit(cache=True, error_model='numpy')
-def _reduce(t, tprev, xk, sig, rk, ra, rb, rt0, rt1, acc, cnt):
+def _reduce(t, tprev, xk, sig, p, rk, ra, rb, rt0, rt1, rc, acc, cnt):
     for r in range(rk.size):
         if not (t >= rt0[r] and t <= rt1[r]):
             continue
-        va = _column(xk, sig, ra[r])
-        vb = 0.0
+        va = _column(xk, sig, p, ra[r])
+        vb = rc[r, 1]
         if rb[r] >= 0:
-            vb = _column(xk, sig, rb[r])
+            vb += _column(xk, sig, p, rb[r])
         kind = rk[r]
         dt = t - tprev
         if kind == 3:
@@ -178,11 +183,17 @@ def _reduce(t, tprev, xk, sig, rk, ra, rb, rt0, rt1, acc, cnt):
             elif kind == 6:
                 if cnt[r] == 0 or not (v >= acc[r]):
                     acc[r] = v
+            elif kind == 7:
+                acc[r] += v * v * dt
+            elif kind == 8:
+                # written so that NaN is outside the band too
+                if cnt[r] == 0 or not (abs(v) <= rc[r, 0]):
+                    acc[r] = t
         cnt[r] += 1
 
 
 @njit(cache=True, error_model='numpy')
-def _save(k, t, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, acc, cnt):
+def _save(k, t, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, rc, acc, cnt):
     # a save point when only some columns are recorded (or none): gather them
     _eval(t, xk, p, dxs, sig)
     if store:
@@ -191,7 +202,7 @@ def _save(k, t, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, r
         for j in range(isg.size):
             S[k, j] = sig[isg[j]]
     if rk.size:
-        _reduce(t, tprev, xk, sig, rk, ra, rb, rt0, rt1, acc, cnt)
+        _reduce(t, tprev, xk, sig, p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
 
 
 @njit(cache=True, error_model='numpy')
@@ -295,7 +306,7 @@ def _finish(stats, nsteps, nfev, nrej, njev, h, t_fail, i_fail, k, status, t, ks
 # nogil: the batch runner's threads run compiled loops in parallel (adaptctl.sim.batch)
 @njit(cache=True, error_model='numpy', nogil=True)
 def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order, pi, rtol,
-             atol, hmax, bounds, X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1, acc, cnt, stats,
+             atol, hmax, bounds, X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1, rc, acc, cnt, stats,
              max_steps, call_steps, save_first):
     nx = x.size
     ns = B.size
@@ -341,9 +352,9 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                 X[k, i] = x[i]
             _eval(t, x, p, dxs, S[k])
             if rk.size:
-                _reduce(t, t, X[k], S[k], rk, ra, rb, rt0, rt1, acc, cnt)
+                _reduce(t, t, X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
         else:
-            _save(k, t, t, x, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, acc,
+            _save(k, t, t, x, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, rc, acc,
                   cnt)
     if kind == 0:
         while k < k1 and status == 0:
@@ -399,10 +410,10 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                     X[k, i] = x[i]
                 _eval(t, x, p, dxs, S[k])
                 if rk.size:
-                    _reduce(t, tg[k - 1], X[k], S[k], rk, ra, rb, rt0, rt1, acc, cnt)
+                    _reduce(t, tg[k - 1], X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
             else:
                 _save(k, t, tg[k - 1], x, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0,
-                      rt1, acc, cnt)
+                      rt1, rc, acc, cnt)
             if nsteps >= call_steps and k < k1:
                 status = 5
     elif kind == 1:
@@ -492,10 +503,10 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                     if direct:
                         _eval(tg[k], X[k], p, dxs, S[k])
                         if rk.size:
-                            _reduce(tg[k], tg[k - 1], X[k], S[k], rk, ra, rb, rt0, rt1, acc, cnt)
+                            _reduce(tg[k], tg[k - 1], X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
                     else:
                         _save(k, tg[k], tg[k - 1], xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0,
-                              rt1, acc, cnt)
+                              rt1, rc, acc, cnt)
                 for i in range(nx):
                     K[0, i] = K[ns - 1, i]
                     x[i] = xn[i]
@@ -510,7 +521,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                     while k < k1 and tg[k + 1] <= t + _sample_tol(t, Ts):
                         k += 1
                         _record(k, tg[k], tg[k - 1], x, p, sig, dxs, X, S, ix, isg, store,
-                                direct, rk, ra, rb, rt0, rt1, acc, cnt)
+                                direct, rk, ra, rb, rt0, rt1, rc, acc, cnt)
                 nsteps += 1
                 fac = _pi_factor(err, errold, rejected, expo1, expo2)
                 errold = err if err > 1e-4 else 1e-4
@@ -547,7 +558,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
 # nogil: the batch runner's threads run compiled loops in parallel (adaptctl.sim.batch)
 @njit(cache=True, error_model='numpy', nogil=True)
 def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order, pi, rtol,
-             atol, hmax, bounds, X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1, acc, cnt, stats,
+             atol, hmax, bounds, X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1, rc, acc, cnt, stats,
              max_steps, call_steps, save_first):
     nx = x.size
     ns = B.size
@@ -593,9 +604,9 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                 X[k, i] = x[i]
             _eval(t, x, p, dxs, S[k])
             if rk.size:
-                _reduce(t, t, X[k], S[k], rk, ra, rb, rt0, rt1, acc, cnt)
+                _reduce(t, t, X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
         else:
-            _save(k, t, t, x, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, acc,
+            _save(k, t, t, x, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, rc, acc,
                   cnt)
     if kind == 2 or kind == 3:
         # Rosenbrock (kind 2 adaptive, 3 fixed step): stages solve with W = I/(h gamma) - J,
@@ -737,10 +748,10 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                     if direct:
                         _eval(tg[k], X[k], p, dxs, S[k])
                         if rk.size:
-                            _reduce(tg[k], tg[k - 1], X[k], S[k], rk, ra, rb, rt0, rt1, acc, cnt)
+                            _reduce(tg[k], tg[k - 1], X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
                     else:
                         _save(k, tg[k], tg[k - 1], xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0,
-                              rt1, acc, cnt)
+                              rt1, rc, acc, cnt)
                 for i in range(nx):
                     x[i] = xn[i]
                 t = t_new
@@ -753,7 +764,7 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                     while k < k1 and tg[k + 1] <= t + _sample_tol(t, Ts):
                         k += 1
                         _record(k, tg[k], tg[k - 1], x, p, sig, dxs, X, S, ix, isg, store,
-                                direct, rk, ra, rb, rt0, rt1, acc, cnt)
+                                direct, rk, ra, rb, rt0, rt1, rc, acc, cnt)
                 nsteps += 1
                 if kind == 2:
                     fac = _pi_factor(err, errold, rejected, expo1, expo2)

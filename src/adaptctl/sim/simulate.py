@@ -70,7 +70,8 @@ def warm_up(mod, nx: int, np_: int, method: str = DEFAULT_METHOD) -> None:
                      np.zeros((1, nx)), np.zeros((1, 1)), np.zeros(0, dtype=np.int64),
                      np.zeros(0, dtype=np.int64), True, False, np.zeros(0, dtype=np.int64),
                      np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0),
-                     np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(STATS_SIZE), 1, 1, False)
+                     np.zeros(0), np.zeros((0, 2)), np.zeros(0), np.zeros(0),
+                     np.zeros(STATS_SIZE), 1, 1, False)
 
 
 #: Length of the driver's ``stats`` array (layout in ``_driver_template.py``); entries 9
@@ -300,7 +301,7 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     xs_lab, ss_lab, store, aliases = resolve_record(loop, record)
     ix = np.array([loop.column(s) for s in xs_lab], dtype=np.int64)
     isg = np.array([loop.column(s) - nx for s in ss_lab], dtype=np.int64)
-    rk, ra, rb, rt0, rt1 = compile_reductions(loop, reductions)
+    rk, ra, rb, rt0, rt1, rc = compile_reductions(loop, reductions)
     # the memory the save grid and the trajectory need, checked before allocating either
     if t_eval is None:
         if t_final is None:
@@ -343,7 +344,7 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
         # the argument types match warm_up's, so this never compiles inside the timed loop
         return segment(float(t), xx, float(hh), grid, int(k), int(k1), p, *drv, rtol,
                             atol, hmax, bnd, X, S, ix, isg, bool(store), direct, rk, ra, rb, rt0,
-                            rt1, acc, cnt, st, int(max_steps), int(call_steps), bool(first))
+                            rt1, rc, acc, cnt, st, int(max_steps), int(call_steps), bool(first))
 
     k = 0
     first = True  # the first call also records the initial point

@@ -67,6 +67,8 @@ from adaptctl.sim import simulate
 from adaptctl.studies import sweep_backends as _backends
 from adaptctl.studies.sweep_spec import (
     LAST,
+    SETTLING_BAND,
+    THETA_TOL,
     Distribution,
     SweepDefinition,
     _differences,
@@ -334,7 +336,8 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
 
         spec["scenario_file_sha256"] = hashlib.sha256(Path(scenario).read_bytes()).hexdigest()
     theta = list(base_setup.theta_true)
-    red_names = [r.name for r in _reductions(base_setup.loop, T)]
+    red_names = [r.name for r in _reductions(base_setup.loop, T, sc,
+                                             base_setup.theta_true, names)]
     text_cols = {k for k in names if swept[k].text}
     cols = columns(theta, names, red_names)
     schema = _schema(cols, text_cols)
@@ -455,16 +458,39 @@ def _as_pairs(value, parse, option) -> list[tuple]:
     return [parse(v) for v in value]
 
 
-def _reductions(loop, T):
-    from adaptctl.sim.recording import Reduction
+def _reductions(loop, T, sc=None, theta_true=None, names=()):
+    """The loop's summary reductions, then ``theta_converge_time.<k>`` for each estimate.
+
+    ``theta_converge_time.<k>`` is the last save time with ``|theta_hat.k - theta_k| >
+    THETA_TOL``. The true ``theta_k`` is the loop parameter it maps to (``plant.a``; read
+    from each run's own parameter array, so a swept truth is compared per run) or, when it
+    is not a loop parameter and not swept, the scenario's constant value; a truth swept as a
+    design parameter gets no such column.
+    """
+    from adaptctl.sim.recording import Reduction, tracking_reductions
 
     fn = getattr(loop, "summary_reductions", None)
     if fn is not None:
-        return tuple(fn(T, LAST))
-    t0 = T - LAST
-    return (Reduction("rms_e", "rms", "y", "yr", t0=t0),
-            Reduction("max_abs_e", "max_abs", "y", "yr", t0=t0),
-            Reduction("max_abs_u", "max_abs", "u"))
+        reds = tuple(fn(T, LAST, SETTLING_BAND))
+    else:
+        reds = tracking_reductions(loop, T, LAST, SETTLING_BAND)
+    if sc is None:
+        return reds
+    loop_names = dict(getattr(sc, "loop_names", {}) or {})
+    pnames, labels = set(loop.param_names), set(loop.labels)
+    extra = []
+    for k, v in dict(theta_true or {}).items():
+        est = f"theta_hat.{k}"
+        if est not in labels:
+            continue
+        ln = loop_names.get(k)
+        if ln in pnames:
+            extra.append(Reduction(f"theta_converge_time.{k}", "last_outside", est, ln,
+                                   tol=THETA_TOL))
+        elif k not in names:
+            extra.append(Reduction(f"theta_converge_time.{k}", "last_outside", est,
+                                   tol=THETA_TOL, offset=float(v)))
+    return reds + tuple(extra)
 
 
 def _plan(sc, definition, base, base_setup, swept, groups: dict, r: int, point: dict):
@@ -551,7 +577,7 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
                 if f"theta_hat.{k}" in state_names}
     kw = {"dt_save": base_setup.dt_save, "method": base_setup.method, "h": base_setup.h,
           "rtol": base_setup.rtol, "atol": base_setup.atol,
-          "reductions": _reductions(base_setup.loop, T)}
+          "reductions": _reductions(base_setup.loop, T, sc, base_setup.theta_true, names)}
 
     total_new = len(todo)
     own_bar = progress is None or isinstance(progress, bool)

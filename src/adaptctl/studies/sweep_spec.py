@@ -17,6 +17,10 @@ from adaptctl.errors import ParameterError
 
 #: The window of the error metrics: the last 10 s of the horizon, as in ``summary.json``.
 LAST = 10.0
+#: The band of ``settling_time`` (``|y - y_r|``) and of ``theta_converge_time.<name>``
+#: (``|theta_hat - theta|``), stored in ``study.json`` as ``metrics_tolerances``.
+SETTLING_BAND = 0.05
+THETA_TOL = 0.1
 
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _DIST_RE = re.compile(rf"^\s*(uniform|normal)\s*\(\s*({_NUM})\s*,\s*({_NUM})\s*\)\s*$")
@@ -155,7 +159,9 @@ class SweepDefinition:
             "n": self.n, "runs": self.n_runs,
             "grids": [[k, list(v)] for k, v in self.grids],
             "random": [[k, d.text] for k, d in self.randoms],
-            "metrics_window_s": LAST, "parameters": self.parameters}))
+            "metrics_window_s": LAST,
+            "metrics_tolerances": {"settling_band": SETTLING_BAND, "theta_tol": THETA_TOL},
+            "parameters": self.parameters}))
 
 
 def _differences(old: dict, new: dict) -> list[str]:
