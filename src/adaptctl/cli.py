@@ -1,4 +1,4 @@
-"""Command line: ``adaptctl list|params|run|design|study|sampling-study|sliding-study``.
+"""Command line: ``adaptctl list|params|run|design|study|sweep|report|sampling-study|sliding-study``.
 
     adaptctl list
     adaptctl run SCENARIO [--feedback output|state] [--set NAME=VALUE ...] [--out DIR [--plot]]
@@ -7,6 +7,7 @@
     adaptctl study SCENARIO --eps E1,E2,... [--d D1,D2,...] [--t-skip S] [--out DIR] [--plot]
     adaptctl sweep SCENARIO [--grid NAME=v1,...] [--random NAME=uniform(lo,hi) ...] [-n N]
                    [--seed S] --out DIR [--workers W | --dask ADDRESS] [--resume]
+    adaptctl report DIR [--by METRIC] [--worst K]
     adaptctl sampling-study SCENARIO --eps E1,... --Ts T1,T2,... [--last S] [--out DIR] [--plot]
     adaptctl sliding-study [--scenario NAME ...] [--out DIR] [--plot]
 
@@ -334,6 +335,12 @@ def _cmd_sweep(args) -> int:
     return sweep.main(args)
 
 
+def _cmd_report(args) -> int:
+    from adaptctl.report import html
+
+    return html.main(args)
+
+
 def _cmd_sampling_study(args) -> int:
     from adaptctl import io
     from adaptctl.scenarios import get, parse_assignments
@@ -533,6 +540,14 @@ def build_parser() -> argparse.ArgumentParser:
                    "rms_error_last_10s)")
     p.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     p.set_defaults(func=_cmd_sweep)
+    p = _subparser(sub, "report", "write DIR/report.html: one self-contained page for a "
+                   "sweep's or a run's --out directory (docs/reports.md)")
+    p.add_argument("dir", metavar="DIR", help="the --out DIR of adaptctl sweep or adaptctl run")
+    p.add_argument("--by", default=None, metavar="METRIC", help="the metric that ranks the "
+                   "worst runs (default rms_error_last_10s)")
+    p.add_argument("--worst", type=int, default=3, metavar="K",
+                   help="show the K worst runs with their trajectories (default 3)")
+    p.set_defaults(func=_cmd_report)
     p = _subparser(sub, "sampling-study", "sweep the sampling period Ts for a few eps: "
                    "tracking error of the sampled-data loop against the continuous-time one "
                    "(docs/sampled_data.md)")

@@ -37,13 +37,16 @@ Columns of ``runs.parquet`` (a contract, see :func:`columns`)::
 
     run, <each swept parameter by name>, status, message,
     rms_error_last_10s, max_error_last_10s, max_abs_u, [time_saturated,]
-    theta_hat.<name>..., theta_err.<name>..., steps
+    integral_abs_error, peak_error, settling_time, control_energy, peak_e_hat.<i>...,
+    theta_converge_time.<name>..., theta_hat.<name>..., theta_err.<name>..., steps
 
 ``rms_error_last_10s`` and ``max_error_last_10s`` are the RMS and the maximum of
 ``|y - y_r|`` over the last 10 s of the horizon, ``max_abs_u`` the peak of ``|u|``,
 ``time_saturated`` the time with ``psi != psi^s`` (the summary of ``adaptctl run``),
-computed in the compiled loop on the save grid (``record="none"``, the loop's
-``summary_reductions``); ``theta_hat.<name>`` the final estimate, ``theta_err.<name>`` the
+then over the run the IAE, the peak error, the settling time to the band
+``SETTLING_BAND``, ``int u^2 dt``, the observer's peaks and the time each estimate takes to
+stay within ``THETA_TOL`` of its true value, all computed in the compiled loop on the save
+grid (``record="none"``, the loop's ``summary_reductions``); ``theta_hat.<name>`` the final estimate, ``theta_err.<name>`` the
 final estimate minus the run's true value; ``steps`` the integrator's steps. ``status`` is
 ``"ok"``, a stop status of the simulator (``"nonfinite"``, ``"bound"``, ...) or
 ``"invalid"`` (a draw outside the parameter's limits or, for Example 1, outside Omega:
@@ -436,14 +439,72 @@ def _keep_trajectories(sc, definition, base, base_setup, swept, runs, table, whe
         if isinstance(plan, str):
             note(f"run {r} was not simulated ({plan}): no trajectory")
             continue
-        g, p = plan
-        res = simulate(g.setup.loop, g.setup.t_final, dt_save=g.setup.dt_save,
-                       method=g.setup.method, h=g.setup.h, rtol=g.setup.rtol,
-                       atol=g.setup.atol, params=p)
+        res = _simulate_recorded(*plan)
         io.write_trajectory(res, where / f"run-{r:06d}.csv")
         written.append(r)
     note(f"kept the trajectories of runs {', '.join(map(str, written)) or '(none)'} in "
          f"{where}")
+
+
+def _simulate_recorded(g, p):
+    """The run of group ``g`` with parameter array ``p``, recorded (a study's run again)."""
+    return simulate(g.setup.loop, g.setup.t_final, dt_save=g.setup.dt_save,
+                    method=g.setup.method, h=g.setup.h, rtol=g.setup.rtol, atol=g.setup.atol,
+                    params=p)
+
+
+def rerun(out_dir, runs: Sequence[int]) -> dict:
+    """Simulate runs of the study in ``out_dir`` again, recorded (for ``adaptctl report``).
+
+    A run is a pure function of the definition in ``study.json`` and its index, so the
+    result is the run of its row (the same rule as ``keep_runs``).
+
+    Returns
+    -------
+    dict run -> SimulationResult or str
+        The recorded run, or why it was not simulated (refused before running).
+
+    Raises
+    ------
+    ParameterError
+        ``study.json`` is unreadable, or its definition is not the one this adaptctl
+        builds from it (a scenario file that changed, another version's parameters).
+    """
+    from adaptctl.analysis.design_cache import reporting_to
+    from adaptctl.scenarios import get
+
+    out = Path(out_dir)
+    try:
+        spec = json.loads((out / "study.json").read_text(encoding="utf-8"))
+        grids = tuple((str(k), tuple(v)) for k, v in spec["grids"])
+        randoms = tuple((str(k), parse_distribution(t)) for k, t in spec["random"])
+        sc, feedback = get(spec["scenario"]), spec["feedback"]
+        params = dict(spec["parameters"])
+        seed, n = int(spec["seed"]), int(spec["n"])
+    except AdaptctlError:
+        raise
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ParameterError(f"cannot read the study definition {out / 'study.json'}: "
+                             f"{exc}") from None
+    base = sc.resolve(params)
+    with reporting_to(None):
+        base_setup, _ = sc.build(base, feedback)
+    names = [k for k, _ in grids] + [k for k, _ in randoms]
+    swept = _classify(sc, names, base_setup.loop)
+    definition = SweepDefinition(scenario=sc.name, feedback=feedback, seed=seed, n=n,
+                                 grids=grids, randoms=randoms, parameters=params)
+    diffs = _differences({k: v for k, v in spec.items() if k != "scenario_file_sha256"},
+                         definition.to_json())
+    if diffs:
+        raise ParameterError(f"{out / 'study.json'} does not rebuild here ("
+                             + "; ".join(diffs) + "): its runs cannot be simulated again")
+    groups: dict = {}
+    done = {}
+    for r in runs:
+        plan = _plan(sc, definition, base, base_setup, swept, groups, int(r),
+                     definition.point(int(r)))
+        done[int(r)] = plan if isinstance(plan, str) else _simulate_recorded(*plan)
+    return done
 
 
 def _as_pairs(value, parse, option) -> list[tuple]:

@@ -1,0 +1,364 @@
+"""``adaptctl report DIR``: one self-contained HTML page for a sweep or for a single run.
+
+For a sweep directory (``study.json`` and ``runs.parquet/`` of ``adaptctl sweep``,
+``docs/sweeps.md``) the page shows the study definition, the distribution of every metric
+over the runs that completed, every metric against every swept parameter, the worst runs by
+a metric with their trajectories, and the runs that failed with their messages. The worst
+runs' trajectories come from ``DIR/trajectories/run-NNNNNN.csv`` where the sweep kept them;
+the others are simulated again: a run is a pure function of ``study.json`` and its index
+(:func:`adaptctl.studies.sweep.rerun`).
+
+For a run directory (``trajectory.csv`` and ``summary.json`` of ``adaptctl run --out``) it
+shows the scenario's figure (``figure.png`` where ``--plot`` wrote it, otherwise drawn
+again from ``trajectory.csv``), the summary's numbers, the parameters and the design
+constants.
+
+The figures are PNG embedded as base64 ``data:`` URLs and the style sheet is inline, so the
+page needs no other file and no network. Every string read from a file is escaped
+(:func:`html.escape`), and the page is written atomically
+(:func:`adaptctl.io.atomic_write_text`).
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from adaptctl.errors import AdaptctlError, ParameterError
+from adaptctl.report import figures
+
+__all__ = ["write_report", "main"]
+
+REPORT = "report.html"
+#: How many failed runs the failures table lists (the count is always given).
+MAX_FAILURES = 200
+_PNG = b"\x89PNG\r\n\x1a\n"
+
+_STYLE = """
+body { font-family: sans-serif; margin: 1.5em auto; max-width: 1250px; color: #222; }
+h1 { font-size: 1.5em; } h2 { font-size: 1.2em; border-bottom: 1px solid #ccc; }
+table { border-collapse: collapse; font-size: 0.85em; margin: 0.5em 0; }
+td, th { border: 1px solid #ccc; padding: 2px 6px; text-align: left; vertical-align: top; }
+th { background: #f0f0f0; } td.num { text-align: right; font-family: monospace; }
+pre { background: #f7f7f7; padding: 0.6em; overflow-x: auto; font-size: 0.8em; }
+img { max-width: 100%; display: block; margin: 0.4em 0; }
+.note { color: #666; font-size: 0.85em; }
+"""
+
+
+def _e(x) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def _num(v) -> str:
+    if isinstance(v, bool) or v is None:
+        return _e(v)
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return "NaN" if math.isnan(v) else f"{float(v):.6g}"
+    return _e(v)
+
+
+def _item(x):
+    return x.item() if hasattr(x, "item") else x
+
+
+def _img(b64: str, alt: str) -> str:
+    return f'<img src="data:image/png;base64,{b64}" alt="{_e(alt)}">'
+
+
+def _table(header, rows) -> str:
+    head = "".join(f"<th>{_e(h)}</th>" for h in header)
+    body = []
+    for row in rows:
+        cells = []
+        for v in row:
+            numeric = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(
+                v, bool)
+            cells.append(f'<td class="num">{_num(v)}</td>' if numeric else f"<td>{_e(v)}</td>")
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    return f"<table><tr>{head}</tr>{''.join(body)}</table>"
+
+
+def _page(title: str, sections: list[str]) -> str:
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<title>{_e(title)}</title><style>{_STYLE}</style></head><body>"
+            f"<h1>{_e(title)}</h1>" + "\n".join(sections) + "</body></html>\n")
+
+
+def _read_json(path: Path) -> dict:
+    try:
+        d = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ParameterError(f"cannot read {path}: {exc}") from None
+    if not isinstance(d, dict):
+        raise ParameterError(f"{path} does not hold a JSON object")
+    return d
+
+
+def read_trajectory(path: Path) -> tuple[list[str], np.ndarray]:
+    """``trajectory.csv``'s header and data, shape (N, ncols); numbers only."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            cols = fh.readline().strip().split(",")
+            data = np.loadtxt(fh, delimiter=",", ndmin=2)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ParameterError(f"cannot read {path}: {exc}") from None
+    if data.size and data.shape[1] != len(cols):
+        raise ParameterError(f"{path}: {len(cols)} column names but {data.shape[1]} columns")
+    return cols, data
+
+
+# ---------------------------------------------------------------------------------------
+# a sweep
+
+
+def _study_page(out: Path, by: str | None, worst: int) -> str:
+    import pyarrow as pa
+
+    from adaptctl.studies.sweep import _worst, read_runs, rerun
+
+    spec = _read_json(out / "study.json")
+    title = f"Study of {spec.get('scenario', '?')}: {out.name}"
+    parts = out / "runs.parquet"
+    table = read_runs(out) if any(parts.glob("part-*.parquet")) else None
+    sections = ["<h2>Study definition</h2>", _definition(spec)]
+    if table is None or table.num_rows == 0:
+        sections.append("<p>No runs are written yet.</p>")
+        return _page(title, sections)
+    names = [str(g[0]) for g in spec.get("grids", [])] + [str(r[0]) for r in
+                                                          spec.get("random", [])]
+    cols = table.column_names
+    metrics = [c for c in cols if c not in ("run", "status", "message", "steps")
+               and c not in names and pa.types.is_floating(table.schema.field(c).type)]
+    col = {c: np.asarray(table.column(c).to_numpy(zero_copy_only=False)) for c in cols
+           if c != "message"}
+    status = np.asarray(table.column("status").to_pylist(), dtype=object)
+    ok = status == "ok"
+    R = table.num_rows
+    sections.append(f"<p>{R} runs of {_num(spec.get('runs', R))}; {int(ok.sum())} ok, "
+                    f"{R - int(ok.sum())} not ok.</p>")
+    values = {m: col[m].astype(float) for m in metrics}
+    sections.append("<h2>Distribution of each metric</h2>"
+                    "<p class=\"note\">Histograms over the runs with status ok.</p>")
+    if metrics:
+        sections.append(_img(figures.png_base64(figures.histograms(values, ok)),
+                             "histograms of the metrics"))
+    sections.append("<h2>Each metric against each swept parameter</h2>")
+    for p in names:
+        if p in col:
+            sections.append(f"<h3>{_e(p)}</h3>")
+            sections.append(_img(figures.png_base64(figures.scatter(p, col[p], values, ok)),
+                                 f"metrics against {p}"))
+    if not names:
+        sections.append("<p>No parameter is swept.</p>")
+    by = by or ("rms_error_last_10s" if "rms_error_last_10s" in metrics
+                else (metrics[0] if metrics else None))
+    if by is not None and by not in metrics:
+        raise ParameterError(f"--by {by!r} is not a metric column of this study",
+                             hint="one of: " + ", ".join(metrics))
+    if by is not None and worst > 0:
+        sections += _worst_runs(out, table, col, names, by, _worst(table, by, worst), rerun)
+    sections += _failures(table, names, ok)
+    return _page(title, sections)
+
+
+def _definition(spec: dict) -> str:
+    rows = []
+    for k in ("scenario", "feedback", "seed", "n", "runs", "metrics_window_s"):
+        if k in spec:
+            rows.append((k, spec[k]))
+    for k, vals in spec.get("grids", []):
+        rows.append((f"grid {k}", ", ".join(_num(v) for v in vals)))
+    for k, text in spec.get("random", []):
+        rows.append((f"random {k}", text))
+    for k, v in (spec.get("metrics_tolerances") or {}).items():
+        rows.append((f"tolerance {k}", v))
+    params = spec.get("parameters") or {}
+    return (_table(("", "value"), rows) + "<details><summary>parameters (not swept) and "
+            f"the whole study.json</summary>{_table(('parameter', 'value'), sorted(params.items(), key=lambda kv: str(kv[0])))}"
+            f"<pre>{_e(json.dumps(spec, indent=2, sort_keys=True))}</pre></details>")
+
+
+def _worst_runs(out, table, col, names, by, runs, rerun) -> list[str]:
+    s = [f"<h2>The worst runs by |{_e(by)}|</h2>"]
+    if not runs:
+        return s + ["<p>No run has a finite value of this metric.</p>"]
+    pos = {int(r): i for i, r in enumerate(col["run"].tolist())}
+    header = ["run", *names, "status", by]
+    s.append(_table(header, [[r, *[_item(col[n][pos[r]]) for n in names],
+                              str(table.column("status")[pos[r]].as_py()),
+                              float(col[by][pos[r]])] for r in runs]))
+    kept = {r: out / "trajectories" / f"run-{r:06d}.csv" for r in runs}
+    again = [r for r in runs if not kept[r].is_file()]
+    results, why = {}, None
+    if again:
+        try:
+            results = rerun(out, again)
+        except AdaptctlError as exc:
+            why = str(exc)
+    for r in runs:
+        point = ", ".join(f"{n} = {_num(_item(col[n][pos[r]]))}" for n in names)
+        label = f"run {r} ({point}): {by} = {_num(float(col[by][pos[r]]))}"
+        if kept[r].is_file():
+            cols, data = read_trajectory(kept[r])
+            source = f"kept by the sweep: trajectories/{kept[r].name}"
+        elif isinstance(results.get(r), str) or r not in results:
+            s.append(f"<h3>{_e(label)}</h3><p>No trajectory: "
+                     f"{_e(results.get(r) or why or 'not simulated')}</p>")
+            continue
+        else:
+            from adaptctl.io import trajectory_table
+
+            cols, data = trajectory_table(results[r])
+            source = "simulated again from study.json and the run index"
+        s.append(f"<h3>{_e(label)}</h3><p class=\"note\">{_e(source)}</p>")
+        s.append(_img(figures.png_base64(figures.trajectory(cols, data, label)),
+                      f"trajectory of run {r}"))
+    return s
+
+
+def _failures(table, names, ok) -> list[str]:
+    bad = np.flatnonzero(~ok)
+    s = [f"<h2>Failures ({bad.size})</h2>"]
+    if not bad.size:
+        return s + ["<p>Every run completed (status ok).</p>"]
+    cols = ["run", *names, "status", "message"]
+    data = {c: table.column(c).to_pylist() for c in cols}
+    rows = [[data[c][i] for c in cols] for i in bad[:MAX_FAILURES]]
+    s.append(_table(cols, rows))
+    if bad.size > MAX_FAILURES:
+        s.append(f"<p class=\"note\">The first {MAX_FAILURES} of {bad.size}; all are in "
+                 "runs.parquet (status column).</p>")
+    return s
+
+
+# ---------------------------------------------------------------------------------------
+# a single run
+
+
+def _run_page(out: Path) -> str:
+    summary = _read_json(out / "summary.json")
+    name = summary.get("scenario", "?")
+    title = f"Run of {name}: {out.name}"
+    sections = []
+    if summary.get("citation"):
+        sections.append(f"<p>{_e(summary['citation'])}</p>")
+    sections.append(f"<p>status {_e(summary.get('status', '?'))}: "
+                    f"{_e(summary.get('message', ''))}</p>")
+    sections.append("<h2>The scenario's figure</h2>")
+    fig_png = out / "figure.png"
+    if fig_png.is_file() and fig_png.read_bytes()[:8] == _PNG:
+        import base64
+
+        sections.append('<p class="note">figure.png (adaptctl run --plot)</p>')
+        sections.append(_img(base64.b64encode(fig_png.read_bytes()).decode("ascii"),
+                             "the scenario's figure"))
+    else:
+        cols, data = read_trajectory(out / "trajectory.csv")
+        fig, note = _scenario_figure(name, summary, cols, data)
+        sections.append(f'<p class="note">{_e(note)}</p>')
+        sections.append(_img(figures.png_base64(fig), "the scenario's figure"))
+    scalars = [(k, v) for k, v in summary.items()
+               if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    est = summary.get("final_estimates") or {}
+    true = summary.get("true_parameters") or {}
+    sections.append("<h2>Results</h2>" + _table(("", "value"), scalars))
+    if est:
+        sections.append(_table(("parameter", "final estimate", "true"),
+                               [(k, v, true.get(k, "")) for k, v in est.items()]))
+    sections.append("<h2>Design constants</h2>" + _nested(summary.get("design") or {}))
+    sections.append("<h2>Parameters</h2>" + _nested(summary.get("parameters") or {}))
+    return _page(title, sections)
+
+
+def _nested(d: dict) -> str:
+    rows = []
+    for k, v in d.items():
+        text = v if isinstance(v, (int, float, str)) and not isinstance(v, bool) else \
+            json.dumps(v, default=str)
+        if isinstance(text, str) and len(text) > 300:
+            text = text[:300] + " ..."
+        rows.append((k, text))
+    return _table(("name", "value"), rows)
+
+
+def _scenario_figure(name, summary, cols, data):
+    """The scenario's own figure, from ``trajectory.csv``; a generic one if it cannot be."""
+    from adaptctl.sim.result import SimulationResult
+
+    hat = ("theta_hat.", "e_hat.", "z_hat.", "theta_o.")
+    xs = [i for i, c in enumerate(cols[1:], 1) if c.startswith(hat) or c == "eta"]
+    ss = [i for i in range(1, len(cols)) if i not in xs]
+    res = SimulationResult(t=data[:, 0], states=data[:, xs], signals=data[:, ss],
+                           state_names=tuple(cols[i] for i in xs),
+                           signal_names=tuple(cols[i] for i in ss),
+                           status=str(summary.get("status", "ok")))
+    try:
+        from adaptctl.analysis.design_cache import reporting_to
+        from adaptctl.scenarios import get
+
+        sc = get(name)
+        if sc.figure is None:
+            raise ParameterError(f"scenario {name} has no figure")
+        values = sc.resolve(summary.get("parameters") or {})
+        feedback = (summary.get("design") or {}).get("feedback", "output")
+        with reporting_to(None):
+            setup, values = sc.build(values, feedback)
+        figures.pyplot()
+        return sc.figure(res, setup, values), f"the figure of {name}, from trajectory.csv"
+    except (AdaptctlError, KeyError, ValueError, IndexError, TypeError) as exc:
+        return (figures.trajectory(cols, data, f"{name}"),
+                f"trajectory.csv (the scenario's own figure could not be drawn: {exc})")
+
+
+# ---------------------------------------------------------------------------------------
+# the entry points
+
+
+def write_report(directory, *, by: str | None = None, worst: int = 3) -> Path:
+    """Write ``DIR/report.html`` for a sweep or a run directory; returns its path.
+
+    Parameters
+    ----------
+    directory : path
+        A sweep's ``--out`` (``study.json``, ``runs.parquet/``) or a run's ``--out``
+        (``trajectory.csv``, ``summary.json``).
+    by : str, optional
+        The metric that ranks the worst runs (default ``rms_error_last_10s``).
+    worst : int
+        How many worst runs to show with their trajectories.
+
+    Raises
+    ------
+    ParameterError
+        A directory that is neither, or whose files cannot be read.
+    """
+    from adaptctl import io
+
+    out = Path(directory)
+    if isinstance(worst, bool) or not isinstance(worst, (int, np.integer)) or worst < 0:
+        raise ParameterError(f"--worst {worst!r}: need a whole number >= 0")
+    if (out / "study.json").is_file() and (out / "runs.parquet").is_dir():
+        page = _study_page(out, by, int(worst))
+    elif (out / "trajectory.csv").is_file() and (out / "summary.json").is_file():
+        page = _run_page(out)
+    else:
+        raise ParameterError(f"{out} is neither a sweep directory (study.json and "
+                             "runs.parquet/) nor a run directory (trajectory.csv and "
+                             "summary.json)", hint="give the --out DIR of adaptctl sweep "
+                             "or of adaptctl run")
+    return io.atomic_write_text(out / REPORT, page)
+
+
+def main(args) -> int:
+    """``adaptctl report DIR``: exit 0 once the page is written; bad input raises
+    :class:`ParameterError` (the CLI's exit 2)."""
+    path = write_report(args.dir, by=args.by, worst=args.worst)
+    print(f"wrote {path}")
+    return 0
