@@ -179,9 +179,9 @@ def _definition(spec: dict) -> str:
         rows.append((f"random {k}", text))
     for k, v in (spec.get("metrics_tolerances") or {}).items():
         rows.append((f"tolerance {k}", v))
-    params = spec.get("parameters") or {}
+    params = sorted((spec.get("parameters") or {}).items(), key=lambda kv: str(kv[0]))
     return (_table(("", "value"), rows) + "<details><summary>parameters (not swept) and "
-            f"the whole study.json</summary>{_table(('parameter', 'value'), sorted(params.items(), key=lambda kv: str(kv[0])))}"
+            f"the whole study.json</summary>{_table(('parameter', 'value'), params)}"
             f"<pre>{_e(json.dumps(spec, indent=2, sort_keys=True))}</pre></details>")
 
 
