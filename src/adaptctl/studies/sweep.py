@@ -48,8 +48,8 @@ then over the run the IAE, the peak error, the settling time to the band
 stay within ``THETA_TOL`` of its true value, all computed in the compiled loop on the save
 grid (``record="none"``, the loop's ``summary_reductions``); ``theta_hat.<name>`` the
 final estimate, ``theta_err.<name>`` the final estimate minus the run's true value;
-``steps`` the integrator's steps. ``status`` is ``"ok"``, a stop status of the simulator (``"nonfinite"``, ``"bound"``, ...) or
-``"invalid"`` (a draw outside the parameter's limits or, for Example 1, outside Omega:
+``steps`` the integrator's steps. ``status`` is ``"ok"``, a stop status of the simulator
+(``"nonfinite"``, ``"bound"``, ...) or ``"invalid"`` (a draw outside the parameter's limits or, for Example 1, outside Omega:
 not simulated); ``message`` says why.
 """
 
