@@ -49,8 +49,8 @@ stay within ``THETA_TOL`` of its true value, all computed in the compiled loop o
 grid (``record="none"``, the loop's ``summary_reductions``); ``theta_hat.<name>`` the
 final estimate, ``theta_err.<name>`` the final estimate minus the run's true value;
 ``steps`` the integrator's steps. ``status`` is ``"ok"``, a stop status of the simulator
-(``"nonfinite"``, ``"bound"``, ...) or ``"invalid"`` (a draw outside the parameter's limits or, for Example 1, outside Omega:
-not simulated); ``message`` says why.
+(``"nonfinite"``, ``"bound"``, ...) or ``"invalid"`` (a draw outside the parameter's
+limits or, for Example 1, outside Omega: not simulated); ``message`` says why.
 """
 
 from __future__ import annotations
