@@ -12,6 +12,7 @@ import subprocess
 import numpy as np
 import pytest
 
+from adaptctl.analysis.chattering import chattering
 from adaptctl.cli import main
 from adaptctl.studies.sweep import read_runs, rerun, sweep
 
@@ -102,6 +103,11 @@ def test_the_report_of_a_sweep_shows_definition_metrics_worst_runs_and_failures(
     r = worst[0]
     again = rerun(out, [r])[r]
     assert again.state("theta_hat.a")[-1] == t.column("theta_hat.a")[r].as_py()
+    # the chattering of u, measured on the trajectory (10 ms grid: the save grid)
+    ch = chattering(again.t, again.signal("u"), grid=0.01)
+    section = text.split(f"<h3>run {r} (a = ")[1].split("<h3>")[0]
+    assert "0.01 s grid" in section
+    assert f'<td class="num">{ch["total_variation_per_s"]:.6g}</td>' in section
     # figures: the histograms, the scatter against a, one per worst run
     imgs = _pngs(text)
     assert [alt for _, alt in imgs] == ["histograms of the metrics", "metrics against a"] + [

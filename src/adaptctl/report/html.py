@@ -220,7 +220,27 @@ def _worst_runs(out, table, col, names, by, runs, rerun) -> list[str]:
         s.append(f"<h3>{_e(label)}</h3><p class=\"note\">{_e(source)}</p>")
         s.append(_img(figures.png_base64(figures.trajectory(cols, data, label)),
                       f"trajectory of run {r}"))
+        s.append(_chattering(cols, data))
     return s
+
+
+def _chattering(cols, data) -> str:
+    """The chattering measures of ``u`` on the recorded trajectory (a post-hoc measure: the
+    sweep's columns cannot hold it), on a grid no finer than the save grid."""
+    from adaptctl.analysis.chattering import chattering
+
+    if "u" not in cols or "t" not in cols or data.shape[0] < 3:
+        return ""
+    t, u = data[:, cols.index("t")], data[:, cols.index("u")]
+    grid = max(1e-3, float(np.median(np.diff(t))))
+    try:
+        ch = chattering(t, u, grid=grid)
+    except AdaptctlError:
+        return ""
+    keys = ("sign_changes_per_s", "total_variation_per_s", "high_frequency_power_share")
+    return (f'<p class="note">chattering of u (adaptctl.analysis.chattering, '
+            f'{_num(grid)} s grid, above {_num(ch["cutoff_hz"])} Hz)</p>'
+            + _table(keys, [[float(ch[k]) for k in keys]]))
 
 
 def _failures(table, names, ok) -> list[str]:
@@ -264,8 +284,16 @@ def _run_page(out: Path) -> str:
         fig, note = _scenario_figure(name, summary, cols, data)
         sections.append(f'<p class="note">{_e(note)}</p>')
         sections.append(_img(figures.png_base64(fig), "the scenario's figure"))
-    scalars = [(k, v) for k, v in summary.items()
-               if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    scalars = []
+    for k, v in summary.items():  # numbers, and the numbers of a nested dict (chattering)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            scalars.append((k, v))
+        elif isinstance(v, dict) and k not in ("design", "parameters", "final_estimates",
+                                               "true_parameters", "integrator"):
+            scalars += [(f"{k}.{kk}", vv) for kk, vv in v.items()
+                        if isinstance(vv, (int, float)) and not isinstance(vv, bool)]
+        elif isinstance(v, list) and v and all(isinstance(x, (int, float)) for x in v):
+            scalars.append((k, ", ".join(_num(x) for x in v)))
     est = summary.get("final_estimates") or {}
     true = summary.get("true_parameters") or {}
     sections.append("<h2>Results</h2>" + _table(("", "value"), scalars))
