@@ -305,11 +305,13 @@ def _cmd_study(args) -> int:
     with io.DirectoryLock(out, "study"):
         if not args.quiet:
             print(f"{sc.name}: {len(eps)} x {len(ds)} output-feedback runs and {len(ds)} "
-                  f"state-feedback runs -> {out}/study.csv (resumes if interrupted)",
+                  f"state-feedback runs -> {out}/study.csv, runs.parquet/ (resumes if "
+                  "interrupted)",
                   file=sys.stderr)
         try:
             st = epsilon_study(sc, eps, ds, overrides=overrides, t_skip=args.t_skip,
-                               out_dir=out, progress=progress, note=_note)
+                               out_dir=out, progress=progress, note=_note,
+                               workers=args.workers, dask=args.dask)
         except KeyboardInterrupt:
             print(f"interrupted: {out}/study.csv keeps every finished row ({len(done)} in "
                   "this call); run the same command again to resume", file=sys.stderr)
@@ -498,6 +500,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="default results/SCENARIO-study; a study "
                    "there with the same settings is resumed, one with other settings refused")
     p.add_argument("--plot", action="store_true", help="also write DIR/study.png")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None, metavar="W",
+                   help="local threads (default: the number of cores)")
+    g.add_argument("--dask", metavar="ADDRESS", help="run the output-feedback points on the "
+                   "Dask cluster whose scheduler is at ADDRESS (tcp://host:port)")
     p.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     p.set_defaults(func=_cmd_study)
     p = _subparser(sub, "sweep", "grids and Monte Carlo draws over a scenario's parameters "

@@ -53,20 +53,15 @@ def test_study_writes_rows_and_resumes(tmp_path, capsys):
     assert {(float(r["eps"]), float(r["d"])) for r in rows} == {(0.02, 0), (0.01, 0), (0.02, 0.1),
                                                               (0.01, 0.1)}
     assert (out / "study.png").stat().st_size > 0
-    # an interrupted study: drop the last row and run again; only that row is recomputed
-    lines = (out / "study.csv").read_text().splitlines()
-    (out / "study.csv").write_text("\n".join(lines[:-1]) + "\n")
+    assert (out / "runs.parquet").is_dir() and (out / "study.json").exists()
+    # the same settings again: resumed, nothing to do, the same rows
     assert main(args) == 0
-    again = _rows(out / "study.csv")
-    assert len(again) == 4 and again[:3] == rows[:3]
-    # same settings, nothing to do: no new rows
-    assert main(args) == 0
-    assert len(_rows(out / "study.csv")) == 4
+    assert _rows(out / "study.csv") == rows
     # other settings in the same directory are refused
     capsys.readouterr()
     assert main(["study", "khalil-ex2", "--eps", "0.02", "--set", "T=4", "--out", str(out),
                  "--quiet"]) == 2
-    assert "other settings" in capsys.readouterr().err
+    assert "another definition" in capsys.readouterr().err
 
 
 def test_study_bad_input(capsys, tmp_path):

@@ -1,17 +1,18 @@
-"""Studies that cannot be corrupted (issue 9): Ctrl-C and resume, damaged rows, the manifest,
-one writer per directory."""
+"""``adaptctl study`` on the sweep engine (issues 9 and 12): Ctrl-C and resume, the files, a
+changed definition refused, one writer per directory, and the numbers against runs done
+one by one."""
 
 import csv
-import errno
 import json
-import os
 import threading
 
+import numpy as np
+import pyarrow.parquet as pq
 import pytest
 
 from adaptctl import io
 from adaptctl.cli import main
-from adaptctl.errors import ParameterError
+from adaptctl.scenarios import get
 from adaptctl.studies import STUDY_COLUMNS
 from adaptctl.studies import epsilon as ep
 
@@ -44,107 +45,116 @@ def reference(tmp_path_factory):
     return table
 
 
-def _interrupt_call(monkeypatch, n):
-    """Ctrl-C during the n-th simulation of the study (1-based; the order is: for each d,
-    the state-feedback reference, then the output-feedback runs). The study simulates each
-    point on one built loop per feedback mode, through ``epsilon.simulate``."""
-    from adaptctl.studies import epsilon
-
-    orig = epsilon.simulate
-    calls = []
-
-    def simulate(loop, *args, **kwargs):
-        calls.append(loop.feedback)
-        if len(calls) == n:
-            def ctrl_c(t, tf):
-                raise KeyboardInterrupt
-
-            kwargs["progress"] = ctrl_c
-        return orig(loop, *args, **kwargs)
-
-    monkeypatch.setattr(epsilon, "simulate", simulate)
-    return calls
+def test_rows_equal_runs_done_one_by_one(reference):
+    # each point rebuilt and simulated on its own (sc.run), the numbers recomputed here
+    sc = get("khalil-ex2")
+    for d in (0.0, 0.1):
+        sf, _, _ = sc.run({"T": "1", "d": str(d)}, feedback="state")
+        for eps in (0.02, 0.01):
+            of, _, _ = sc.run({"T": "1", "d": str(d), "eps": str(eps)})
+            assert np.array_equal(of.t, sf.t)
+            late = of.t >= 0.2  # t_skip: 20 % of T
+            e = of.signal("y") - of.signal("yr")
+            dev = np.abs(of.signal("y") - sf.signal("y"))
+            want = [eps, d, np.mean(e[late] ** 2), np.sqrt(np.mean(e[late] ** 2)),
+                    np.max(np.abs(e[late])), np.mean(dev[late] ** 2), dev.max(),
+                    dev[late].max()]
+            got, status = reference[(eps, d)]
+            assert status == "ok"
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
 
 
-@pytest.mark.parametrize("n,rows_kept", [(4, 2), (3, 1)])
-def test_ctrl_c_stops_the_study_and_resume_completes_it(n, rows_kept, reference, tmp_path,
-                                                        monkeypatch, capsys):
-    # n = 4: in the state-feedback reference run of d = 0.1; n = 3: in an output-feedback run
+def test_files_and_the_definition(tmp_path):
     out = tmp_path / "s"
-    calls = _interrupt_call(monkeypatch, n)
+    assert _study(out, "--set", "gamma=12") == 0
+    assert tuple(_rows(out)[0]) == STUDY_COLUMNS
+    m = json.loads((out / "study.json").read_text())
+    assert m["scenario"] == "khalil-ex2" and m["feedback"] == "output"
+    assert m["grids"] == [["d", [0.0, 0.1]], ["eps", [0.02, 0.01]]]
+    assert m["post"]["t_skip"] == 0.2 and m["post"]["study"] == "epsilon"
+    assert m["parameters"]["gamma"] == 12.0 and m["parameters"]["T"] == 1.0
+    assert "eps" not in m["parameters"] and "adaptctl" in m
+    t = pq.read_table(out / "runs.parquet").sort_by("run")
+    assert t.column("run").to_pylist() == [0, 1, 2, 3]
+    # the study's numbers are columns of runs.parquet too, beside the sweep's metrics
+    assert {"mse", "sup_dev_y", "max_error_last_10s", "peak_error"} <= set(t.schema.names)
+    rows = _rows(out)
+    np.testing.assert_array_equal(t.column("mse").to_numpy(), [float(r["mse"]) for r in rows])
+
+
+@pytest.mark.parametrize("where,rows_kept", [("row", 2), ("reference", 2)])
+def test_ctrl_c_stops_the_study_and_resume_completes_it(where, rows_kept, reference, tmp_path,
+                                                        monkeypatch, capsys):
+    # "row": Ctrl-C while the third row's numbers are computed; "reference": in the
+    # state-feedback reference run of d = 0.1 (the first two rows are those of d = 0)
+    out = tmp_path / "s"
+    calls = []
+    name = "_metrics" if where == "row" else "_run_point"
+    orig = getattr(ep, name)
+
+    def interrupted(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == (3 if where == "row" else 2):
+            raise KeyboardInterrupt
+        return orig(*args, **kwargs)
+
+    monkeypatch.setattr(ep, name, interrupted)
     assert _study(out) == 130
-    assert len(calls) == n  # stopped: no further runs after the interrupt
     err = capsys.readouterr().err
     assert "interrupted" in err and "resume" in err and "Traceback" not in err
     rows = _rows(out)
-    assert len(rows) == rows_kept
-    assert all(r["status"] == "ok" for r in rows)
-    # every row written is true: equal to the uninterrupted study's
-    for point, value in _table(out).items():
+    assert len(rows) == rows_kept and all(r["status"] == "ok" for r in rows)
+    for point, value in _table(out).items():  # every row written is true
         assert value == reference[point]
     monkeypatch.undo()
     assert _study(out) == 0
     assert _table(out) == reference
+    assert sorted(pq.read_table(out / "runs.parquet").column("run").to_pylist()) == [0, 1, 2, 3]
 
 
-def test_damaged_last_row_is_dropped_and_redone(reference, tmp_path, capsys):
+def test_resume_runs_nothing_twice_and_rewrites_a_lost_csv(reference, tmp_path, monkeypatch):
     out = tmp_path / "s"
     assert _study(out) == 0
-    data = (out / "study.csv").read_bytes()
-    (out / "study.csv").write_bytes(data[: len(data) - 25])  # a crash in the middle of a row
-    capsys.readouterr()
+    stored = (out / "study.csv").read_bytes()
+    (out / "study.csv").write_text("eps,d,ms")  # damaged or lost: it is only a view
+    runs = []
+    orig = ep._metrics
+    monkeypatch.setattr(ep, "_metrics", lambda *a: runs.append(1) or orig(*a))
     assert _study(out) == 0
-    err = capsys.readouterr().err
-    assert "note:" in err and "line 5, the last, is damaged (it has no newline)" in err
-    assert _table(out) == reference
-    lines = (out / "study.csv").read_text().splitlines()
-    assert len(lines) == 5 and lines[0] == ",".join(STUDY_COLUMNS)
+    assert runs == [] and (out / "study.csv").read_bytes() == stored
+    (out / "study.csv").unlink()
+    assert _study(out) == 0 and (out / "study.csv").read_bytes() == stored
 
 
-def test_garbage_last_line_with_newline_is_dropped(reference, tmp_path, capsys):
+def test_resume_with_other_settings_is_refused_with_the_differences(tmp_path, capsys):
     out = tmp_path / "s"
     assert _study(out) == 0
-    lines = (out / "study.csv").read_text().splitlines(keepends=True)
-    (out / "study.csv").write_text("".join(lines[:-1]) + "0.01,0.1,garbage\n")
-    assert _study(out) == 0
-    assert "line 5, the last, is damaged (it has 3 fields, not 10)" in capsys.readouterr().err
-    assert _table(out) == reference
-
-
-@pytest.mark.parametrize("line,needle", [
-    ("0.02,0.0,1,2,3\n", "has 5 fields, not 10"),
-    ("0.02,0.0,abc,1,1,1,1,1,ok,0.1\n", "its mse 'abc' is not a number"),
-    ("0.02,0.0,1,1,1,1,1,1,interrupted,0.1\n", "not that of a finished run"),
-    ("0.5,0.0,1,1,1,1,1,1,ok,0.1\n", "not a point of this study"),
-])
-def test_damage_before_the_last_line_is_refused(line, needle, tmp_path, capsys):
-    out = tmp_path / "s"
-    assert _study(out) == 0
-    lines = (out / "study.csv").read_text().splitlines(keepends=True)
-    before = lines[:2] + [line] + lines[2:]
-    (out / "study.csv").write_text("".join(before))
-    capsys.readouterr()
-    assert _study(out) == 2
-    err = capsys.readouterr().err
-    assert "line 3 is damaged" in err and needle in err and "Traceback" not in err
-    assert (out / "study.csv").read_text() == "".join(before)  # left as it was
-
-
-def test_repeated_row_is_refused(tmp_path, capsys):
-    out = tmp_path / "s"
-    assert _study(out) == 0
-    lines = (out / "study.csv").read_text().splitlines(keepends=True)
-    (out / "study.csv").write_text("".join(lines[:3] + [lines[1]] + lines[3:]))
-    assert _study(out) == 2
-    assert "repeats an earlier row" in capsys.readouterr().err
+    stored = (out / "study.csv").read_bytes()
+    for argv, needle in [
+        (["study", "khalil-ex2", "--eps", "0.02,0.01,0.005", "--d", "0,0.1"],
+         "grids: stored [['d', [0.0, 0.1]], ['eps', [0.02, 0.01]]]"),
+        (["study", "khalil-ex2", "--eps", "0.02,0.01", "--d", "0"], "grids: stored"),
+        (ARGS[:-1] + ["--t-skip", "0.5"], "'t_skip': 0.2"),
+        (ARGS[:-1] + ["--set", "gamma=20"], "gamma: stored 10.0, now 20.0"),
+    ]:
+        if "T=1" not in argv:
+            argv = argv + ["--set", "T=1"]
+        capsys.readouterr()
+        assert main(argv + ["--quiet", "--out", str(out)]) == 2, argv
+        err = capsys.readouterr().err
+        assert "another definition" in err and needle in err and "another --out" in err, err
+    assert (out / "study.csv").read_bytes() == stored
+    # the order of the lists is free: the same points resume (nothing to run)
+    assert main(["study", "khalil-ex2", "--eps", "0.01,0.02", "--d", "0.1,0", "--set", "T=1",
+                 "--quiet", "--out", str(out)]) == 0
+    assert (out / "study.csv").read_bytes() == stored
 
 
 @pytest.mark.parametrize("content,needle", [
-    ('{"scenario": "khalil-ex2", ', "cannot read the study manifest"),
-    ("[1, 2]", "is not a JSON object"),
-    (b"\xff\xfe", "cannot read the study manifest"),
+    ('{"scenario": "khalil-ex2", ', "cannot read"),
+    (b"\xff\xfe", "cannot read"),
 ])
-def test_corrupted_manifest_is_refused(content, needle, tmp_path, capsys):
+def test_corrupted_definition_is_refused(content, needle, tmp_path, capsys):
     out = tmp_path / "s"
     assert _study(out) == 0
     meta = out / "study.json"
@@ -155,60 +165,23 @@ def test_corrupted_manifest_is_refused(content, needle, tmp_path, capsys):
     assert needle in err and str(meta) in err and "Traceback" not in err
 
 
-def test_bad_header_is_refused_and_a_cut_header_rewritten(tmp_path, capsys):
-    out = tmp_path / "s"
-    assert _study(out) == 0
-    text = (out / "study.csv").read_text()
-    (out / "study.csv").write_text(text.replace("eps,d,mse", "eps,d,MSE", 1))
-    capsys.readouterr()
-    assert _study(out) == 2
-    assert "line 1 is not the study header" in capsys.readouterr().err
-    (out / "study.csv").write_text("eps,d,ms")  # a crash while the header was written
-    assert _study(out) == 0
-    assert "header was cut short" in capsys.readouterr().err
-    assert len(_rows(out)) == 4
-
-
-def test_missing_manifest_with_rows_is_refused(tmp_path, capsys):
+def test_missing_definition_with_rows_is_refused(tmp_path, capsys):
     out = tmp_path / "s"
     assert _study(out) == 0
     (out / "study.json").unlink()
     capsys.readouterr()
     assert _study(out) == 2
-    assert "manifest study.json is missing" in capsys.readouterr().err
+    assert "study.json is missing" in capsys.readouterr().err
 
 
-def test_resume_with_other_settings_is_refused_with_the_differences(tmp_path, capsys):
+def test_a_study_of_an_earlier_version_is_refused(tmp_path, capsys):
     out = tmp_path / "s"
-    assert _study(out) == 0
-    stored = (out / "study.csv").read_bytes()
-    for argv, needle in [
-        (["study", "khalil-ex2", "--eps", "0.02,0.01,0.005", "--d", "0,0.1"], "eps: stored"),
-        (["study", "khalil-ex2", "--eps", "0.02,0.01", "--d", "0"], "d: stored [0.0, 0.1]"),
-        (ARGS[:-1] + ["--t-skip", "0.5"], "t_skip: stored 0.2, now 0.5"),
-        (ARGS[:-1] + ["--set", "gamma=20"], "gamma: stored 10.0, now 20.0"),
-    ]:
-        if "T=1" not in argv:
-            argv = argv + ["--set", "T=1"]
-        capsys.readouterr()
-        assert main(argv + ["--quiet", "--out", str(out)]) == 2, argv
-        err = capsys.readouterr().err
-        assert "other settings" in err and needle in err and "another --out" in err, err
-    assert (out / "study.csv").read_bytes() == stored
-    # the order of the lists is free: the same points resume (nothing to run)
-    assert main(["study", "khalil-ex2", "--eps", "0.01,0.02", "--d", "0.1,0", "--set", "T=1",
-                 "--quiet", "--out", str(out)]) == 0
-    assert (out / "study.csv").read_bytes() == stored
-
-
-def test_manifest_holds_every_setting(tmp_path):
-    out = tmp_path / "s"
-    assert _study(out, "--set", "gamma=12") == 0
-    m = json.loads((out / "study.json").read_text())
-    assert m["eps"] == [0.02, 0.01] and m["d"] == [0.0, 0.1] and m["T"] == 1.0
-    assert m["scenario"] == "khalil-ex2" and m["feedback"] == ["output", "state"]
-    assert m["parameters"]["gamma"] == 12.0 and m["parameters"]["theta"] == 1.0
-    assert "eps" not in m["parameters"] and "adaptctl" in m
+    out.mkdir()
+    (out / "study.json").write_text(json.dumps({"scenario": "khalil-ex2", "eps": [0.02]}))
+    (out / "study.csv").write_text(",".join(STUDY_COLUMNS) + "\n")
+    assert _study(out) == 2
+    err = capsys.readouterr().err
+    assert "earlier adaptctl" in err and "delete" in err and "Traceback" not in err
 
 
 def test_two_studies_on_one_directory(tmp_path, capsys):
@@ -238,34 +211,10 @@ def test_duplicate_values_are_refused(capsys, tmp_path):
     assert "repeats 0.01" in capsys.readouterr().err
 
 
-def test_row_is_one_write_and_a_failed_append_leaves_no_half_row(tmp_path, monkeypatch):
-    path = tmp_path / "study.csv"
-    path.write_text(",".join(STUDY_COLUMNS) + "\n")
-    row = dict.fromkeys(STUDY_COLUMNS, 0.5) | {"status": "ok"}
-    writes = []
-    real = os.write
-
-    def spy(fd, data):
-        writes.append(data)
-        return real(fd, data)
-
-    monkeypatch.setattr(os, "write", spy)
-    ep._append_row(path, row)
-    assert len(writes) == 1 and writes[0].endswith(b"\n")
-    good = path.read_bytes()
-
-    def short(fd, data):  # a full disk mid-row: half the line lands
-        return real(fd, data[: len(data) // 2])
-
-    monkeypatch.setattr(os, "write", short)
-    with pytest.raises(ParameterError, match="cannot append a row"):
-        ep._append_row(path, row)
-    assert path.read_bytes() == good
-
-    def full(fd, data):
-        raise OSError(errno.ENOSPC, "No space left on device")
-
-    monkeypatch.setattr(os, "write", full)
-    with pytest.raises(ParameterError, match="No space left"):
-        ep._append_row(path, row)
-    assert path.read_bytes() == good
+def test_on_a_dask_cluster_the_rows_are_the_same(reference, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    out = tmp_path / "s"
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        assert _study(out, "--dask", cluster.scheduler_address) == 0
+    assert _table(out) == reference

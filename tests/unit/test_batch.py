@@ -33,6 +33,27 @@ def test_batch_equals_the_runs_one_by_one():
     assert np.corrcoef(b.final_states[:, ic], true_c)[0, 1] > 0.9
 
 
+def test_recorded_trajectories_equal_each_run_and_stop_where_the_run_stopped():
+    setup, _ = get("khalil-ex1-unknown").build({})
+    loop = setup.loop
+    P = _draws(loop, 3)
+    P[1, loop.param_index("controller.S")] = 1e12  # no saturation: the peaking diverges
+    P[1, loop.param_index("observer.eps")] = 1e-4
+    b = simulate_batch(loop, 5.0, params=P, dt_save=0.01, bounds=1e3, workers=2,
+                       record=("y", "theta_hat.c"))
+    assert b.t.shape == (501,) and b.trajectories["y"].shape == (3, 501)
+    assert list(b.ok) == [True, False, True]
+    for i in (0, 2):
+        one = simulate(loop, 5.0, dt_save=0.01, method="dopri5", params=P[i],
+                       record=["y", "theta_hat.c"])
+        assert np.array_equal(one.t, b.t)
+        assert np.array_equal(one.signal("y"), b.trajectories["y"][i])
+        assert np.array_equal(one.state("theta_hat.c"), b.trajectories["theta_hat.c"][i])
+    y = b.trajectories["y"][1]  # the diverged run: its save points up to the stop, then NaN
+    reached = np.isfinite(y)
+    assert 0 < reached.sum() < 501 and np.all(reached[: reached.sum()])
+
+
 def test_a_diverging_run_is_recorded_and_the_others_go_on():
     setup, _ = get("khalil-ex1-unknown").build({})
     loop = setup.loop

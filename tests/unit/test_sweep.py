@@ -63,6 +63,38 @@ def test_sweep_agrees_with_the_same_runs_done_one_by_one(omega_sweep):
         assert row["steps"] == res.stats["steps"]
 
 
+def test_a_1000_run_sweep_agrees_with_every_run_done_one_by_one():
+    # issue 12, item 7: every one of 1000 rows against its own simulate call, the draw
+    # re-made from the seed and the run index, the loop's parameters set by name
+    from adaptctl.sim import simulate
+    from adaptctl.studies.sweep import _reductions
+
+    over = {"T": "5", "dt_save": "0.01"}
+    res = sweep(SC, random=OMEGA, n=1000, seed=3, overrides=over, progress=False)
+    t = res.table
+    assert t.column("run").to_pylist() == list(range(1000))
+    assert set(t.column("status").to_pylist()) == {"ok"}
+    setup, _ = get(SC).build(over)
+    loop = setup.loop
+    reds = _reductions(loop, 5.0, get(SC), setup.theta_true)
+    cols = {k: t.column(k).to_numpy() for k in ("a", "c", "max_error_last_10s",
+                                                  "integral_abs_error", "theta_hat.a",
+                                                  "theta_hat.c", "steps")}
+    ia, ic = loop.state_index("theta_hat.a"), loop.state_index("theta_hat.c")
+    for r in range(1000):
+        rng = np.random.default_rng([3, r])
+        a, c = rng.uniform(-1.9, 1.9), rng.uniform(1.1, 2.9)
+        assert (cols["a"][r], cols["c"][r]) == (a, c)
+        one = simulate(loop, 5.0, dt_save=0.01, method=setup.method, rtol=setup.rtol,
+                       atol=setup.atol, params=loop.params(**{"plant.a": a, "plant.c": c}),
+                       record="none", reductions=reds)
+        assert one.reductions["max_abs_e"] == cols["max_error_last_10s"][r]
+        assert one.reductions["integral_abs_error"] == cols["integral_abs_error"][r]
+        assert one.final_state[ia] == cols["theta_hat.a"][r]
+        assert one.final_state[ic] == cols["theta_hat.c"][r]
+        assert one.stats["steps"] == cols["steps"][r]
+
+
 def test_draws_over_omega_build_the_scenario_once(omega_sweep, monkeypatch):
     # the Omega draws change only plant.a / plant.c of one built loop: no rebuild at all
     from adaptctl.scenarios.base import Scenario

@@ -46,6 +46,11 @@ class BatchResult:
     wall_time : float
         Seconds for the whole batch.
     interrupted : bool
+    trajectories : dict label -> ndarray, shape (R, N)
+        The labels asked for with ``record``, on the save grid ``t`` (NaN where a run
+        stopped early or did not run); empty without ``record``.
+    t : ndarray, shape (N,)
+        The save grid of ``trajectories`` (empty without ``record``).
     """
 
     status: np.ndarray
@@ -56,6 +61,8 @@ class BatchResult:
     wall_time: float
     interrupted: bool = False
     stats: dict = field(default_factory=dict)
+    trajectories: dict = field(default_factory=dict)
+    t: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     @property
     def ok(self) -> np.ndarray:
@@ -66,7 +73,7 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
                    method: str = "dopri5", h: float | None = None, rtol: float = 1e-6,
                    atol: float = 1e-9, reductions: tuple[Reduction, ...] = (),
                    bounds: float = 1e8, max_steps: int = 10**8, workers: int | None = None,
-                   progress=None) -> BatchResult:
+                   progress=None, record: tuple[str, ...] = ()) -> BatchResult:
     """Run ``loop`` once per row of ``params`` (and ``x0``), in parallel.
 
     Parameters
@@ -88,6 +95,10 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
         Threads (default: the number of cores).
     progress : callable(done, total), optional
         Called as runs finish.
+    record : sequence of str, optional
+        Labels (signals or states) whose trajectories on the save grid are kept for every
+        run (``BatchResult.trajectories``); memory ``8 R N len(record)`` bytes. By default
+        nothing is kept but the final state and the reductions.
 
     Returns
     -------
@@ -120,6 +131,18 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
     if not np.all(np.isfinite(X0)):
         raise ParameterError("x0 must be finite")
     R = P.shape[0]
+    record = tuple(record or ())
+    for lab in record:
+        if not isinstance(lab, str):
+            raise ParameterError(f"record entries are labels (str), got {lab!r}")
+        eng.column(lab)  # an unknown label is refused before any run
+    if record:
+        from adaptctl.sim.simulate import make_grid
+
+        grid = make_grid(t_final, dt_save)
+        traj = {lab: np.full((R, grid.size), np.nan) for lab in record}
+    else:
+        grid, traj = np.empty(0), {}
     bnd = state_bounds(eng, bounds)
     mod = eng.compile()
     if method in METHODS:  # this family's driver compiled before the threads start
@@ -131,6 +154,7 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
     finals = np.full((R, eng.nx), np.nan)
     reds = {r.name: np.full(R, np.nan) for r in reductions}
     steps = np.zeros(R, dtype=np.int64)
+    walls = np.zeros(R)
     done = [0]
     lock = threading.Lock()
 
@@ -145,14 +169,21 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
         hh = default_step(eng, p) if h is None else h
         res = run_compiled(mod, X0[i], p, t_final, dt_save=dt_save, method=method, h=hh,
                            rtol=rtol, atol=atol, bounds=bnd,
-                           max_steps=max_steps, loop=eng, record="none",
+                           max_steps=max_steps, loop=eng,
+                           record=list(record) if record else "none",
                            reductions=reductions, progress=halt)
         status[i] = res.status
         messages[i] = res.message
         finals[i] = res.final_state
         steps[i] = res.stats["steps"]
+        walls[i] = res.wall_time
         for k, v in res.reductions.items():
             reds[k][i] = v
+        if record:
+            n = min(res.t.size, grid.size)
+            n -= n > 0 and res.t[n - 1] != grid[n - 1]  # a last state between save times
+            for lab in record:
+                traj[lab][i, :n] = res.signal(lab)[:n]
         with lock:
             done[0] += 1
             if progress is not None:
@@ -173,4 +204,6 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
     return BatchResult(status=status.astype(str), messages=tuple(messages), reductions=reds,
                        final_states=finals, state_names=eng.state_names,
                        wall_time=time.perf_counter() - w0, interrupted=interrupted,
-                       stats={"steps": steps, "workers": nworkers, "method": method})
+                       stats={"steps": steps, "wall": walls, "workers": nworkers,
+                              "method": method},
+                       trajectories=traj, t=grid)

@@ -3,44 +3,40 @@
 Khalil, Lecture 4: under output feedback the mean-square tracking error is ``O(eps)``
 (slide 22), ``O(eps + d1)`` with a bounded disturbance ``|d| <= d1`` (slides 46-47; spec
 A.8-A.9), and output-feedback trajectories approach the state-feedback ones as
-``eps -> 0`` (slide 25). The spec warns that for Example 1 at ``eps = 0.01`` they are not
-yet close (``sup |y_of - y_sf| ~ 0.12``; recovery is visible only for ``eps <~ 1e-3``).
+``eps -> 0`` (slide 25). For Example 1 at ``eps = 0.01`` they are not yet close
+(``sup |y_of - y_sf| ~ 0.12``; recovery is visible only for ``eps <~ 1e-3``).
 
-:func:`epsilon_study` runs the scenario over a grid of ``eps`` and ``d``, and for each ``d``
-once in state feedback; each finished run is appended to ``study.csv`` at once, so an
-interrupted study loses nothing and a second call with the same settings resumes where
-it stopped. ``eps`` and ``d`` live in the flat parameter array, so all runs share one
-compiled module per feedback mode. Each ``(eps, d)`` point is simulated by one function,
-:func:`_run_point`.
+:func:`epsilon_study` is a thin layer over the sweep engine (:func:`adaptctl.studies.sweep.sweep`):
 
-Why a study cannot be corrupted:
+- the output-feedback runs are a sweep over the grid ``d x eps`` (``d`` rising, ``eps``
+  falling and varying fastest, whatever order they were given in; ``d`` only when the
+  scenario has it), run by the sweep's backends (the batch runner's
+  threads, a process pool or Dask), one compiled loop for every point (``eps`` and ``d``
+  are entries of the parameter array, ``Scenario.loop_names``);
+- for each ``d`` one state-feedback run is the reference, simulated before the sweep
+  starts (a few runs; recomputed on resume, bit for bit);
+- each output-feedback run records ``y`` and ``y_r`` on the save grid, and the study's
+  columns are computed from them and the reference as the runs come back
+  (:class:`~adaptctl.studies.sweep.TrajectoryMetrics`).
 
-- **Interrupts.** A run that Ctrl-C stopped (``status == "interrupted"``) is never written:
-  the study stops at once (``KeyboardInterrupt`` propagates) and the rows already written
-  stay. An interrupt in the state-feedback reference run writes nothing for that ``d``
-  (a half reference would give a wrong ``sup_dev_y``).
-- **A manifest.** ``study.json`` records every setting: the scenario, every resolved
-  parameter, the ``eps`` and ``d`` lists, ``T``, ``t_skip``, the feedback modes and the
-  adaptctl version. Resuming with any difference is refused with the list of differences,
-  and so is a ``study.csv`` without its ``study.json`` (its rows' settings are unknown).
-- **Whole-line appends.** Each row is one ``os.write`` of the full line on an ``O_APPEND``
-  descriptor, then ``fsync``; so a crash can damage only the last line. The column contract
-  is fixed, so damage is detected without a checksum column: a row is valid iff it ends
-  with a newline, has exactly the 10 fields, every numeric field parses, its ``(eps, d)``
-  is a point of the study not seen before, and its status is not ``interrupted``. An
-  invalid *last* line is dropped (the file is truncated back to the previous newline) and
-  that point is redone, with a note; an invalid line before it is refused, naming the line.
-- **One writer.** The study holds :class:`adaptctl.io.DirectoryLock` on its directory, so a
-  second study on the same directory is refused instead of writing every row twice.
+So the study keeps its rows exactly as a sweep does: ``DIR/study.json`` (the definition,
+with ``t_skip``) and ``DIR/runs.parquet/`` (atomic part files; a SIGKILL loses at most the
+batch in flight), and a second call with the same settings resumes it (only the missing
+points are run; a changed definition is refused with the list of differences).
+``DIR/study.csv`` is rewritten (atomically) from those rows whenever the call ends, Ctrl-C
+included, so it always holds every finished point.
 
 ``study.csv`` columns (a contract, see :data:`STUDY_COLUMNS`)::
 
     eps, d, mse, rms, max_abs_e, msd_sf, sup_dev_y, sup_dev_y_after, status, wall_s
 
-``mse`` and ``rms`` are ``mean(e^2)`` and its root over ``[t_skip, T]``; ``max_abs_e`` is
-``max |e|`` there; ``msd_sf`` is ``mean((y_of - y_sf)^2)`` over ``[t_skip, T]``,
-``sup_dev_y`` is ``sup |y_of - y_sf|`` over ``[0, T]`` and ``sup_dev_y_after`` over
-``[t_skip, T]`` (against the state-feedback run with the same ``d``).
+``mse`` and ``rms`` are ``mean(e^2)`` and its root over the save points in ``[t_skip, T]``;
+``max_abs_e`` is ``max |e|`` there; ``msd_sf`` is ``mean((y_of - y_sf)^2)`` over
+``[t_skip, T]``, ``sup_dev_y`` is ``sup |y_of - y_sf|`` over ``[0, T]`` and
+``sup_dev_y_after`` over ``[t_skip, T]`` (against the state-feedback run with the same
+``d``); ``status`` is the run's (``ok``, or why it stopped), with ``/sf:<status>`` appended
+when the reference stopped early; ``wall_s`` the run's seconds in the compiled loop. The
+same numbers are columns of ``runs.parquet`` beside the sweep's own metrics.
 
 What to expect: ``mean(e^2) <= V(0)/T_w + k eps + k' d`` over a window ``T_w``, so the
 ``eps``-dependence shows once the window excludes the transient; under persistent
@@ -51,19 +47,15 @@ shrinks about linearly in ``eps``.
 
 from __future__ import annotations
 
-import errno
 import json
 import math
 import os
-import time
-import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from adaptctl import __version__
 from adaptctl.errors import ParameterError
 from adaptctl.sim import simulate
 
@@ -192,191 +184,84 @@ def _row(res, sf, eps: float, d: float, t_skip: float, wall: float) -> dict:
 
 
 # ---------------------------------------------------------------------------------------
-# the files: manifest, validated rows, whole-line appends
-
-
-def _differences(old: dict, new: dict, *, unordered=("eps", "d"), ignore=()) -> list[str]:
-    """What differs between a stored manifest and the current settings, in words.
-
-    Keys in ``unordered`` hold lists compared as sets of points; keys in ``ignore`` are
-    informational (the sweep's manifest passes its version fields).
-    """
-    diffs = []
-    missing = object()
-    for k in sorted(set(old) | set(new), key=str):
-        if k in ignore:
-            continue
-        a, b = old.get(k, missing), new.get(k, missing)
-        if (k in unordered and isinstance(a, list) and isinstance(b, list)
-                and sorted(a, key=repr) == sorted(b, key=repr)):
-            continue  # the same points in another order
-        if k == "parameters" and isinstance(a, dict) and isinstance(b, dict):
-            for name in sorted(set(a) | set(b)):
-                if a.get(name, missing) != b.get(name, missing):
-                    diffs.append(f"{name}: stored {a.get(name, '(none)')!r}, now "
-                                 f"{b.get(name, '(none)')!r}")
-        elif a != b:
-            diffs.append(f"{k}: stored {'(none)' if a is missing else repr(a)}, now "
-                         f"{'(none)' if b is missing else repr(b)}")
-    return diffs
-
-
-def _check_manifest(out: Path, settings: dict) -> bool:
-    """Refuse a directory whose study has other settings; ``True`` if the manifest exists."""
-    meta, csv_path = out / "study.json", out / "study.csv"
-    hint = f"use another --out, or delete {out} to start the study over"
-    if not meta.exists():
-        if csv_path.exists():
-            raise ParameterError(f"{csv_path} exists but its manifest {meta.name} is missing, "
-                                 "so the settings of its rows are unknown; refusing to mix them",
-                                 hint=hint)
-        return False
-    try:
-        old = json.loads(meta.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise ParameterError(f"cannot read the study manifest {meta}: {exc}", hint=hint) from None
-    if not isinstance(old, dict):
-        raise ParameterError(f"the study manifest {meta} is not a JSON object", hint=hint)
-    diffs = _differences(old, settings)
-    if diffs:
-        raise ParameterError(f"{out} holds a study with other settings ("
-                             + "; ".join(diffs) + "); refusing to mix them", hint=hint)
-    return True
-
-
-def _parse_row(raw: bytes, points: set, seen) -> tuple[dict | None, str]:
-    """A data line of study.csv (without its newline) as a row, or ``(None, why invalid)``."""
-    try:
-        fields = raw.decode("utf-8").rstrip("\r").split(",")
-    except UnicodeDecodeError:
-        return None, "it is not text"
-    if len(fields) != len(STUDY_COLUMNS):
-        return None, f"it has {len(fields)} fields, not {len(STUDY_COLUMNS)}"
-    row: dict = {}
-    for col, cell in zip(STUDY_COLUMNS, fields):
-        if col == "status":
-            if not cell or "interrupted" in cell:
-                return None, f"its status {cell!r} is not that of a finished run"
-            row[col] = cell
-            continue
-        try:
-            row[col] = float(cell)
-        except ValueError:
-            return None, f"its {col} {cell!r} is not a number"
-    key = _key(row["eps"], row["d"])
-    if key not in points:
-        return None, f"(eps, d) = ({row['eps']:g}, {row['d']:g}) is not a point of this study"
-    if key in seen:
-        return None, f"(eps, d) = ({row['eps']:g}, {row['d']:g}) repeats an earlier row"
-    return row, ""
-
-
-def _read_rows(csv_path: Path, points: set, note: Callable[[str], None]) -> dict:
-    """The valid rows of ``study.csv``, keyed by point; a damaged last line is dropped.
-
-    Creates the file (header only) if it is missing or empty.
-    """
-    from adaptctl import io
-
-    hint = f"repair or delete {csv_path} (or use another --out)"
-    data = csv_path.read_bytes() if csv_path.exists() else b""
-    if not data.strip():
-        io.atomic_write_text(csv_path, _HEADER + "\n")
-        return {}
-    lines = data.split(b"\n")  # the last item is b"" when the file ends with a newline
-    if len(lines) == 1 and _HEADER.encode().startswith(lines[0].rstrip(b"\r")):
-        # no newline at all: the header itself was cut short (it has no rows yet)
-        note(f"{csv_path}: the header was cut short; it is written again")
-        io.atomic_write_text(csv_path, _HEADER + "\n")
-        return {}
-    if len(lines) == 1 or lines[0].rstrip(b"\r") != _HEADER.encode():
-        raise ParameterError(f"{csv_path}: line 1 is not the study header {_HEADER!r}",
-                             hint=hint)
-    done: dict = {}
-    offset = len(lines[0]) + 1
-    body = lines[1:]
-    for i, raw in enumerate(body):
-        last = i == len(body) - 1
-        if last and raw == b"":
-            break  # the file ends with a newline
-        complete = not last  # the final item has no newline after it
-        row, why = _parse_row(raw, points, done) if complete else (None, "it has no newline")
-        is_last_line = last or (i == len(body) - 2 and body[-1] == b"")
-        if row is None:
-            lineno = i + 2
-            if not is_last_line:
-                raise ParameterError(f"{csv_path}: line {lineno} is damaged ({why}); it is not "
-                                     "the last line, so this is not an interrupted write",
-                                     hint=hint)
-            note(f"{csv_path}: line {lineno}, the last, is damaged ({why}), as a crash "
-                 "in the middle of a write leaves it; it is dropped and its point run again")
-            _truncate(csv_path, offset)
-            break
-        done[_key(row["eps"], row["d"])] = row
-        offset += len(raw) + 1
-    return done
-
-
-def _truncate(path: Path, size: int) -> None:
-    from adaptctl.io import OutputError
-
-    try:
-        fd = os.open(path, os.O_WRONLY)
-        try:
-            os.ftruncate(fd, size)
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-    except OSError as exc:
-        raise OutputError(f"cannot repair {path}: {exc.strerror or exc}") from exc
-
-
-def _cell(v) -> str:
-    # repr round-trips a float exactly, so a resumed row equals the one computed
-    return repr(float(v)) if not isinstance(v, str) else v.replace(",", ";")
-
-
-def _append_row(path: Path, row: Mapping) -> None:
-    """Append one row as one whole line: a single ``os.write`` on ``O_APPEND``, then fsync."""
-    from adaptctl.io import OutputError
-
-    data = (",".join(_cell(row[k]) for k in STUDY_COLUMNS) + "\n").encode()
-    try:
-        fd = os.open(path, os.O_WRONLY | os.O_APPEND)
-    except OSError as exc:
-        raise OutputError(f"cannot append a row to {path}: {exc.strerror or exc}") from exc
-    try:
-        size = os.fstat(fd).st_size
-        try:
-            if os.write(fd, data) != len(data):
-                raise OSError(errno.ENOSPC, "short write (disk full?)")
-            os.fsync(fd)
-        except OSError as exc:
-            try:  # leave no half row behind
-                os.ftruncate(fd, size)
-            except OSError:
-                pass
-            raise OutputError(f"cannot append a row to {path}: {exc.strerror or exc}",
-                              hint="free some disk space; the study resumes from the rows kept"
-                              ) from exc
-    finally:
-        os.close(fd)
-
-
-# ---------------------------------------------------------------------------------------
 # the study
 
 
-def _warn(text: str) -> None:
-    warnings.warn(text, RuntimeWarning, stacklevel=3)
+#: The study's columns in ``runs.parquet`` (after the sweep's own metrics).
+_POST_COLUMNS = ("mse", "rms", "max_abs_e", "msd_sf", "sup_dev_y", "sup_dev_y_after",
+                 "wall_s")
+
+
+def _metrics(t, y, yr, y_sf, t_skip: float) -> dict:
+    """The study's numbers of one output-feedback run (``y``, ``yr``) against ``y_sf``.
+
+    Only the save points the run reached count (its trajectory is NaN after an early stop).
+    """
+    reached = np.isfinite(y) & np.isfinite(yr)
+    after = reached & (t >= t_skip)
+    err = (y - yr)[after]
+    n = min(y.size, y_sf.size)
+    both = reached[:n] & np.isfinite(y_sf[:n])
+    dev = np.abs(y[:n] - y_sf[:n])
+    late = both & (t[:n] >= t_skip)
+    nan = math.nan
+    return {"mse": float(np.mean(err**2)) if err.size else nan,
+            "rms": float(np.sqrt(np.mean(err**2))) if err.size else nan,
+            "max_abs_e": float(np.max(np.abs(err))) if err.size else nan,
+            "msd_sf": float(np.mean(dev[late] ** 2)) if np.any(late) else nan,
+            "sup_dev_y": float(dev[both].max()) if np.any(both) else nan,
+            "sup_dev_y_after": float(dev[late].max()) if np.any(late) else nan}
+
+
+def _reference(scenario, base, d_values, t_grid, built: dict) -> dict:
+    """The state-feedback run of each ``d``: ``d -> (y on t_grid, status)`` (one loop
+    built, kept in ``built``)."""
+    refs = {}
+    for d in d_values:
+        sf = _run_point(scenario, base, base["eps"], d, "state", built)
+        y = np.full(t_grid.size, np.nan)
+        n = min(sf.t.size, t_grid.size)
+        n -= n > 0 and sf.t[n - 1] != t_grid[n - 1]  # a last state between save times
+        y[:n] = sf.signal("y")[:n]
+        refs[float(d)] = (y, sf.status)
+    return refs
+
+
+def _study_rows(table, has_d: bool) -> list[dict]:
+    """The ``study.csv`` rows (as dicts) of a sweep table, in run order."""
+    cols = {c: table.column(c).to_pylist() for c in table.schema.names}
+    rows = []
+    for i in range(table.num_rows):
+        row = {"eps": float(cols["eps"][i]), "d": float(cols["d"][i]) if has_d else 0.0}
+        for c in STUDY_COLUMNS[2:]:
+            if c == "status":
+                row[c] = cols["status"][i]
+            else:
+                v = cols[c][i]
+                row[c] = math.nan if v is None else float(v)
+        rows.append(row)
+    return rows
+
+
+def _cell(v) -> str:
+    # repr round-trips a float exactly, so a row read back equals the one computed
+    return repr(float(v)) if not isinstance(v, str) else v.replace(",", ";")
+
+
+def _write_csv(path: Path, rows: Sequence[Mapping]) -> None:
+    from adaptctl import io
+
+    io.atomic_write_text(path, "\n".join(
+        [_HEADER] + [",".join(_cell(r[k]) for k in STUDY_COLUMNS) for r in rows]) + "\n")
 
 
 def epsilon_study(scenario, eps_values: Sequence[float], d_values: Sequence[float] = (0.0,), *,
                   overrides: Mapping[str, object] | None = None, t_skip: float | None = None,
                   out_dir: str | os.PathLike | None = None,
-                  progress: Callable[[int, int, dict], None] | None = None,
-                  note: Callable[[str], None] | None = None) -> EpsilonStudy:
-    """Run the scenario over ``eps x d`` (output feedback) and each ``d`` in state feedback.
+                  progress: Callable[[int, int, dict], None] | bool | None = None,
+                  note: Callable[[str], None] | None = None, workers: int | None = None,
+                  dask=None) -> EpsilonStudy:
+    """Run the scenario over ``eps x d`` (output feedback) against each ``d`` in state feedback.
 
     Parameters
     ----------
@@ -390,30 +275,43 @@ def epsilon_study(scenario, eps_values: Sequence[float], d_values: Sequence[floa
         Start of the window for the error statistics (default: 20 % of the horizon, the
         transient of the estimates and of the peaking).
     out_dir : path, optional
-        Where ``study.csv`` and ``study.json`` go (the directory is created and locked for
-        the call). An existing study with the same settings is resumed; one with other
-        settings, a ``study.csv`` without ``study.json``, or a damaged line before the last
-        is refused (see the module docstring).
-    progress : callable(done, total, row), optional
-        Called after each new row.
+        Where ``study.json``, ``runs.parquet/`` and ``study.csv`` go (created and locked for
+        the call). A study there with the same settings is resumed (its missing points
+        only); one with other settings, or one written by an adaptctl older than the sweep
+        engine (``study.csv`` alone), is refused.
+    progress : callable(done, total, row) or bool, optional
+        Called after each new row (``True``: the sweep's progress bar on stderr).
     note : callable(str), optional
-        Told about repairs (a damaged last row dropped); default: a ``RuntimeWarning``.
+        Told about the plan (resumed rows).
+    workers : int, optional
+        Local threads (default: the number of cores).
+    dask : str or distributed.Client, optional
+        Run the output-feedback points on this Dask cluster.
 
     Raises
     ------
     ParameterError
         For bad values or a directory that holds another study.
     KeyboardInterrupt
-        On Ctrl-C, after the rows finished so far are written (none of the interrupted run).
+        On Ctrl-C, after the rows finished so far are written (``study.csv`` included).
     """
+    from adaptctl.studies.sweep import SweepInterrupted, TrajectoryMetrics, sweep
+
     names = set(scenario.param_names)
     if "eps" not in names:
         raise ParameterError(f"scenario {scenario.name} has no parameter eps to sweep")
     eps_values = _check_values("eps", eps_values, positive=True)
     d_values = _check_values("d", d_values, positive=False)
-    if any(d != 0 for d in d_values) and "d" not in names:
+    has_d = "d" in names
+    if any(d != 0 for d in d_values) and not has_d:
         raise ParameterError(f"scenario {scenario.name} has no disturbance parameter d",
                              hint="sweep eps only (--d 0)")
+    if not has_d:
+        d_values = [0.0]
+    # one canonical order (d rising, eps falling), so that the same points given in
+    # another order are the same study and resume
+    eps_values = sorted(eps_values, reverse=True)
+    d_values = sorted(d_values)
     overrides = dict(overrides or {})
     for k in ("eps", "d"):
         if k in overrides:
@@ -426,51 +324,76 @@ def epsilon_study(scenario, eps_values: Sequence[float], d_values: Sequence[floa
     if not (math.isfinite(T) and T > 0):
         raise ParameterError(f"horizon T must be a finite number > 0, got {T:g}", hint="e.g. --set T=20")
     t_skip = 0.2 * T if t_skip is None else float(t_skip)
-    if not 0 <= t_skip < T:
+    if not (math.isfinite(t_skip) and 0 <= t_skip < T):
         raise ParameterError(f"t_skip = {t_skip:g} must lie in [0, T = {T:g})")
-    settings = json.loads(json.dumps({
-        "adaptctl": __version__, "scenario": scenario.name, "eps": eps_values, "d": d_values,
-        "T": T, "t_skip": t_skip, "feedback": list(_FEEDBACK),
-        # Ts = 0 (the continuous loop) is left out, so that studies stored before the
-        # sampled-data mode existed resume
-        "parameters": {k: v for k, v in base.items()
-                       if k not in ("eps", "d") and not (k == "Ts" and v == 0)}}))
-    if out_dir is None:
-        return _sweep(scenario, base, eps_values, d_values, t_skip, settings, {}, None, progress)
-    from adaptctl import io
+    sf_built: dict = {}
+    out = None
+    if out_dir is not None:
+        from adaptctl import io
 
-    out = io.prepare_output_dir(out_dir)
-    with io.DirectoryLock(out, "study"):
-        if not _check_manifest(out, settings):
-            io.atomic_write_text(out / "study.json", json.dumps(settings, indent=2) + "\n")
-        points = {_key(e, d) for e in eps_values for d in d_values}
-        done = _read_rows(out / "study.csv", points, note or _warn)
-        return _sweep(scenario, base, eps_values, d_values, t_skip, settings, done,
-                      out / "study.csv", progress)
+        out = io.prepare_output_dir(out_dir)
+        meta = out / "study.json"
+        if (out / "study.csv").exists() and not (out / "runs.parquet").exists():
+            raise ParameterError(
+                f"{out} holds a study written by an earlier adaptctl (study.csv without "
+                "runs.parquet/), which this version cannot resume",
+                hint=f"use another --out, or delete {out} to run the study again")
+        if meta.exists() and not (out / "runs.parquet").exists() and not _is_sweep(meta):
+            raise ParameterError(f"{meta} is not the definition of a study of this version",
+                                 hint=f"use another --out, or delete {out}")
 
+    from adaptctl.analysis.design_cache import reporting_to
+    from adaptctl.sim.simulate import make_grid
 
-def _sweep(scenario, base, eps_values, d_values, t_skip, settings, done, csv_path,
-           progress) -> EpsilonStudy:
-    """Run the points not yet ``done`` (state-feedback reference first, per ``d``)."""
+    with reporting_to(None):
+        sf_built["state"] = scenario.build(dict(base), "state")[0]
+    t_grid = make_grid(T, sf_built["state"].dt_save)
+    refs: dict = {}
     total = len(eps_values) * len(d_values)
-    rows = [done[_key(e, d)] for d in d_values for e in eps_values if _key(e, d) in done]
-    sf_cache: dict[float, object] = {}
-    built: dict[str, object] = {}  # one built loop per feedback mode; points set parameters
-    for d in d_values:
-        for e in eps_values:
-            if _key(e, d) in done:
-                continue
-            t0 = time.perf_counter()
-            if d not in sf_cache:
-                sf_cache[d] = _run_point(scenario, base, base["eps"], d, "state", built)
-            res = _run_point(scenario, base, e, d, "output", built)
-            row = _row(res, sf_cache[d], e, d, t_skip, time.perf_counter() - t0)
-            if csv_path is not None:
-                _append_row(csv_path, row)
-            rows.append(row)
-            if progress is not None:
-                progress(len(rows), total, row)
+    new_rows: list[dict] = []
+
+    def compute(point, t, traj, row):
+        d = float(point.get("d", 0.0))
+        if d not in refs:  # computed lazily: a resumed, complete study runs none
+            refs.update(_reference(scenario, base, [d], t_grid, sf_built))
+        y_sf, sf_status = refs[d]
+        m = _metrics(t, traj["y"], traj["yr"], y_sf, t_skip)
+        m["wall_s"] = row["wall_s"]
+        status = row["status"] if sf_status == "ok" else f"{row['status']}/sf:{sf_status}"
+        if callable(progress):
+            new_rows.append(row)
+            progress(len(new_rows), total, {"eps": float(point["eps"]), "d": d, **m,
+                                            "status": status})
+        return {**m, "status": status}
+
+    post = TrajectoryMetrics(
+        columns=_POST_COLUMNS, record=("y", "yr"), compute=compute,
+        spec={"study": "epsilon", "t_skip": t_skip, "reference": "state feedback per d",
+              "columns": list(STUDY_COLUMNS)})
+    grid = ([("d", list(d_values))] if has_d else []) + [("eps", list(eps_values))]
+    interrupted = None
+    try:
+        res = sweep(scenario, grid=dict(grid), feedback="output", overrides=overrides,
+                    out_dir=out, resume=True, workers=workers, dask=dask,
+                    progress=progress is True, note=note, post=post)
+    except SweepInterrupted as exc:
+        res, interrupted = exc.result, exc
+    rows = _study_rows(res.table, has_d)
+    if out is not None:
+        _write_csv(out / "study.csv", rows)
+    if interrupted is not None:
+        raise KeyboardInterrupt("the study was interrupted; its finished rows are written")
+    settings = {"scenario": scenario.name, "eps": eps_values, "d": d_values, "T": T,
+                "t_skip": t_skip, "feedback": list(_FEEDBACK), "sweep": res.definition.to_json()}
     return EpsilonStudy(scenario=scenario.name, rows=tuple(rows), settings=settings)
+
+
+def _is_sweep(meta: Path) -> bool:
+    try:
+        spec = json.loads(meta.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return True  # the sweep reports a damaged file itself
+    return not isinstance(spec, dict) or "format" in spec or "grids" in spec
 
 
 def plot_epsilon_study(study: EpsilonStudy):

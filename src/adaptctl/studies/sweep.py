@@ -90,7 +90,8 @@ from adaptctl.studies.sweep_store import (
     read_runs,
 )
 
-__all__ = ["Distribution", "SweepDefinition", "SweepInterrupted", "SweepResult", "columns",
+__all__ = ["Distribution", "SweepDefinition", "SweepInterrupted", "SweepResult",
+           "TrajectoryMetrics", "columns",
            "parse_distribution", "read_runs", "sweep"]
 
 #: Status of a run whose values were refused before it ran.
@@ -165,6 +166,38 @@ class _Group:
     rows: list = field(default_factory=list)  # parameter arrays, one per run
 
 
+@dataclass(frozen=True)
+class TrajectoryMetrics:
+    """Metrics a study computes after each run from its recorded trajectories.
+
+    The sweep's own metrics are reductions inside the compiled loop; a study whose metrics
+    compare a run with something outside it (the epsilon study compares each
+    output-feedback run with the state-feedback run of the same ``d``) records the few
+    labels it needs on the save grid instead, and ``compute`` turns them into columns in
+    the main process as each chunk of runs comes back (locally or from Dask).
+
+    Attributes
+    ----------
+    columns : tuple of str
+        The float columns ``compute`` fills, after the sweep's metrics in ``runs.parquet``.
+    record : tuple of str
+        The labels recorded for every run (shape (R, N) per chunk in memory, never on disk).
+    compute : callable(point, t, traj, row) -> dict
+        ``point`` the run's swept values, ``t`` the save grid, ``traj`` label -> ndarray
+        (NaN after an early stop), ``row`` the row so far; returns the new columns and
+        optionally a replacement ``status`` (``row["wall_s"]`` is the run's seconds in the
+        compiled loop).
+    spec : dict
+        JSON-able settings of ``compute``, stored in ``study.json`` (a resumed study with
+        other settings is refused).
+    """
+
+    columns: tuple[str, ...]
+    record: tuple[str, ...]
+    compute: Callable
+    spec: dict = field(default_factory=dict)
+
+
 # ---------------------------------------------------------------------------------------
 # the result
 
@@ -229,7 +262,8 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
           workers: int | None = None, dask=None, backend: str = "threads",
           batch_size: int | None = None, flush_s: float = 5.0, progress=True,
           note: Callable[[str], None] | None = None, keep_runs: Sequence[int] = (),
-          keep_worst: int = 0, by: str = "rms_error_last_10s") -> SweepResult:
+          keep_worst: int = 0, by: str = "rms_error_last_10s",
+          post: TrajectoryMetrics | None = None) -> SweepResult:
     """Run a scenario over grids and random draws (see the module docstring).
 
     Parameters
@@ -273,6 +307,9 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
         Also keep the trajectories of the ``keep_worst`` runs with the largest ``|by|``.
     by : str
         The metric column that ranks the worst runs.
+    post : TrajectoryMetrics, optional
+        Extra columns computed from each run's recorded trajectories (the epsilon study's
+        comparison with state feedback, :mod:`adaptctl.studies.epsilon`).
 
     Returns
     -------
@@ -334,6 +371,8 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
         parameters={k: v for k, v in base.items() if k not in names
                     and not (k == "Ts" and v == 0)})
     spec = definition.to_json()
+    if post is not None:
+        spec["post"] = json.loads(json.dumps(post.spec))
     if isinstance(scenario, str) and scenario.endswith(".toml"):
         import hashlib
 
@@ -342,7 +381,7 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
     red_names = [r.name for r in _reductions(base_setup.loop, T, sc,
                                              base_setup.theta_true, names)]
     text_cols = {k for k in names if swept[k].text}
-    cols = columns(theta, names, red_names)
+    cols = columns(theta, names, red_names, post.columns if post else ())
     schema = _schema(cols, text_cols)
     keep_runs = sorted({int(r) for r in keep_runs})
     if keep_runs or keep_worst:
@@ -363,7 +402,7 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
             raise ParameterError(f"--keep-worst {keep_worst!r}: need a whole number >= 0")
     if out_dir is None:
         return _execute(sc, definition, base, base_setup, swept, theta, schema, [], None,
-                        workers, dask, backend, batch_size, flush_s, progress, note)
+                        workers, dask, backend, batch_size, flush_s, progress, note, post)
     from adaptctl import io
 
     out = io.prepare_output_dir(out_dir)
@@ -400,7 +439,7 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
         parts.mkdir(exist_ok=True)
         done = _read_parts(parts, schema, definition, text_cols)
         res = _execute(sc, definition, base, base_setup, swept, theta, schema, done, parts,
-                       workers, dask, backend, batch_size, flush_s, progress, note)
+                       workers, dask, backend, batch_size, flush_s, progress, note, post)
         if keep_runs or keep_worst:
             chosen = set(keep_runs) | set(_worst(res.table, by, keep_worst))
             _keep_trajectories(sc, definition, base, base_setup, swept, sorted(chosen),
@@ -591,7 +630,7 @@ def _plan(sc, definition, base, base_setup, swept, groups: dict, r: int, point: 
 
 
 def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables, parts,
-             workers, dask, backend, batch_size, flush_s, progress, note):
+             workers, dask, backend, batch_size, flush_s, progress, note, post=None):
     import pyarrow as pa
 
     note = note or (lambda s: None)
@@ -639,6 +678,8 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
     kw = {"dt_save": base_setup.dt_save, "method": base_setup.method, "h": base_setup.h,
           "rtol": base_setup.rtol, "atol": base_setup.atol,
           "reductions": _reductions(base_setup.loop, T, sc, base_setup.theta_true, names)}
+    if post is not None:
+        kw["record"] = tuple(post.record)
 
     total_new = len(todo)
     own_bar = progress is None or isinstance(progress, bool)
@@ -712,6 +753,10 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
                     true = float(point[tn]) if tn is not None else float(base_setup.theta_true[k])
                     row[f"theta_hat.{k}"] = est
                     row[f"theta_err.{k}"] = est - true
+                if post is not None:
+                    traj = {lab: res["trajectories"][lab][i] for lab in post.record}
+                    row.update(post.compute(point, res["t"], traj,
+                                            {**row, "wall_s": float(res["wall"][i])}))
                 add(row)
                 if backend_used != "threads":
                     tick()

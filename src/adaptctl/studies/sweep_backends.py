@@ -23,7 +23,8 @@ def simulate_chunk(loop, t_final: float, P: np.ndarray, kw: dict, workers: int =
     return {"status": [str(s) for s in b.status], "messages": list(b.messages),
             "reductions": {k: np.asarray(v) for k, v in b.reductions.items()},
             "final": b.final_states, "steps": np.asarray(b.stats["steps"]),
-            "interrupted": b.interrupted}
+            "wall": np.asarray(b.stats["wall"]),
+            "interrupted": b.interrupted, "trajectories": b.trajectories, "t": b.t}
 
 
 def threads(groups, t_final, kw, workers, batch, tick):

@@ -164,9 +164,32 @@ class SweepDefinition:
             "parameters": self.parameters}))
 
 
-def _differences(old: dict, new: dict) -> list[str]:
-    """The stored definition against the current one, in words (the eps study's rule, with
-    the version fields informational)."""
-    from adaptctl.studies.epsilon import _differences as differences
+def differences(old: dict, new: dict, *, unordered=(), ignore=()) -> list[str]:
+    """What differs between a stored definition and the current one, in words.
 
+    Keys in ``unordered`` hold lists compared as sets of points; keys in ``ignore`` are
+    informational (the version fields).
+    """
+    diffs = []
+    missing = object()
+    for k in sorted(set(old) | set(new), key=str):
+        if k in ignore:
+            continue
+        a, b = old.get(k, missing), new.get(k, missing)
+        if (k in unordered and isinstance(a, list) and isinstance(b, list)
+                and sorted(a, key=repr) == sorted(b, key=repr)):
+            continue  # the same points in another order
+        if k == "parameters" and isinstance(a, dict) and isinstance(b, dict):
+            for name in sorted(set(a) | set(b)):
+                if a.get(name, missing) != b.get(name, missing):
+                    diffs.append(f"{name}: stored {a.get(name, '(none)')!r}, now "
+                                 f"{b.get(name, '(none)')!r}")
+        elif a != b:
+            diffs.append(f"{k}: stored {'(none)' if a is missing else repr(a)}, now "
+                         f"{'(none)' if b is missing else repr(b)}")
+    return diffs
+
+
+def _differences(old: dict, new: dict) -> list[str]:
+    """The stored definition against the current one (the version fields informational)."""
     return differences(old, new, unordered=(), ignore=("adaptctl", "format"))
