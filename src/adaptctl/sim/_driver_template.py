@@ -143,23 +143,32 @@ def _first_bad(xn, bounds):
 
 
 @njit(cache=True, error_model='numpy')
-def _column(xk, sig, p, c):
-    if c < xk.size:
-        return xk[c]
-    if c < xk.size + NSIG:
-        return sig[c - xk.size]
-    return p[c - xk.size - NSIG]
-
-
-@njit(cache=True, error_model='numpy')
 def _reduce(t, tprev, xk, sig, p, rk, ra, rb, rt0, rt1, rc, acc, cnt):
+    # The column lookups are written out rather than called: a call that passes the three
+    # arrays costs their reference counts (atomic NRT operations) unless LLVM inlines it,
+    # and measured on 12 reductions x 50,000 save points a called lookup took 16 ms against
+    # 1.5 ms written out (Example 1, 1 ms grid: 36 ms a run against 17 ms without
+    # reductions).
+    nx = xk.size
     for r in range(rk.size):
         if not (t >= rt0[r] and t <= rt1[r]):
             continue
-        va = _column(xk, sig, p, ra[r])
+        c = ra[r]
+        if c < nx:
+            va = xk[c]
+        elif c < nx + NSIG:
+            va = sig[c - nx]
+        else:
+            va = p[c - nx - NSIG]
         vb = rc[r, 1]
-        if rb[r] >= 0:
-            vb += _column(xk, sig, p, rb[r])
+        c = rb[r]
+        if c >= 0:
+            if c < nx:
+                vb += xk[c]
+            elif c < nx + NSIG:
+                vb += sig[c - nx]
+            else:
+                vb += p[c - nx - NSIG]
         kind = rk[r]
         dt = t - tprev
         if kind == 3:
