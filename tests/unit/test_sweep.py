@@ -200,3 +200,24 @@ def test_trajectories_of_the_worst_and_of_listed_runs_are_kept(omega_sweep, tmp_
     with pytest.raises(ParameterError, match="not a metric"):
         sweep(SC, random=OMEGA, n=2, overrides=FAST, progress=False, out_dir=tmp_path / "x",
               keep_worst=1, by="status")
+
+
+def test_a_sliding_sweep_adds_the_chattering_of_each_run():
+    # issue 12, item 3: the sliding paper's chattering measure as sweep columns, computed
+    # from each run's recorded u; against the measure on the run done on its own
+    from adaptctl.analysis.chattering import chattering
+
+    name = "sliding-flexjoint-nominal"
+    over = {"T": "2"}
+    res = sweep(name, grid={"k_c": [5.0, 20.0]}, overrides=over, progress=False)
+    t = res.table
+    assert t.column("status").to_pylist() == ["ok", "ok"]
+    for r, k_c in enumerate((5.0, 20.0)):
+        one, _, _ = get(name).run({**over, "k_c": str(k_c)})
+        want = chattering(one.t, one.signal("u"), grid=1e-3, t0=1.0)
+        for k in ("sign_changes_per_s", "total_variation_per_s",
+                  "high_frequency_power_share"):
+            assert t.column(f"chattering.{k}")[r].as_py() == pytest.approx(want[k], rel=1e-12)
+    # a larger switching gain chatters more (the paper's trade-off)
+    tv = t.column("chattering.total_variation_per_s").to_pylist()
+    assert tv[1] > tv[0]

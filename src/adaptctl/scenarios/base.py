@@ -238,6 +238,10 @@ class Scenario:
         ``(a, c)`` in Omega, slide 26). A sweep that only changes the parameter array never
         calls the builder, so it calls this on each run's values instead; it raises
         :class:`~adaptctl.errors.AdaptctlError` naming what is wrong.
+    sweep_metrics : callable(values: dict) -> TrajectoryMetrics, optional
+        Columns a sweep of this scenario adds from each run's recorded trajectory, for
+        measures no reduction inside the loop can compute (the sliding scenarios' chattering
+        of ``u``, :class:`adaptctl.studies.sweep.TrajectoryMetrics`).
 
     Every scenario also takes ``Ts`` (:data:`TS_PARAM`, appended when its parameters do not
     name it): ``Ts = 0`` builds the loop its builder makes, unchanged; ``Ts > 0`` turns it
@@ -257,6 +261,7 @@ class Scenario:
                                  "Ts": "sampler.Ts"})
     metrics: Callable | None = None
     point_check: Callable | None = None
+    sweep_metrics: Callable | None = None
 
     def __post_init__(self):
         if "Ts" not in {p.name for p in self.params}:

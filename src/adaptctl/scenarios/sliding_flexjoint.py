@@ -166,6 +166,34 @@ def metrics(res, setup, values) -> dict:
     return out
 
 
+#: The chattering measures a sweep of these scenarios adds, for t >= 1 s on a 1 ms grid
+#: (the columns ``chattering.<measure>`` of ``runs.parquet``).
+CHATTERING_COLUMNS = ("sign_changes_per_s", "total_variation_per_s",
+                      "high_frequency_power_share")
+
+
+def sweep_metrics(values):
+    """The chattering of ``u`` after 1 s (1 ms grid) as sweep columns: a measure on the
+    recorded trajectory, so each run records ``u`` (:class:`TrajectoryMetrics`)."""
+    from adaptctl.analysis.chattering import chattering
+    from adaptctl.studies.sweep import TrajectoryMetrics
+
+    cols = tuple(f"chattering.{k}" for k in CHATTERING_COLUMNS)
+
+    def compute(point, t, traj, row):
+        u = traj["u"]
+        ok = np.isfinite(u)
+        n = u.size if ok.all() else int(np.argmin(ok))  # the save points reached
+        if n < 3 or t[n - 1] <= 1.003:
+            return dict.fromkeys(cols, float("nan"))
+        ch = chattering(t[:n], u[:n], grid=1e-3, t0=1.0)
+        return {f"chattering.{k}": float(ch[k]) for k in CHATTERING_COLUMNS}
+
+    return TrajectoryMetrics(columns=cols, record=("u",), compute=compute,
+                             spec={"chattering": {"grid_s": 1e-3, "t0": 1.0,
+                                                  "cutoff_hz": 20.0}})
+
+
 def _figure(res, setup, values):
     import matplotlib.pyplot as plt
 
@@ -201,6 +229,7 @@ def _figure(res, setup, values):
 def _scenario(name, summary, uncertain):
     return Scenario(name=name, summary=summary, citation=CITATION, params=_params(uncertain),
                     builder=_build, figure=_figure, metrics=metrics,
+                    sweep_metrics=sweep_metrics,
                     loop_names={"k_o": "observer.k_o", "k_c": "controller.k_c",
                                 "phi": "controller.phi", "u_max": "controller.u_max"})
 
@@ -214,4 +243,5 @@ UNCERTAIN_SCENARIO = _scenario(
     "sliding paper, flexible-joint robot, Fig. 2: +5 % parameters, noise 1e-3 held at 1 kHz, "
     "|u| <= 100", True)
 
-__all__ = ["NOMINAL_SCENARIO", "PARAM_NAMES", "UNCERTAIN_SCENARIO", "build_loop", "metrics"]
+__all__ = ["CHATTERING_COLUMNS", "NOMINAL_SCENARIO", "PARAM_NAMES", "UNCERTAIN_SCENARIO",
+           "build_loop", "metrics", "sweep_metrics"]

@@ -38,7 +38,8 @@ Columns of ``runs.parquet`` (a contract, see :func:`columns`)::
     run, <each swept parameter by name>, status, message,
     rms_error_last_10s, max_error_last_10s, max_abs_u, [time_saturated,]
     integral_abs_error, peak_error, settling_time, control_energy, peak_e_hat.<i>...,
-    theta_converge_time.<name>..., theta_hat.<name>..., theta_err.<name>..., steps
+    theta_converge_time.<name>..., [the scenario's trajectory columns: chattering.<measure>
+    for the sliding scenarios,] theta_hat.<name>..., theta_err.<name>..., steps
 
 ``rms_error_last_10s`` and ``max_error_last_10s`` are the RMS and the maximum of
 ``|y - y_r|`` over the last 10 s of the horizon, ``max_abs_u`` the peak of ``|u|``,
@@ -309,7 +310,8 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
         The metric column that ranks the worst runs.
     post : TrajectoryMetrics, optional
         Extra columns computed from each run's recorded trajectories (the epsilon study's
-        comparison with state feedback, :mod:`adaptctl.studies.epsilon`).
+        comparison with state feedback, :mod:`adaptctl.studies.epsilon`); default the
+        scenario's ``sweep_metrics`` (the sliding scenarios' chattering of ``u``).
 
     Returns
     -------
@@ -371,6 +373,8 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
         parameters={k: v for k, v in base.items() if k not in names
                     and not (k == "Ts" and v == 0)})
     spec = definition.to_json()
+    if post is None and getattr(sc, "sweep_metrics", None) is not None:
+        post = sc.sweep_metrics(base)  # the scenario's measures on recorded trajectories
     if post is not None:
         spec["post"] = json.loads(json.dumps(post.spec))
     if isinstance(scenario, str) and scenario.endswith(".toml"):
