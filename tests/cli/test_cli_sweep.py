@@ -168,3 +168,14 @@ def test_resume_refuses_foreign_or_duplicate_rows_and_drops_leftover_temporaries
     pq.write_table(wrong, parts / "part-00001.parquet")
     assert main(args) == 2
     assert "run 0 has a = 0.123" in capsys.readouterr().err
+
+
+def test_the_monte_carlo_example_runs(tmp_path):
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "examples" / "monte_carlo_omega.py"
+    r = subprocess.run([sys.executable, str(script), "30"], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=600, env={**os.environ, "MPLBACKEND": "Agg"})
+    assert r.returncode == 0, r.stderr
+    assert "30 runs, 0 not ok" in r.stdout and "slowest draws" in r.stdout
+    assert (tmp_path / "results" / "omega" / "report.html").stat().st_size > 10_000
