@@ -327,7 +327,7 @@ def _cmd_study(args) -> int:
 
             matplotlib.use("Agg")
             io.write_figure(plot_epsilon_study(st), out / "study.png", dpi=110)
-        print(f"wrote {out}/study.csv, study.json" + (", study.png" if args.plot else ""))
+        print(f"wrote {out}/study.csv, study.json, runs.parquet/" + (", study.png" if args.plot else ""))
     return EXIT_OK
 
 
