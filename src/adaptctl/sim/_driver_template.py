@@ -203,7 +203,9 @@ def _reduce(t, tprev, xk, sig, p, rk, ra, rb, rt0, rt1, rc, acc, cnt):
 
 @njit(cache=True, error_model='numpy')
 def _save(k, t, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, rc, acc, cnt):
-    # a save point when only some columns are recorded (or none): gather them
+    # a save point when only some columns are recorded (or none): gather them. Written out
+    # at the save points inside the steps' loops: a call passing these ~12 arrays costs their
+    # reference counts (atomic NRT operations) at every save point
     _eval(t, xk, p, dxs, sig)
     if store:
         for j in range(ix.size):
@@ -420,9 +422,15 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                 _eval(t, x, p, dxs, S[k])
                 if rk.size:
                     _reduce(t, tg[k - 1], X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
-            else:
-                _save(k, t, tg[k - 1], x, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0,
-                      rt1, rc, acc, cnt)
+            else:  # _save written out (see _save)
+                _eval(t, x, p, dxs, sig)
+                if store:
+                    for j in range(ix.size):
+                        X[k, j] = x[ix[j]]
+                    for j in range(isg.size):
+                        S[k, j] = sig[isg[j]]
+                if rk.size:
+                    _reduce(t, tg[k - 1], x, sig, p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
             if nsteps >= call_steps and k < k1:
                 status = 5
     elif kind == 1:
@@ -513,9 +521,16 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                         _eval(tg[k], X[k], p, dxs, S[k])
                         if rk.size:
                             _reduce(tg[k], tg[k - 1], X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
-                    else:
-                        _save(k, tg[k], tg[k - 1], xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0,
-                              rt1, rc, acc, cnt)
+                    else:  # _save written out (see _save)
+                        _eval(tg[k], xk, p, dxs, sig)
+                        if store:
+                            for j in range(ix.size):
+                                X[k, j] = xk[ix[j]]
+                            for j in range(isg.size):
+                                S[k, j] = sig[isg[j]]
+                        if rk.size:
+                            _reduce(tg[k], tg[k - 1], xk, sig, p, rk, ra, rb, rt0, rt1, rc, acc,
+                                    cnt)
                 for i in range(nx):
                     K[0, i] = K[ns - 1, i]
                     x[i] = xn[i]
@@ -758,9 +773,16 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                         _eval(tg[k], X[k], p, dxs, S[k])
                         if rk.size:
                             _reduce(tg[k], tg[k - 1], X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
-                    else:
-                        _save(k, tg[k], tg[k - 1], xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0,
-                              rt1, rc, acc, cnt)
+                    else:  # _save written out (see _save)
+                        _eval(tg[k], xk, p, dxs, sig)
+                        if store:
+                            for j in range(ix.size):
+                                X[k, j] = xk[ix[j]]
+                            for j in range(isg.size):
+                                S[k, j] = sig[isg[j]]
+                        if rk.size:
+                            _reduce(tg[k], tg[k - 1], xk, sig, p, rk, ra, rb, rt0, rt1, rc, acc,
+                                    cnt)
                 for i in range(nx):
                     x[i] = xn[i]
                 t = t_new
