@@ -23,7 +23,8 @@ Exit status (one meaning each, so that scripts can tell them apart):
 
 - **0**: success.
 - **1**: the run diverged or stopped early (non-finite state, bound exceeded); the partial
-  trajectory and the summary are still written.
+  trajectory and the summary are still written. For ``study`` and ``sweep``: some run
+  stopped early or was invalid; every row is written, with its status.
 - **2**: bad input: an unknown scenario or parameter, a malformed or out-of-range value, an
   unusable ``--out`` (a file, read-only, full disk), another adaptctl process writing to the
   same directory. One message on stderr says what is wrong and how to fix it; never a
@@ -60,7 +61,7 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 EXIT_STATUS_HELP = """\
 exit status:
   0    success
-  1    the run diverged or stopped early; the partial trajectory is written
+  1    a run diverged or stopped early; the partial trajectory (or the study's rows) is written
   2    bad input or an unusable --out; the message says what is wrong and how to fix it
   130  interrupted (Ctrl-C); what was computed is written (a study resumes)
 """
@@ -328,6 +329,12 @@ def _cmd_study(args) -> int:
             matplotlib.use("Agg")
             io.write_figure(plot_epsilon_study(st), out / "study.png", dpi=110)
         print(f"wrote {out}/study.csv, study.json, runs.parquet/" + (", study.png" if args.plot else ""))
+        bad = [r for r in st.rows if r["status"] != "ok"]
+        if bad:  # as adaptctl sweep: the table is written, the exit status says not all ran
+            print(f"error: {len(bad)} of {len(st.rows)} runs stopped early (status column), "
+                  f"e.g. eps = {bad[0]['eps']:g}, d = {bad[0]['d']:g}: {bad[0]['status']}",
+                  file=sys.stderr)
+            return EXIT_FAILED
     return EXIT_OK
 
 

@@ -159,3 +159,30 @@ def test_a_directory_that_is_neither_is_refused(tmp_path, capsys):
     assert "neither a sweep directory" in err and "Traceback" not in err
     assert not (tmp_path / "report.html").exists()
     assert main(["report", str(tmp_path / "missing")]) == 2
+
+
+def test_two_swept_parameters_are_drawn_as_a_plane(tmp_path):
+    # Example 1's Omega draws: the convergence times as colours over the (a, c) plane
+    import matplotlib
+
+    from adaptctl.report import figures, write_report
+
+    out = tmp_path / "s"
+    sweep("khalil-ex1-unknown", random={"a": "uniform(-1.9,1.9)", "c": "uniform(1.1,2.9)"},
+          n=12, seed=2, overrides=FAST, out_dir=out, progress=False)
+    text = write_report(out, worst=0).read_text(encoding="utf-8")
+    assert "<h2>Over the plane of a and c</h2>" in text
+    alts = [alt for _, alt in _pngs(text)]
+    assert alts == ["histograms of the metrics", "metrics against a", "metrics against c",
+                    "metrics over the plane of a and c"]
+    # the figure: one panel per convergence metric and the ranking metric, each run's
+    # colour its own value
+    t = read_runs(out)
+    col = {k: t.column(k).to_numpy() for k in ("a", "c", "theta_converge_time.c")}
+    ok = np.ones(12, dtype=bool)
+    fig = figures.plane("a", col["a"], "c", col["c"],
+                        {"theta_converge_time.c": col["theta_converge_time.c"]}, ok)
+    sc = [c for c in fig.axes[0].collections if isinstance(c, matplotlib.collections.PathCollection)][0]
+    np.testing.assert_array_equal(sc.get_offsets(), np.column_stack([col["a"], col["c"]]))
+    np.testing.assert_array_equal(sc.get_array(), col["theta_converge_time.c"])
+    figures.pyplot().close(fig)

@@ -218,3 +218,67 @@ def test_on_a_dask_cluster_the_rows_are_the_same(reference, tmp_path):
                                   host="127.0.0.1", dashboard_address=None) as cluster:
         assert _study(out, "--dask", cluster.scheduler_address) == 0
     assert _table(out) == reference
+
+
+def test_a_diverging_point_is_a_row_and_the_exit_status_is_1(tmp_path, capsys):
+    out = tmp_path / "s"
+    argv = ["study", "khalil-ex2", "--eps", "0.02", "--d", "0,1e6", "--set", "T=1", "--quiet",
+            "--out", str(out)]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "1 of 2 runs stopped early" in err and "bound/sf:bound" in err
+    rows = _rows(out)
+    assert [r["status"] for r in rows] == ["ok", "bound/sf:bound"]
+    assert float(rows[1]["sup_dev_y"]) > 0  # over the save points both runs reached
+
+
+def test_progress_counts_the_rows_of_earlier_calls(tmp_path, monkeypatch):
+    sc = get("khalil-ex2")
+    out = tmp_path / "s"
+    orig, calls = ep._metrics, []
+
+    def stop_third(*args):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return orig(*args)
+
+    monkeypatch.setattr(ep, "_metrics", stop_third)
+    with pytest.raises(KeyboardInterrupt):
+        ep.epsilon_study(sc, [0.02, 0.01], [0.0, 0.1], overrides={"T": "1"}, out_dir=out)
+    monkeypatch.undo()
+    seen = []
+    st = ep.epsilon_study(sc, [0.02, 0.01], [0.0, 0.1], overrides={"T": "1"}, out_dir=out,
+                          progress=lambda k, n, row: seen.append((k, n)))
+    assert seen == [(3, 4), (4, 4)] and len(st.rows) == 4
+
+
+def test_a_first_call_stopped_before_its_first_rows_does_not_fix_the_definition(tmp_path):
+    out = tmp_path / "s"
+    assert _study(out) == 0
+    for part in (out / "runs.parquet").glob("part-*.parquet"):  # as if no batch was written
+        part.unlink()
+    (out / "study.csv").unlink()
+    assert main(["study", "khalil-ex2", "--eps", "0.005", "--set", "T=1", "--quiet",
+                 "--out", str(out)]) == 0
+    assert [float(r["eps"]) for r in _rows(out)] == [0.005]
+
+
+def test_an_unknown_definition_without_rows_is_refused(tmp_path, capsys):
+    out = tmp_path / "s"
+    out.mkdir()
+    (out / "study.json").write_text(json.dumps({"scenario": "khalil-ex2", "eps": [0.02]}))
+    assert _study(out) == 2
+    err = capsys.readouterr().err
+    assert "not the definition of a study of this version" in err and "Traceback" not in err
+
+
+def test_the_report_of_a_study_simulates_its_worst_runs_again(reference, tmp_path, capsys):
+    out = tmp_path / "s"
+    assert _study(out) == 0
+    capsys.readouterr()
+    assert main(["report", str(out), "--by", "sup_dev_y", "--worst", "2"]) == 0
+    text = (out / "report.html").read_text(encoding="utf-8")
+    assert text.count("simulated again from study.json") == 2 and "No trajectory" not in text
+    # the worst by sup |y_of - y_sf|: the larger eps of each d
+    assert "<h3>run 0 (d = 0, eps = 0.02)" in text and "<h3>run 2 (d = 0.1, eps = 0.02)" in text

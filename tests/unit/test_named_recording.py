@@ -7,7 +7,6 @@ from adaptctl.cli import main
 from adaptctl.errors import ParameterError
 from adaptctl.scenarios import get
 from adaptctl.sim import Reduction, simulate
-from adaptctl.studies import epsilon
 from adaptctl.studies.epsilon import _run_point
 
 
@@ -40,7 +39,6 @@ def test_study_point_on_one_loop_equals_a_rebuilt_run(name):
             assert np.array_equal(fast.states, slow.states), (eps, d, fb)
             assert np.array_equal(fast.signals, slow.signals), (eps, d, fb)
     assert set(built) == {"output", "state"}  # one loop per feedback mode, reused
-    assert epsilon._point_values  # the rebuild path is still there for scenarios without names
 
 
 def test_summary_only_run_equals_reductions_of_the_recorded_run():

@@ -100,6 +100,42 @@ def scatter(param: str, x: np.ndarray, values: dict, ok: np.ndarray):
     return fig
 
 
+def plane(px: str, x: np.ndarray, py: str, y: np.ndarray, values: dict, ok: np.ndarray):
+    """Each metric in ``values`` as the colour of its run at ``(x, y)``, the plane of two
+    swept parameters (where in Omega the runs converge slowly); runs not ok as red crosses.
+
+    Parameters
+    ----------
+    px, py : str
+        The two parameters' names.
+    x, y : ndarray, shape (R,)
+    values : dict name -> ndarray, shape (R,)
+    ok : ndarray of bool, shape (R,)
+    """
+    plt = pyplot()
+    names = list(values)
+    nr, nc = _grid(len(names), 3)
+    fig, axes = plt.subplots(nr, nc, figsize=(4.2 * nc, 3.4 * nr), squeeze=False)
+    fig.subplots_adjust(left=0.07, right=0.97, bottom=0.1, top=0.9, hspace=0.55, wspace=0.35)
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    for ax, name in zip(axes.flat, names):
+        v = np.asarray(values[name], dtype=float)
+        good = ok & np.isfinite(v)
+        if good.any():
+            sc = ax.scatter(x[good], y[good], c=v[good], s=14, cmap="viridis")
+            fig.colorbar(sc, ax=ax, shrink=0.85).ax.tick_params(labelsize=7)
+        bad = ~ok
+        if bad.any():
+            ax.plot(x[bad], y[bad], "x", ms=5, color="#c0392b", label="not ok")
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel(px, fontsize=8)
+        ax.set_ylabel(py, fontsize=8)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[len(names):]:
+        ax.set_visible(False)
+    return fig
+
+
 def trajectory(cols: list[str], data: np.ndarray, title: str):
     """A run's ``trajectory.csv`` columns: ``y`` and ``y_r``, ``e``, ``u``, the estimates.
 

@@ -162,10 +162,36 @@ def _study_page(out: Path, by: str | None, worst: int) -> str:
     if by is not None and by not in metrics:
         raise ParameterError(f"--by {by!r} is not a metric column of this study",
                              hint="one of: " + ", ".join(metrics))
+    sections += _plane(names, col, values, ok, by)
     if by is not None and worst > 0:
         sections += _worst_runs(out, table, col, names, by, _worst(table, by, worst), rerun)
     sections += _failures(table, names, ok)
     return _page(title, sections)
+
+
+#: Metrics drawn over the plane of two swept parameters: how long the run takes to settle
+#: and its estimates to converge (beside the metric that ranks the worst runs).
+_PLANE_METRICS = ("settling_time",)
+_PLANE_PREFIXES = ("theta_converge_time.",)
+
+
+def _plane(names, col, values, ok, by) -> list[str]:
+    """The first two numeric swept parameters as a plane, the convergence metrics as the
+    colour of each run (for Example 1's Omega: which true (a, c) converge slowly)."""
+    numeric = [p for p in names if p in col and np.asarray(col[p]).dtype.kind in "fiu"]
+    if len(numeric) < 2:
+        return []
+    px, py = numeric[:2]
+    chosen = [m for m in values if m.startswith(_PLANE_PREFIXES) or m in _PLANE_METRICS]
+    if by is not None and by not in chosen:
+        chosen.append(by)
+    if not chosen:
+        return []
+    fig = figures.plane(px, col[px], py, col[py], {m: values[m] for m in chosen}, ok)
+    return [f"<h2>Over the plane of {_e(px)} and {_e(py)}</h2>",
+            f'<p class="note">Each run at its ({_e(px)}, {_e(py)}), coloured by the metric: '
+            "where the runs settle and their estimates converge slowly.</p>",
+            _img(figures.png_base64(fig), f"metrics over the plane of {px} and {py}")]
 
 
 def _definition(spec: dict) -> str:

@@ -137,8 +137,16 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
             raise ParameterError(f"record entries are labels (str), got {lab!r}")
         eng.column(lab)  # an unknown label is refused before any run
     if record:
-        from adaptctl.sim.simulate import make_grid
+        from adaptctl.sim.simulate import MEMORY_BUDGET, make_grid
 
+        n_save = make_grid(t_final, dt_save, count_only=True) + 1
+        need = 8.0 * R * n_save * len(record)
+        if need > MEMORY_BUDGET:
+            raise ParameterError(
+                f"the recorded trajectories would need {need / 1024**3:.3g} GiB ({R} runs x "
+                f"{n_save} save points x {len(record)} labels), over the budget of "
+                f"{MEMORY_BUDGET / 1024**3:.3g} GiB",
+                hint="run fewer runs per batch, record fewer labels or use a larger dt_save")
         grid = make_grid(t_final, dt_save)
         traj = {lab: np.full((R, grid.size), np.nan) for lab in record}
     else:

@@ -13,8 +13,9 @@ A.8-A.9), and output-feedback trajectories approach the state-feedback ones as
   scenario has it), run by the sweep's backends (the batch runner's
   threads, a process pool or Dask), one compiled loop for every point (``eps`` and ``d``
   are entries of the parameter array, ``Scenario.loop_names``);
-- for each ``d`` one state-feedback run is the reference, simulated before the sweep
-  starts (a few runs; recomputed on resume, bit for bit);
+- for each ``d`` one state-feedback run is the reference, simulated in the main process
+  when the first row of that ``d`` comes back (a few runs; again on resume, bit for bit;
+  none when a resumed study has nothing left to run);
 - each output-feedback run records ``y`` and ``y_r`` on the save grid, and the study's
   columns are computed from them and the reference as the runs come back
   (:class:`~adaptctl.studies.sweep.TrajectoryMetrics`).
@@ -102,10 +103,6 @@ def _check_values(name: str, values: Sequence[float], positive: bool) -> list[fl
     return vals
 
 
-def _key(eps: float, d: float) -> tuple[str, str]:
-    return (repr(float(eps)), repr(float(d)))
-
-
 # ---------------------------------------------------------------------------------------
 # one point
 
@@ -165,24 +162,6 @@ def _run_point(scenario, base_values: Mapping, eps: float, d: float, feedback: s
     return res
 
 
-def _row(res, sf, eps: float, d: float, t_skip: float, wall: float) -> dict:
-    """The study.csv row of one output-feedback run against its state-feedback reference."""
-    m = res.t >= t_skip
-    err = res.tracking_error()[m]
-    n = min(res.t.size, sf.t.size)
-    dev = np.abs(res.signal("y")[:n] - sf.signal("y")[:n])
-    after = res.t[:n] >= t_skip
-    return {"eps": eps, "d": d,
-            "mse": float(np.mean(err**2)) if err.size else math.nan,
-            "rms": float(np.sqrt(np.mean(err**2))) if err.size else math.nan,
-            "max_abs_e": float(np.max(np.abs(err))) if err.size else math.nan,
-            "msd_sf": float(np.mean(dev[after] ** 2)) if np.any(after) else math.nan,
-            "sup_dev_y": float(dev.max()),
-            "sup_dev_y_after": float(dev[after].max()) if np.any(after) else math.nan,
-            "status": res.status if sf.ok else f"{res.status}/sf:{sf.status}",
-            "wall_s": wall}
-
-
 # ---------------------------------------------------------------------------------------
 # the study
 
@@ -216,7 +195,12 @@ def _metrics(t, y, yr, y_sf, t_skip: float) -> dict:
 def _reference(scenario, base, d_values, t_grid, built: dict) -> dict:
     """The state-feedback run of each ``d``: ``d -> (y on t_grid, status)`` (one loop
     built, kept in ``built``)."""
+    from adaptctl.analysis.design_cache import reporting_to
+
     refs = {}
+    if "state" not in built:
+        with reporting_to(None):
+            built["state"] = scenario.build(dict(base), "state")[0]
     for d in d_values:
         sf = _run_point(scenario, base, base["eps"], d, "state", built)
         y = np.full(t_grid.size, np.nan)
@@ -280,7 +264,9 @@ def epsilon_study(scenario, eps_values: Sequence[float], d_values: Sequence[floa
         only); one with other settings, or one written by an adaptctl older than the sweep
         engine (``study.csv`` alone), is refused.
     progress : callable(done, total, row) or bool, optional
-        Called after each new row (``True``: the sweep's progress bar on stderr).
+        Called as each new row is computed (``done`` counts the rows of earlier calls too;
+        the row is written with its batch, at most ``flush_s`` = 5 s later); ``True``: the
+        sweep's progress bar on stderr.
     note : callable(str), optional
         Told about the plan (resumed rows).
     workers : int, optional
@@ -295,7 +281,6 @@ def epsilon_study(scenario, eps_values: Sequence[float], d_values: Sequence[floa
     KeyboardInterrupt
         On Ctrl-C, after the rows finished so far are written (``study.csv`` included).
     """
-    from adaptctl.studies.sweep import SweepInterrupted, TrajectoryMetrics, sweep
 
     names = set(scenario.param_names)
     if "eps" not in names:
@@ -326,44 +311,59 @@ def epsilon_study(scenario, eps_values: Sequence[float], d_values: Sequence[floa
     t_skip = 0.2 * T if t_skip is None else float(t_skip)
     if not (math.isfinite(t_skip) and 0 <= t_skip < T):
         raise ParameterError(f"t_skip = {t_skip:g} must lie in [0, T = {T:g})")
-    sf_built: dict = {}
-    out = None
-    if out_dir is not None:
-        from adaptctl import io
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise ParameterError(f"--workers {workers!r}: need a whole number >= 1")
+    if out_dir is None:
+        return _run(scenario, base, eps_values, d_values, has_d, T, t_skip, overrides, None,
+                    progress, note, workers, dask)
+    from adaptctl import io
 
-        out = io.prepare_output_dir(out_dir)
+    out = io.prepare_output_dir(out_dir)
+    with io.DirectoryLock(out, "study"):  # the checks, the sweep and study.csv: one writer
         meta = out / "study.json"
-        if (out / "study.csv").exists() and not (out / "runs.parquet").exists():
+        parts = out / "runs.parquet"
+        if (out / "study.csv").exists() and not parts.exists():
             raise ParameterError(
                 f"{out} holds a study written by an earlier adaptctl (study.csv without "
                 "runs.parquet/), which this version cannot resume",
                 hint=f"use another --out, or delete {out} to run the study again")
-        if meta.exists() and not (out / "runs.parquet").exists() and not _is_sweep(meta):
+        if meta.exists() and not parts.exists() and not _is_sweep(meta):
             raise ParameterError(f"{meta} is not the definition of a study of this version",
                                  hint=f"use another --out, or delete {out}")
+        return _run(scenario, base, eps_values, d_values, has_d, T, t_skip, overrides, out,
+                    progress, note, workers, dask)
 
-    from adaptctl.analysis.design_cache import reporting_to
-    from adaptctl.sim.simulate import make_grid
 
-    with reporting_to(None):
-        sf_built["state"] = scenario.build(dict(base), "state")[0]
-    t_grid = make_grid(T, sf_built["state"].dt_save)
+def _run(scenario, base, eps_values, d_values, has_d, T, t_skip, overrides, out, progress,
+         note, workers, dask) -> EpsilonStudy:
+    """The study's sweep, its state-feedback references and ``study.csv`` (see
+    :func:`epsilon_study`, which checked the values and holds the directory's lock)."""
+    from adaptctl.studies.sweep import SweepInterrupted, TrajectoryMetrics, sweep
+
+    sf_built: dict = {}
     refs: dict = {}
     total = len(eps_values) * len(d_values)
+    written = 0  # rows of earlier calls, counted in the progress
+    started = out is not None and any((out / "runs.parquet").glob("part-*.parquet"))
+    if started:
+        import pyarrow.parquet as pq
+
+        written = pq.read_table(out / "runs.parquet", columns=["run"]).num_rows
     new_rows: list[dict] = []
 
     def compute(point, t, traj, row):
         d = float(point.get("d", 0.0))
-        if d not in refs:  # computed lazily: a resumed, complete study runs none
-            refs.update(_reference(scenario, base, [d], t_grid, sf_built))
+        if d not in refs:  # on the first row of this d: a complete resumed study runs none
+            refs.update(_reference(scenario, base, [d], t, sf_built))
         y_sf, sf_status = refs[d]
         m = _metrics(t, traj["y"], traj["yr"], y_sf, t_skip)
         m["wall_s"] = row["wall_s"]
         status = row["status"] if sf_status == "ok" else f"{row['status']}/sf:{sf_status}"
         if callable(progress):
             new_rows.append(row)
-            progress(len(new_rows), total, {"eps": float(point["eps"]), "d": d, **m,
-                                            "status": status})
+            progress(written + len(new_rows), total,
+                     {"eps": float(point["eps"]), "d": d, **m, "status": status})
         return {**m, "status": status}
 
     post = TrajectoryMetrics(
@@ -373,8 +373,10 @@ def epsilon_study(scenario, eps_values: Sequence[float], d_values: Sequence[floa
     grid = ([("d", list(d_values))] if has_d else []) + [("eps", list(eps_values))]
     interrupted = None
     try:
+        # resume once rows exist; before that a stored definition (a first call stopped
+        # before its first batch) is simply replaced, as a sweep does
         res = sweep(scenario, grid=dict(grid), feedback="output", overrides=overrides,
-                    out_dir=out, resume=True, workers=workers, dask=dask,
+                    out_dir=out, resume=started, workers=workers, dask=dask,
                     progress=progress is True, note=note, post=post)
     except SweepInterrupted as exc:
         res, interrupted = exc.result, exc

@@ -536,7 +536,10 @@ def rerun(out_dir, runs: Sequence[int]) -> dict:
     swept = _classify(sc, names, base_setup.loop)
     definition = SweepDefinition(scenario=sc.name, feedback=feedback, seed=seed, n=n,
                                  grids=grids, randoms=randoms, parameters=params)
-    diffs = _differences({k: v for k, v in spec.items() if k != "scenario_file_sha256"},
+    # the file's hash and a study's trajectory metrics (TrajectoryMetrics) are not part of
+    # what a run is: its values, loop and integrator
+    diffs = _differences({k: v for k, v in spec.items()
+                          if k not in ("scenario_file_sha256", "post")},
                          definition.to_json())
     if diffs:
         raise ParameterError(f"{out / 'study.json'} does not rebuild here ("
