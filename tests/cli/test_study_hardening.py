@@ -117,11 +117,13 @@ def test_resume_runs_nothing_twice_and_rewrites_a_lost_csv(reference, tmp_path, 
     assert _study(out) == 0
     stored = (out / "study.csv").read_bytes()
     (out / "study.csv").write_text("eps,d,ms")  # damaged or lost: it is only a view
-    runs = []
-    orig = ep._metrics
+    runs, refs = [], []
+    orig, orig_ref = ep._metrics, ep._run_point
     monkeypatch.setattr(ep, "_metrics", lambda *a: runs.append(1) or orig(*a))
+    monkeypatch.setattr(ep, "_run_point", lambda *a: refs.append(1) or orig_ref(*a))
     assert _study(out) == 0
-    assert runs == [] and (out / "study.csv").read_bytes() == stored
+    # nothing left to run: no output-feedback run and no state-feedback reference either
+    assert runs == [] and refs == [] and (out / "study.csv").read_bytes() == stored
     (out / "study.csv").unlink()
     assert _study(out) == 0 and (out / "study.csv").read_bytes() == stored
 
