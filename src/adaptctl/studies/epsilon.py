@@ -262,7 +262,8 @@ def epsilon_study(scenario, eps_values: Sequence[float], d_values: Sequence[floa
         Where ``study.json``, ``runs.parquet/`` and ``study.csv`` go (created and locked for
         the call). A study there with the same settings is resumed (its missing points
         only); one with other settings, or one written by an adaptctl older than the sweep
-        engine (``study.csv`` alone), is refused.
+        engine (``study.csv`` alone), is refused. A stored definition without any rows (a
+        first call stopped before its first batch) is replaced.
     progress : callable(done, total, row) or bool, optional
         Called as each new row is computed (``done`` counts the rows of earlier calls too;
         the row is written with its batch, at most ``flush_s`` = 5 s later); ``True``: the
