@@ -54,6 +54,35 @@ def test_recorded_trajectories_equal_each_run_and_stop_where_the_run_stopped():
     assert 0 < reached.sum() < 501 and np.all(reached[: reached.sum()])
 
 
+def test_the_compiled_loop_over_runs_equals_simulate_and_hands_long_runs_over(monkeypatch):
+    # the fast path (summary only): every run as simulate() makes it, bit for bit, also
+    # with several driver calls per run; a run over the fast path's step budget is run
+    # again on simulate()'s checked path, with the same numbers
+    from adaptctl.sim import batch as B
+
+    setup, _ = get("khalil-ex1-unknown").build({})
+    loop = setup.loop
+    P = _draws(loop, 5, seed=3)
+    reds = loop.summary_reductions(5.0)
+    monkeypatch.setattr(B, "CHUNK", 70)  # 501 save points: 8 driver calls a run
+    kw = dict(params=P, dt_save=0.01, method="rodas4", workers=2, reductions=reds)
+    fast = simulate_batch(loop, 5.0, **kw)
+    calls = []
+    orig = B.run_compiled
+    monkeypatch.setattr(B, "run_compiled", lambda *a, **k: calls.append(1) or orig(*a, **k))
+    monkeypatch.setattr(B, "FAST_CALL_STEPS", 10)  # every run pauses: the checked path
+    slow = simulate_batch(loop, 5.0, **kw)
+    assert len(calls) == 5
+    for i in range(5):
+        one = simulate(loop, 5.0, dt_save=0.01, method="rodas4", params=P[i], record="none",
+                       reductions=reds, chunk=70)
+        for b in (fast, slow):
+            assert b.status[i] == "ok" and b.messages[i] == one.message
+            assert np.array_equal(one.final_state, b.final_states[i])
+            assert all(one.reductions[k] == b.reductions[k][i] for k in one.reductions)
+            assert one.stats["steps"] == b.stats["steps"][i]
+
+
 def test_a_diverging_run_is_recorded_and_the_others_go_on():
     setup, _ = get("khalil-ex1-unknown").build({})
     loop = setup.loop

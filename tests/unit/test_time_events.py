@@ -105,8 +105,10 @@ def test_a_paused_khalil_run_is_bit_identical(method, monkeypatch):
 
     S = importlib.import_module("adaptctl.sim.simulate")
     st, _ = get("khalil-ex1-unknown").build({"T": 2})
-    a = simulate(st.loop, 2, dt_save=1e-2, method=method, params=st.params)
+    # chunk = 50: the calls' targets (where adaptive steps end) are every 50 save points,
+    # the same however the run pauses in between
+    a = simulate(st.loop, 2, dt_save=1e-2, method=method, params=st.params, chunk=50)
     monkeypatch.setattr(S, "FIRST_CALL_STEPS", 3)
     monkeypatch.setattr(S, "CALL_SECONDS", 1e-12)
-    b = simulate(st.loop, 2, dt_save=1e-2, method=method, params=st.params)
+    b = simulate(st.loop, 2, dt_save=1e-2, method=method, params=st.params, chunk=50)
     assert np.array_equal(a.states, b.states) and np.array_equal(a.signals, b.signals)

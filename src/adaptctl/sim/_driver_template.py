@@ -830,3 +830,83 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
     _finish(stats, nsteps, nfev, nrej, njev, h, t_fail, i_fail, k, status, t, ks, ke, errold,
             rejected)
     return status
+
+
+# The batch runner's compiled loop over runs (adaptctl.sim.batch), one function per family
+# so that a batch compiles only the family it runs: each run of ``runs`` integrates the
+# whole horizon in one driver call, summary only (no trajectory: the reductions, the final
+# state and the stats), which removes the Python round trip of every run (measured: about
+# 0.8 ms a run, half of a short run's time). A run that needs more than ``call_steps``
+# attempts pauses (status 5) and is left to the caller, which runs it again on the checked
+# path (stall detection, wall-time budget). Results equal a run through simulate() bit for
+# bit: the driver's results do not depend on where a run paused.
+@njit(cache=True, error_model='numpy', nogil=True)
+def _batch_rk(runs, P, X0, H0, tg, A, B, C, E, Pd, G, Dt, gamma, kind, order, pi, rtol, atol,
+              hmax, bounds, rk, ra, rb, rt0, rt1, rc, ACC, CNT, FINAL, STATS, max_steps,
+              call_steps, chunk):
+    X = np.full((1, 0), np.nan)
+    S = np.full((1, 0), np.nan)
+    ix = np.zeros(0, dtype=np.int64)
+    isg = np.zeros(0, dtype=np.int64)
+    # typed, not literal, constants: a literal argument (Literal[bool](False), Literal[int](0))
+    # would compile a second specialization of the whole driver
+    store = np.bool_(False)
+    direct = np.bool_(False)
+    for ii in range(runs.size):
+        i = runs[ii]
+        x = X0[i].copy()
+        n = tg.size
+        k = np.int64(0)
+        t = tg[0]
+        h = H0[i]
+        first = np.bool_(True)
+        while k < n - 1:  # the targets of simulate(): every chunk save points
+            k1 = min(n - 1, (k // chunk + 1) * chunk)
+            status = _segment_rk(t, x, h, tg, k, k1, P[i], A, B, C, E, Pd, G, Dt, gamma,
+                        kind, order, pi, rtol, atol, hmax, bounds, X, S, ix, isg, store,
+                        direct, rk, ra, rb, rt0, rt1, rc, ACC[i], CNT[i], STATS[i],
+                        max_steps, call_steps, first)
+            first = np.bool_(False)
+            k = np.int64(STATS[i, 6])
+            t = STATS[i, 8]
+            h = STATS[i, 3] if (kind == 1 or kind == 2) else H0[i]
+            if status != 0:
+                break  # stopped, or paused (status 5): the caller runs it again, checked
+        for j in range(x.size):
+            FINAL[i, j] = x[j]
+
+
+@njit(cache=True, error_model='numpy', nogil=True)
+def _batch_ros(runs, P, X0, H0, tg, A, B, C, E, Pd, G, Dt, gamma, kind, order, pi, rtol, atol,
+               hmax, bounds, rk, ra, rb, rt0, rt1, rc, ACC, CNT, FINAL, STATS, max_steps,
+               call_steps, chunk):
+    X = np.full((1, 0), np.nan)
+    S = np.full((1, 0), np.nan)
+    ix = np.zeros(0, dtype=np.int64)
+    isg = np.zeros(0, dtype=np.int64)
+    # typed, not literal, constants: a literal argument (Literal[bool](False), Literal[int](0))
+    # would compile a second specialization of the whole driver
+    store = np.bool_(False)
+    direct = np.bool_(False)
+    for ii in range(runs.size):
+        i = runs[ii]
+        x = X0[i].copy()
+        n = tg.size
+        k = np.int64(0)
+        t = tg[0]
+        h = H0[i]
+        first = np.bool_(True)
+        while k < n - 1:  # the targets of simulate(): every chunk save points
+            k1 = min(n - 1, (k // chunk + 1) * chunk)
+            status = _segment_ros(t, x, h, tg, k, k1, P[i], A, B, C, E, Pd, G, Dt, gamma,
+                         kind, order, pi, rtol, atol, hmax, bounds, X, S, ix, isg, store,
+                         direct, rk, ra, rb, rt0, rt1, rc, ACC[i], CNT[i], STATS[i],
+                         max_steps, call_steps, first)
+            first = np.bool_(False)
+            k = np.int64(STATS[i, 6])
+            t = STATS[i, 8]
+            h = STATS[i, 3] if (kind == 1 or kind == 2) else H0[i]
+            if status != 0:
+                break  # stopped, or paused (status 5): the caller runs it again, checked
+        for j in range(x.size):
+            FINAL[i, j] = x[j]

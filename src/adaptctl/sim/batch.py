@@ -12,10 +12,21 @@ not stop the others; Ctrl-C stops the batch and returns what finished (the rest 
 Why threads rather than processes here: the runs share the loaded module and the arrays,
 and start in microseconds; a process pool would pickle the loop and load the module once
 per worker (the loops pickle, see :mod:`adaptctl.sim.kernels`, for when that is needed).
+
+The fast path (every run summary-only, ``record`` empty): each thread takes blocks of runs
+and integrates a whole block in one compiled call (``_batch_rk`` / ``_batch_ros`` of the
+generated module, ``_driver_template.py``), so no run pays the Python round trip of
+:func:`~adaptctl.sim.simulate.simulate` (its checks, its allocations and the dispatch of a
+call with 40 arguments: about 0.8 ms a run, measured on one thread). Blocks grow to about
+:data:`BLOCK_SECONDS` of work, and Ctrl-C is honoured between blocks. A run that needs more
+than :data:`FAST_CALL_STEPS` step attempts in one call is run again on the checked path,
+which watches for a collapsing step. Every run equals the same run through ``simulate``
+bit for bit (tested).
 """
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 import time
@@ -26,8 +37,36 @@ import numpy as np
 
 from adaptctl.errors import ParameterError
 from adaptctl.sim.recording import Reduction
-from adaptctl.sim.simulate import _engine, default_step, run_compiled, state_bounds, warm_up
+from adaptctl.sim.simulate import (
+    DEFAULT_CHUNK,
+    STALL_STEPS,
+    STATS_SIZE,
+    _driver_args,
+    _engine,
+    _positive,
+    default_step,
+    make_grid,
+    run_compiled,
+    state_bounds,
+    stop_message,
+    warm_up,
+)
+from adaptctl.sim.recording import compile_reductions
 from adaptctl.sim.tableaus import METHODS
+
+
+#: Step attempts a run may take in one compiled call of the fast path; a run that needs
+#: more (a collapsing step, a very long horizon) is run again on the checked path of
+#: simulate(), with its stall detection. The stall test's own window, so a run the fast
+#: path gives up on is one that simulate() would watch.
+FAST_CALL_STEPS = STALL_STEPS
+#: Save points per driver call, simulate()'s default ``chunk``: the runs are then bit for
+#: bit those of simulate().
+CHUNK = DEFAULT_CHUNK
+#: Target seconds of one compiled call over a block of runs (Ctrl-C is honoured between
+#: blocks), and the most runs in a block.
+BLOCK_SECONDS = 0.05
+MAX_BLOCK = 64
 
 
 @dataclass(frozen=True)
@@ -137,7 +176,7 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
             raise ParameterError(f"record entries are labels (str), got {lab!r}")
         eng.column(lab)  # an unknown label is refused before any run
     if record:
-        from adaptctl.sim.simulate import MEMORY_BUDGET, make_grid
+        from adaptctl.sim.simulate import MEMORY_BUDGET
 
         n_save = make_grid(t_final, dt_save, count_only=True) + 1
         need = 8.0 * R * n_save * len(record)
@@ -177,7 +216,7 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
         hh = default_step(eng, p) if h is None else h
         res = run_compiled(mod, X0[i], p, t_final, dt_save=dt_save, method=method, h=hh,
                            rtol=rtol, atol=atol, bounds=bnd,
-                           max_steps=max_steps, loop=eng,
+                           max_steps=max_steps, loop=eng, chunk=CHUNK,
                            record=list(record) if record else "none",
                            reductions=reductions, progress=halt)
         status[i] = res.status
@@ -197,11 +236,74 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
             if progress is not None:
                 progress(done[0], R)
 
+    fast = not record and method in METHODS
+    if fast:  # the compiled loop over runs; every argument checked as run_compiled does
+        tab = METHODS[method]
+        batch_fn = mod._batch_ros if tab.family == "rosenbrock" else mod._batch_rk
+        drv = _driver_args(tab)
+        rt, at = _positive("rtol", rtol), _positive("atol", atol)
+        H0 = np.array([_positive("step h", default_step(eng, P[i]) if h is None else h)
+                       for i in range(R)])
+        rk_, ra_, rb_, rt0_, rt1_, rc_ = compile_reductions(eng, reductions)
+        tg = make_grid(t_final, dt_save)
+        Pc, X0c = np.ascontiguousarray(P, dtype=float), np.ascontiguousarray(X0, dtype=float)
+        ACC, CNT = np.zeros((R, rk_.size)), np.zeros((R, rk_.size))
+        STATS, FIN = np.zeros((R, STATS_SIZE)), np.full((R, eng.nx), np.nan)
+        names = tuple(eng.state_names)
+        cursor = [0]
+
+        def call(idx):
+            batch_fn(idx, Pc, X0c, H0, tg, *drv, rt, at, math.inf, bnd, rk_, ra_, rb_, rt0_,
+                     rt1_, rc_, ACC, CNT, FIN, STATS, int(max_steps), FAST_CALL_STEPS,
+                     CHUNK)
+
+        call(np.zeros(0, dtype=np.int64))  # compiled (or loaded) before the threads start
+
+        def finish(i, wall):
+            code = int(STATS[i, 7])
+            if code == 5:  # more attempts than the fast path allows: the checked path
+                one(i)
+                return
+            if code == 0:
+                status[i], messages[i] = "ok", f"completed t = {tg[-1]:g} s"
+            else:
+                status[i], messages[i] = stop_message(
+                    code, STATS[i], names, bnd, max_steps, float(STATS[i, 8]), mod, FIN[i],
+                    Pc[i], rt, at)
+            finals[i] = FIN[i]
+            steps[i] = int(STATS[i, 0])
+            walls[i] = wall
+            for j, r in enumerate(reductions):
+                reds[r.name][i] = r.value(ACC[i, j], CNT[i, j])
+            with lock:
+                done[0] += 1
+                if progress is not None:
+                    progress(done[0], R)
+
+        def worker():
+            size = 1  # runs per compiled call, grown to about BLOCK_SECONDS a call
+            while not stop.is_set():
+                with lock:
+                    a = cursor[0]
+                    cursor[0] = min(R, a + size)
+                if a >= R:
+                    return
+                idx = np.arange(a, min(R, a + size), dtype=np.int64)
+                w = time.perf_counter()
+                call(idx)
+                per = (time.perf_counter() - w) / idx.size
+                for i in idx:
+                    finish(int(i), per)
+                size = int(min(MAX_BLOCK, max(1, BLOCK_SECONDS / per))) if per > 0 else MAX_BLOCK
+
     w0 = time.perf_counter()
     interrupted = False
     pool = ThreadPoolExecutor(max_workers=nworkers)
     try:
-        futures = [pool.submit(one, i) for i in range(R)]
+        if fast:
+            futures = [pool.submit(worker) for _ in range(nworkers)]
+        else:
+            futures = [pool.submit(one, i) for i in range(R)]
         for f in futures:
             f.result()
     except KeyboardInterrupt:

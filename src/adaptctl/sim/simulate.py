@@ -48,6 +48,9 @@ FIRST_CALL_STEPS = 20000
 CALL_SECONDS = 0.1
 
 
+#: Save points per compiled call (simulate's ``chunk``).
+DEFAULT_CHUNK = 20000
+
 #: The method a run uses when none is given: stiff-aware, its cost flat in eps
 #: (docs/integration.md).
 DEFAULT_METHOD = "rodas4"
@@ -170,7 +173,7 @@ def simulate(
     bounds: float | np.ndarray = 1e8,
     max_steps: int = 10**9,
     max_wall: float | None = None,
-    chunk: int = 20000,
+    chunk: int = DEFAULT_CHUNK,
     record=None,
     reductions: tuple[Reduction, ...] = (),
     max_memory: float = MEMORY_BUDGET,
@@ -219,7 +222,10 @@ def simulate(
         (:data:`STALL_STEPS` steps advancing less than :data:`STALL_FRACTION` of the
         horizon) stops with status ``"stalled"``.
     chunk : int
-        Save points integrated per compiled call at most (>= 1).
+        Save points integrated per compiled call at most (>= 1): the calls end on the save
+        points ``chunk, 2 chunk, ...``, where an adaptive step ends too, so the result
+        depends on ``chunk`` (at the level of the tolerances) but never on where a run
+        paused in between (progress, Ctrl-C).
     record : None, "all", "none" or sequence of str
         Labels to record (see :meth:`ClosedLoop.column`); ``None``: the loop's
         ``default_record``; ``"none"``: no trajectory, only the final state and signals and
@@ -276,7 +282,7 @@ def _check_grid(t_final, dt_save, t_eval):
 def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=None,
                  method=DEFAULT_METHOD, h=1e-3, rtol=1e-6, atol=1e-9, bounds=1e8,
                  max_steps=10**9,
-                 max_wall=None, chunk=20000, progress=None, record=None, reductions=(),
+                 max_wall=None, chunk=DEFAULT_CHUNK, progress=None, record=None, reductions=(),
                  max_memory=MEMORY_BUDGET, fixed=False, max_step=None):
     """Integrate ``loop``'s generated module ``mod`` (``loop.compile()``, already warmed up)
     on a save grid; see :func:`simulate`."""
@@ -361,7 +367,10 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     w_start = time.perf_counter()
     try:
         while k < N - 1:
-            k1 = min(N - 1, k + chunk)
+            # a call's target is the next multiple of chunk save points, fixed whatever the
+            # pauses: adaptive steps end on it, so a target that moved with the pauses (which
+            # follow the wall clock) would make results depend on the machine's speed
+            k1 = min(N - 1, (k // chunk + 1) * chunk)
             w0 = time.perf_counter()
             status = seg(t, x, hcur, k, k1, stats, call_steps, first)
             first = False
@@ -420,23 +429,8 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
             Xk, Sk = x[None, :].copy(), sig[isg_all][None, :]
     state_names = tuple(loop.state_names)
     if status != 0:
-        i_fail = int(stats[5])
-        what = state_names[i_fail] if 0 <= i_fail < nx else "?"
-        if status == 1:
-            msg = (f"state {what} became non-finite at t = {stats[4]:.6g}; the trajectory up to "
-                   f"t = {t_good:.6g} is kept")
-        elif status == 2:
-            msg = (f"state {what} left its bound |{what}| <= {bnd[i_fail]:g} at t = {stats[4]:.6g}; "
-                   f"the trajectory up to t = {t_good:.6g} is kept")
-        elif status == 6:
-            msg = "the sampling period is not a number > 0; nothing was integrated"
-        elif status == 3:
-            msg = (f"step size underflow at t = {stats[4]:.6g} (the problem may be too stiff; "
-                   f"fastest state: {_stiffest(mod, t_good, x, p, rtol, atol, state_names)})")
-        else:
-            msg = (f"step budget of {max_steps} steps exhausted at t = {stats[4]:.6g}; fastest "
-                   f"state: {_stiffest(mod, t_good, x, p, rtol, atol, state_names)}")
-        st = _STATUS[status]
+        st, msg = stop_message(status, stats, state_names, bnd, max_steps, t_good, mod, x, p,
+                               rtol, atol)
     elif interrupted:
         st, msg = "interrupted", f"interrupted at t = {t_good:.6g}; trajectory so far is kept"
     elif stalled is not None:
@@ -462,6 +456,29 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
                "jacobians": int(stats[10]), "h": h0 if not adaptive else float(stats[3])},
         reductions=reds, final_state=full_x, all_state_names=state_names, aliases=aliases,
     )
+
+
+def stop_message(status, stats, state_names, bnd, max_steps, t_good, mod, x, p, rtol,
+                 atol) -> tuple[str, str]:
+    """``(status name, message)`` of a run the driver stopped with code ``status`` (1-4, 6;
+    layout of ``stats`` in ``_driver_template.py``), ``x`` its last state at ``t_good``."""
+    i_fail = int(stats[5])
+    what = state_names[i_fail] if 0 <= i_fail < len(state_names) else "?"
+    if status == 1:
+        msg = (f"state {what} became non-finite at t = {stats[4]:.6g}; the trajectory up to "
+               f"t = {t_good:.6g} is kept")
+    elif status == 2:
+        msg = (f"state {what} left its bound |{what}| <= {bnd[i_fail]:g} at t = {stats[4]:.6g}; "
+               f"the trajectory up to t = {t_good:.6g} is kept")
+    elif status == 6:
+        msg = "the sampling period is not a number > 0; nothing was integrated"
+    elif status == 3:
+        msg = (f"step size underflow at t = {stats[4]:.6g} (the problem may be too stiff; "
+               f"fastest state: {_stiffest(mod, t_good, x, p, rtol, atol, state_names)})")
+    else:
+        msg = (f"step budget of {max_steps} steps exhausted at t = {stats[4]:.6g}; fastest "
+               f"state: {_stiffest(mod, t_good, x, p, rtol, atol, state_names)}")
+    return _STATUS[status], msg
 
 
 def _check_period(mod, p, loop) -> None:
