@@ -839,7 +839,9 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
 # 0.8 ms a run, half of a short run's time). A run that needs more than ``call_steps``
 # attempts pauses (status 5) and is left to the caller, which runs it again on the checked
 # path (stall detection, wall-time budget). Results equal a run through simulate() bit for
-# bit: the driver's results do not depend on where a run paused.
+# bit: the driver's results do not depend on where a run paused. The two functions are the
+# same text but for the driver they call, on purpose: one function calling either would
+# compile both families' drivers on a loop's first batch (see _segment_rk).
 @njit(cache=True, error_model='numpy', nogil=True)
 def _batch_rk(runs, P, X0, H0, tg, A, B, C, E, Pd, G, Dt, gamma, kind, order, pi, rtol, atol,
               hmax, bounds, rk, ra, rb, rt0, rt1, rc, ACC, CNT, FINAL, STATS, max_steps,
