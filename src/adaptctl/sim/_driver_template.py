@@ -358,15 +358,8 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
     else:
         ks = _take_samples(t, x, p, sig, t0s, Ts, ks)  # the sample at t_0, before saving it
     if save_first:  # the initial point, recorded like every other save point
-        if direct:
-            for i in range(nx):
-                X[k, i] = x[i]
-            _eval(t, x, p, dxs, S[k])
-            if rk.size:
-                _reduce(t, t, X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
-        else:
-            _save(k, t, t, x, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, rc, acc,
-                  cnt)
+        _record(k, t, t, x, p, sig, dxs, X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1,
+                rc, acc, cnt)
     if kind == 0:
         while k < k1 and status == 0:
             t_start = t
@@ -623,15 +616,8 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
     else:
         ks = _take_samples(t, x, p, sig, t0s, Ts, ks)  # the sample at t_0, before saving it
     if save_first:  # the initial point, recorded like every other save point
-        if direct:
-            for i in range(nx):
-                X[k, i] = x[i]
-            _eval(t, x, p, dxs, S[k])
-            if rk.size:
-                _reduce(t, t, X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
-        else:
-            _save(k, t, t, x, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, rc, acc,
-                  cnt)
+        _record(k, t, t, x, p, sig, dxs, X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1,
+                rc, acc, cnt)
     if kind == 2 or kind == 3:
         # Rosenbrock (kind 2 adaptive, 3 fixed step): stages solve with W = I/(h gamma) - J,
         # J and df/dt by forward differences at the step's start, kept over rejections
