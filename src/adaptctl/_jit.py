@@ -5,6 +5,16 @@ driver then reports as a non-finite state at that time. The Python error model c
 branch and an exception path on every division (measured 47 ns vs 15 ns per call of the
 certainty-equivalence kernel), and a hot loop must not raise anyway.
 
+``inline="always"``: numba inlines a kernel's IR into the generated glue that calls it
+(``_eval`` and ``_deriv``, two call sites per kernel). numba compiles every dispatcher into
+its own library and links the libraries after optimising each, so without it LLVM mostly
+keeps a kernel as a call, with every array argument passed as a seven-word struct and its
+loops over runtime sizes. Measured on Example 1 (a, c unknown, alternating the two): one
+derivative evaluation 105 -> 65 ns, dopri5 at rtol 1e-8 4.95 -> 3.30 ms per 50 s run,
+Rodas4 at rtol 1e-6 6.56 -> 4.74 ms, and the first compile of the loop unchanged
+(16.3-17.6 s both ways, three alternations). Kernels that only the design tools call from
+Python compile as usual.
+
 Kernels avoid the builtins ``min``/``max`` on integers (measured ~35 ns per call in
 numba 0.68) and write explicit comparisons instead.
 
@@ -38,5 +48,4 @@ def _cached(**options):
     return kernel
 
 
-kernel = _cached(error_model="numpy")
-inline_kernel = _cached(error_model="numpy", inline="always")
+kernel = _cached(error_model="numpy", inline="always")

@@ -7,6 +7,7 @@ numba chooses and reads its cache once per process.
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import stat
@@ -242,6 +243,11 @@ from adaptctl.sim import simulate
 setup, _ = get("khalil-ex1-known-c").build({"T": "1"})
 r = simulate(setup.loop, 1.0)
 print("status", r.status)
+# a package kernel called from Python compiles on its own (in a loop it is inlined into the
+# generated glue, adaptctl._jit)
+import numpy as np
+from adaptctl.components.reference import _sine_value
+print("sine", _sine_value(0.5, np.array([2.0, 1.0, 0.0, 0.0])))
 """
 
 
@@ -265,6 +271,7 @@ def test_read_only_install_and_home_run(tmp_path):
                        env=env, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "status ok" in r.stdout
+    assert f"sine {2.0 * math.sin(0.5)!r}" in r.stdout
     fb = _fallback(tmp_path)
     assert _mode(fb) == 0o700
     assert sorted((fb / "numba").glob("*/*.nbi")), "package kernels not cached privately"

@@ -456,3 +456,19 @@ def test_the_documented_own_observer_example_runs(tmp_path):
     assert "max |e_hat_2| = 54.6" in plain  # slide 35 (b): the estimate peaks to ~55
     assert "max |e_hat_2| = 6," in clipped  # clipped at M_2 = 6
     assert (tmp_path / "own_observer.png").stat().st_size > 10_000
+
+
+# -- remembered time scales and recording plans -----------------------------------------------
+
+def test_remembered_time_scales_follow_the_parameters(monkeypatch):
+    """``fastest_rate`` remembers each component's rate by its parameter block; asking again
+    with other parameters, after the memo filled and started afresh, gives their rate."""
+    from adaptctl.scenarios import get
+
+    monkeypatch.setattr(ClosedLoop, "MEMO_SIZE", 3)
+    loop = get("khalil-ex1-unknown").build({})[0].loop.engine
+    for eps in (1e-2, 1e-3, 1e-2, 1e-4, 2e-3, 1e-2, 1e-3):
+        # alpha = (1, 1): the roots of s^2 + s + 1 have modulus 1, so the rate is 1 / eps
+        rate = loop.fastest_rate(loop.params(**{"observer.eps": eps}))
+        assert rate == pytest.approx(1.0 / eps, rel=1e-12)
+        assert len(loop._cache_memo) <= 3

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from adaptctl._jit import inline_kernel, kernel
+from adaptctl._jit import kernel
 from adaptctl.components._base import as_tuple, finite_array, kernel_ref
 from adaptctl.components.controller import _clip, _integrator_chain  # slide 53's z chain
 from adaptctl.errors import ParameterError
@@ -78,7 +78,7 @@ def _saturated_estimate(e_hat, YR, sat, out):
         out[n + i] = e + YR[i]
 
 
-@inline_kernel  # small: a call would cost more than its body
+@kernel
 def _join(x, z, out):
     # xz = [x, z]: the approximator's point on X x Z (slide 55)
     n = x.size

@@ -32,7 +32,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from adaptctl._jit import inline_kernel, kernel
+from adaptctl._jit import kernel
 
 from adaptctl.components._base import as_tuple, finite_array
 from adaptctl.components.model import IOModel
@@ -50,14 +50,14 @@ def output_slices(q: int) -> dict[str, slice]:
             "phi_s": slice(2 + q, 2 + 2 * q)}
 
 
-@inline_kernel  # small: a call would cost more than its body
+@kernel
 def _state_estimate(e, YR, X):
     # X = e + Y_R[:n]: the output derivatives the model is evaluated at (slide 21)
     for i in range(X.size):
         X[i] = e[i] + YR[i]
 
 
-@inline_kernel  # small: a call would cost more than its body
+@kernel
 def _integrator_chain(z, v, dz):
     # dynamic extension (slide 5): z_i' = z_(i+1), z_m' = v
     m = z.size
@@ -66,7 +66,7 @@ def _integrator_chain(z, v, dz):
     dz[m - 1] = v
 
 
-@inline_kernel
+@kernel
 def _clip(x, level):
     # level * sat(x / level), written so that level = inf means "no saturation".
     if x > level:

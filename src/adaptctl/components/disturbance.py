@@ -21,7 +21,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from adaptctl._jit import inline_kernel
+from adaptctl._jit import kernel
 
 from adaptctl.components._base import as_tuple, finite_array, finite_number
 from adaptctl.components.reference import SineCommand
@@ -29,7 +29,7 @@ from adaptctl.errors import ParameterError
 from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
 
 
-@inline_kernel  # small: a call would cost more than its body
+@kernel
 def _add_disturbance(s, gain, direction, dx):
     d = gain[0] * s
     for i in range(dx.size):

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from adaptctl._jit import inline_kernel, kernel
+from adaptctl._jit import kernel
 from adaptctl.components._base import as_tuple, finite_array
 from adaptctl.components.plant import Plant
 from adaptctl.components.reference import _Reference
@@ -63,7 +63,7 @@ def _ss_output(t, x, p):
     return acc
 
 
-@inline_kernel
+@kernel
 def _ss_output_derivatives(x, w, w0, p, work, out):
     # out[i] = y^(i) = C A^i x + ... by (1): the input's i-th derivative is w[i] (missing: 0)
     # plus w0 for i = 0; work = [w_i | A w_i] (2 nx)

@@ -24,14 +24,14 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
-from adaptctl._jit import inline_kernel
+from adaptctl._jit import kernel
 from adaptctl.components._base import finite_array, kernel_ref
 from adaptctl.components.approx_controller import _join  # xz = [Y, z], slide 53
 from adaptctl.errors import ParameterError
 from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal, check_name
 
 
-@inline_kernel  # small: a call would cost more than its body
+@kernel
 def _difference(Y, YR, e):
     for i in range(e.size):
         e[i] = Y[i] - YR[i]
@@ -59,7 +59,7 @@ class TrackingError(Component):
             calls=(Call(_difference, ("Y", "YR", "out:e")),))
 
 
-@inline_kernel
+@kernel
 def _approximation_errors(F, G, Fh, Gh, th, out):
     out[0] = F - Fh
     out[1] = G - Gh

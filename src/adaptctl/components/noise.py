@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from adaptctl._jit import inline_kernel
+from adaptctl._jit import kernel
 from adaptctl.components._base import finite_number
 from adaptctl.errors import ParameterError
 from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal, TimeEvents
@@ -37,7 +37,7 @@ _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 
 
-@inline_kernel
+@kernel
 def _splitmix64(z):
     z = z + _GOLDEN
     z = (z ^ (z >> np.uint64(30))) * _M1
@@ -45,7 +45,7 @@ def _splitmix64(z):
     return z ^ (z >> np.uint64(31))
 
 
-@inline_kernel
+@kernel
 def _uniform(seed, k, stream):
     # a uniform on (0, 1) from the top 53 bits of the hash of (seed, k, stream)
     z = _splitmix64(np.uint64(seed) * np.uint64(3) + np.uint64(stream))
@@ -53,7 +53,7 @@ def _uniform(seed, k, stream):
     return ((z >> np.uint64(11)) + 0.5) * (1.0 / 9007199254740992.0)
 
 
-@inline_kernel
+@kernel
 def _noise_sample(seed, k, std, bound):
     n = 0.0
     if std != 0.0:
@@ -65,7 +65,7 @@ def _noise_sample(seed, k, std, bound):
     return n
 
 
-@inline_kernel
+@kernel
 def _measure(t, y, p):
     # p = [std, bound, rate, seed]
     if p[0] == 0.0 and p[1] == 0.0:

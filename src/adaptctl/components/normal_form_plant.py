@@ -23,13 +23,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from adaptctl._jit import inline_kernel
+from adaptctl._jit import kernel
 from adaptctl.components._base import finite_array, kernel_ref
 from adaptctl.errors import ParameterError
 from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal, check_name
 
 
-@inline_kernel
+@kernel
 def _chain_rhs(x, F, G, u, dx):
     n = x.size
     for i in range(n - 1):

@@ -22,7 +22,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from adaptctl._jit import inline_kernel, kernel
+from adaptctl._jit import kernel
 
 from adaptctl.components._base import as_tuple, finite_array, finite_number
 from adaptctl.design.polynomials import fastest_pole, observer_gains
@@ -42,7 +42,7 @@ def _hgo_rhs(xh, e1, p, dx):
         dx[i] = nxt + p[1 + i] / scale * innov
 
 
-@inline_kernel  # small: a call would cost more than its body
+@kernel
 def _hgo_tracking_rhs(xh, y, yr, p, dx):
     _hgo_rhs(xh, y - yr, p, dx)
 

@@ -24,7 +24,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from adaptctl._jit import inline_kernel, kernel
+from adaptctl._jit import kernel
 
 from adaptctl.components._base import as_tuple, finite_array, finite_number
 from adaptctl.design.polynomials import check_hurwitz
@@ -32,7 +32,7 @@ from adaptctl.errors import ParameterError
 from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
 
 
-@inline_kernel  # small: a call would cost more than its body
+@kernel
 def _no_command(t, p):
     return 0.0
 

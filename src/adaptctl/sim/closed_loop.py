@@ -160,6 +160,10 @@ class ClosedLoop:
                                      hint="give each component a unique name=")
             seen.add(c.name)
         object.__setattr__(self, "_cache_layout", self._build_layout())
+        # memo of pure functions of this (immutable) loop and small keys: the recording
+        # plans and time scales that every simulate() call needs (~0.4 ms of Python a call
+        # otherwise, against a 2-3 ms run); see _memo()
+        object.__setattr__(self, "_cache_memo", {})
 
     # -- pickling: the components (kernels by reference) and the settings; layout rebuilt --
     def __getstate__(self):
@@ -710,8 +714,33 @@ class ClosedLoop:
         rate = 0.0
         for c in self.components:
             a, b = self._L.p_ranges[c.name]
-            rate = max(rate, float(c.fastest_rate(p[a:b])))
+            block = p[a:b]
+            # a component's rate is a function of its own block: a sweep over the plant's
+            # parameters reuses the observer's (its roots cost ~50 us a call)
+            r = self._memo(("rate", c.name, block.tobytes()),
+                           lambda c=c, block=block: float(c.fastest_rate(block.copy())))
+            rate = max(rate, r)
         return rate
+
+    #: entries kept by :meth:`_memo` before it starts afresh (keys hold parameter blocks)
+    MEMO_SIZE = 256
+
+    def _memo(self, key, compute):
+        """``compute()``, remembered under the hashable ``key`` for this loop.
+
+        Only for pure functions of the loop and the key (the loop is immutable), so a
+        remembered value is the value; bounded by :attr:`MEMO_SIZE`.
+        """
+        memo = self._cache_memo
+        try:
+            return memo[key]
+        except KeyError:
+            pass
+        value = compute()
+        if len(memo) >= self.MEMO_SIZE:
+            memo.clear()
+        memo[key] = value
+        return value
 
     # -- code generation --------------------------------------------------------------
     def _arg_expr(self, comp: str, arg: str) -> str:

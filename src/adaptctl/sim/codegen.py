@@ -97,7 +97,8 @@ def build_source(imports: dict[str, tuple[str, str]], body: str,
              for alias, (mod, name) in sorted(imports.items())]
     core = "\n".join(lines) + "\n\n" + body + "\n\n" + (driver_source() if driver else "")
     h = hashlib.sha256(core.encode())
-    for mod in sorted({m for m, _ in imports.values()}):
+    # adaptctl._jit too: its decorator options (inlining) change the code compiled here
+    for mod in sorted({m for m, _ in imports.values()} | {"adaptctl._jit"}):
         h.update(_module_source_digest(mod).encode())
     h.update(f"{__version__}|{numba.__version__}|{np.__version__}|{sys.version_info[:2]}".encode())
     key = h.hexdigest()[:20]

@@ -260,11 +260,36 @@ def state_bounds(eng, bounds) -> np.ndarray:
     if not (np.ndim(bounds) == 0 or np.shape(bounds) == (eng.nx,)):
         raise ParameterError(f"bounds must be a number or have shape ({eng.nx},), got shape "
                              f"{np.shape(bounds)}")
-    bnd = np.broadcast_to(np.asarray(bounds, dtype=float), (eng.nx,)).copy()
-    if np.ndim(bounds) == 0:
-        for name in eng.discrete_states:
-            bnd[eng.state_index(name)] = np.inf
-    return np.minimum(bnd, eng.bounds)
+    def compute():
+        bnd = np.broadcast_to(np.asarray(bounds, dtype=float), (eng.nx,)).copy()
+        if np.ndim(bounds) == 0:
+            for name in eng.discrete_states:
+                bnd[eng.state_index(name)] = np.inf
+        return np.minimum(bnd, eng.bounds)
+
+    if np.ndim(bounds) == 0 and hasattr(eng, "_memo"):
+        return eng._memo(("bounds", float(bounds)), compute).copy()
+    return compute()
+
+
+def _record_plan(loop, record):
+    """``resolve_record``'s answer and the column arrays ``ix``, ``isg`` of ``record``,
+    remembered per loop for the usual forms of ``record`` (fresh copies returned)."""
+    def plan():
+        xs, ss, store, aliases = resolve_record(loop, record)
+        ix = np.array([loop.column(s) for s in xs], dtype=np.int64)
+        isg = np.array([loop.column(s) - loop.nx for s in ss], dtype=np.int64)
+        return xs, ss, store, aliases, ix, isg
+
+    key = record
+    if record is None and hasattr(loop, "default_record"):
+        key = ("default", tuple(loop.default_record))  # what None means now
+    elif isinstance(record, (list, tuple)) and all(isinstance(r, str) for r in record):
+        key = tuple(record)
+    if not (key is None or isinstance(key, (str, tuple))) or not hasattr(loop, "_memo"):
+        return plan()
+    xs, ss, store, aliases, ix, isg = loop._memo(("record", key), plan)
+    return list(xs), list(ss), store, dict(aliases), ix.copy(), isg.copy()
 
 
 def _check_grid(t_final, dt_save, t_eval):
@@ -304,9 +329,7 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     nx = x.size
     bnd = np.broadcast_to(np.asarray(bounds, dtype=float), (nx,)).copy()
     nsig = int(mod.NSIG)
-    xs_lab, ss_lab, store, aliases = resolve_record(loop, record)
-    ix = np.array([loop.column(s) for s in xs_lab], dtype=np.int64)
-    isg = np.array([loop.column(s) - nx for s in ss_lab], dtype=np.int64)
+    xs_lab, ss_lab, store, aliases, ix, isg = _record_plan(loop, record)
     rk, ra, rb, rt0, rt1, rc = compile_reductions(loop, reductions)
     # the memory the save grid and the trajectory need, checked before allocating either
     if t_eval is None:
@@ -331,7 +354,7 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     cnt = np.zeros(rk.size)
     drv = _driver_args(tab, fixed=fixed)
     segment = driver(mod, tab)
-    if not segment.signatures:  # this family's first use in the process: compile/load it
+    if not segment.overloads:  # this family's first use in the process: compile/load it
         try:
             warm_up(mod, nx, p.size, method)
         except Exception as exc:  # a sample call's type error surfaces with the driver
