@@ -1,7 +1,10 @@
 # ruff: noqa: F821
 # Driver template: appended verbatim to every generated closed-loop module, after the
 # glue functions ``_eval(t, x, p, dx, sig)`` (every signal; used at save points) and
-# ``_deriv`` (only what dx depends on; used in the stages) and the constant ``NSIG``. It is
+# ``_deriv`` (only what dx depends on; used in the stages) and the constants ``NSIG`` and
+# ``NX`` (the state's size; the Rosenbrock branch and its LU loop over it, and a constant
+# trip count lets LLVM unroll the 8 x 8 factorisation and the solves: Example 1's Rodas4
+# steps 2.95 -> 2.48 ms a run, alternated; the explicit branch gained nothing from it). It is
 # the one loop that owns stepping, saving, reductions and stop conditions (cf. diffrax
 # ``_integrate.py``).
 # It is not imported on its own.
@@ -221,7 +224,7 @@ def _lu_factor(M, piv):
     # LU with partial pivoting, in place (LAPACK getrf's convention: whole rows swapped).
     # Hand-written because numba's np.linalg.solve factorises and allocates at every call,
     # while a Rosenbrock step solves s times with one small matrix inside a nogil loop.
-    n = M.shape[0]
+    n = NX  # M is NX x NX: a constant size lets LLVM unroll the loops (below)
     for kk in range(n):
         imax = kk
         vmax = abs(M[kk, kk])
@@ -250,7 +253,7 @@ def _lu_factor(M, piv):
 @njit(cache=True, error_model='numpy')
 def _lu_solve(M, piv, b):
     # solves M0 z = b in place, M holding _lu_factor's factors of M0
-    n = b.size
+    n = NX
     for kk in range(n):
         ip = piv[kk]
         if ip != kk:
@@ -577,7 +580,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
 def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order, pi, rtol,
              atol, hmax, bounds, X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1, rc, acc, cnt, stats,
              max_steps, call_steps, save_first):
-    nx = x.size
+    nx = NX  # == x.size; a constant (the glue's) for the unrolled solves
     ns = B.size
     K = np.empty((ns, nx))
     xs = np.empty(nx)

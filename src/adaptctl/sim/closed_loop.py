@@ -873,6 +873,7 @@ class ClosedLoop:
 
         every = range(len(self._L.order))
         L = [f"NSIG = {max(self._L.nsig, 1)}",
+             f"NX = {len(self._L.state_names)}  # the state's size, a constant for the driver",
              f"TS_INDEX = {self._L.ts_index}  # the sampling period p[TS_INDEX]; -1: none", "",
              "# _nrt=False: the glue only takes views of x, p, dx and sig; without the runtime's",
              "# reference counting those views are free (with it, ~4 ns each, ~20 per call)."]
