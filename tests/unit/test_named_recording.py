@@ -154,3 +154,16 @@ def test_a_run_calls_the_driver_with_the_types_it_was_warmed_up_with():
         simulate(setup.loop, 1.0, **kw)
     # each family's driver compiled once (rodas4 by compile(), dopri5 on its first use)
     assert len(mod._segment_ros.signatures) == 1 and len(mod._segment_rk.signatures) == 1
+
+
+@pytest.mark.parametrize("method", ["dopri5", "rodas4", "rk4"])
+def test_a_run_that_keeps_nothing_skips_the_save_points_and_ends_where_a_full_run_does(method):
+    # record="none" without reductions: the save points need no interpolation and no
+    # signals (the driver skips them), and the steps, hence the end, are the full run's
+    setup, _ = get("khalil-ex1-unknown").build({"T": "5"})
+    full = simulate(setup.loop, 5.0, dt_save=1e-3, method=method)
+    bare = simulate(setup.loop, 5.0, dt_save=1e-3, method=method, record="none")
+    assert np.array_equal(bare.final_state, full.final_state)
+    assert bare.stats["rhs_evaluations"] == full.stats["rhs_evaluations"]
+    for lab in ("u", "psi", "e.1", "yr"):
+        assert bare.signal(lab)[-1] == full.signal(lab)[-1]

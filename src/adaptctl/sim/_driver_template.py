@@ -418,7 +418,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                 _eval(t, x, p, dxs, S[k])
                 if rk.size:
                     _reduce(t, tg[k - 1], X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
-            else:  # _save written out (see _save)
+            elif store or rk.size:  # _save written out (see _save); nothing to do otherwise
                 _eval(t, x, p, dxs, sig)
                 if store:
                     for j in range(ix.size):
@@ -493,6 +493,9 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                 # adaptive branches: as a called function it cost 1.3 ms of Example 1's 4 ms run (~30
                 # arguments per call), and numba fails to inline it into sampled loops.
                 while k < k1 and (tg[k + 1] < t_dense if sample_now else tg[k + 1] <= t_new):
+                    if not store and rk.size == 0:  # nothing recorded or reduced: no work here
+                        k += 1
+                        continue
                     xrow = X[k + 1] if direct else xk  # straight into its row if every column is kept
                     if tg[k + 1] == t_new:
                         for i in range(nx):
@@ -508,9 +511,8 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                             wts[s] = w * hh
                         for i in range(nx):
                             a_ = 0.0
-                            for s in range(ns):
-                                if wts[s] != 0.0:
-                                    a_ += wts[s] * K[s, i]
+                            for s in range(ns):  # no test for zero weights: it measured slower
+                                a_ += wts[s] * K[s, i]
                             xrow[i] = x[i] + a_
                     k += 1
                     if direct:
@@ -738,6 +740,9 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                 # adaptive branches: as a called function it cost 1.3 ms of Example 1's 4 ms run (~30
                 # arguments per call), and numba fails to inline it into sampled loops.
                 while k < k1 and (tg[k + 1] < t_dense if sample_now else tg[k + 1] <= t_new):
+                    if not store and rk.size == 0:  # nothing recorded or reduced: no work here
+                        k += 1
+                        continue
                     xrow = X[k + 1] if direct else xk  # straight into its row if every column is kept
                     if tg[k + 1] == t_new:
                         for i in range(nx):
@@ -753,9 +758,8 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                             wts[s] = w * 1.0
                         for i in range(nx):
                             a_ = 0.0
-                            for s in range(ns):
-                                if wts[s] != 0.0:
-                                    a_ += wts[s] * K[s, i]
+                            for s in range(ns):  # no test for zero weights: it measured slower
+                                a_ += wts[s] * K[s, i]
                             xrow[i] = x[i] + a_
                     k += 1
                     if direct:
