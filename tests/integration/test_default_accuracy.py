@@ -1,7 +1,7 @@
 """Every scenario's default run agrees with a converged reference to 1e-3 in theta_hat and
 u over the whole horizon, the peaking transient included (issue: accurate defaults).
 
-The reference is an independent method (explicit Dormand-Prince, not the default Rodas4)
+The reference is an independent method (explicit Dormand-Prince, not the Rosenbrock defaults)
 at tight tolerances; it is checked against a second reference by the other method family
 (Rodas4, also tight), so that the 1e-3 comparison is not against an unconverged run.
 """
@@ -58,7 +58,7 @@ def test_default_run_matches_a_converged_reference(name, make):
     cols = [c for c in loop.state_names if c.startswith("theta_hat")] + ["u"]
     res = sc.simulate(setup, record=cols)
     assert res.status == "ok", res.message
-    assert values["method"] in ("rodas4", "dopri5")  # adaptive (sliding + noise: dopri5)
+    assert values["method"] in ("rodas4", "rodas5p", "dopri5")  # adaptive
 
     spec = REFERENCE.get(name, DEFAULT_REFERENCE)
     (rt, at), (rt2, at2) = spec[:2]

@@ -57,7 +57,14 @@ def test_fixed_step_order(name, problem):
         t = np.linspace(0.0, T, int(round(T / h)) + 1)  # fixed steps land on every point
         res = _run(name, t, h=h, fixed=True, loop=loop)
         errs.append(np.max(np.abs(res.states[:, 0] - exact(t))))
-    assert abs(_slope(hs, errs) - tab.order) < 0.2, (name, errs)
+    slope = _slope(hs, errs)
+    if problem == "oscillator":
+        # linear and autonomous: a step is the method's stability function R(h lambda) (the
+        # Jacobian is exact), which may match exp to one order more (rodas5p: 6); the
+        # non-autonomous "forced" problem, through df/dt, shows the order itself
+        assert tab.order - 0.2 < slope < tab.order + 1.2, (name, errs)
+    else:
+        assert abs(slope - tab.order) < 0.2, (name, errs)
 
 
 @pytest.mark.parametrize("name", ADAPTIVE)

@@ -64,20 +64,21 @@ MIN_TS = 1e-6
 
 
 #: Integration methods a scenario can be run with (``--set method=...``).
-METHOD_CHOICES = ("rodas4", "dopri5", "rk4")
+METHOD_CHOICES = ("rodas4", "rodas5p", "dopri5", "rk4")
 
 
 def integrator_params(rtol: float, atol: float, why: str, method: str = "rodas4") -> tuple:
     """The ``method``, ``rtol``, ``atol`` and ``h`` parameters every scenario has.
 
-    The defaults are each scenario's *accurate default*: Rodas4 (stiff-aware, cost flat in
-    eps) at tolerances measured to keep theta_hat and u within 1e-3 of a converged reference
+    The defaults are each scenario's *accurate default*: a Rosenbrock method (Rodas5P or
+    Rodas4, stiff-aware, cost flat in eps; docs/integration.md says which wins where) at
+    tolerances measured to keep theta_hat and u within 1e-3 of a converged reference
     over the whole horizon, peaking included (``why`` says what was measured;
     tests/integration/test_default_accuracy.py checks it for every scenario).
     """
     return (
-        Param("method", method, "integrator: rodas4 (stiff-aware, adaptive), dopri5 "
-              "(explicit, adaptive) or rk4 (fixed step h)", "G", choices=METHOD_CHOICES),
+        Param("method", method, "integrator: rodas5p or rodas4 (stiff-aware, adaptive), "
+              "dopri5 (explicit, adaptive) or rk4 (fixed step h)", "G", choices=METHOD_CHOICES),
         Param("rtol", rtol, f"relative tolerance of the adaptive methods ({why})", "G",
               lo=1e-14, hi=1.0, positive=True),
         Param("atol", atol, "absolute tolerance of the adaptive methods", "G", lo=1e-16,

@@ -83,7 +83,8 @@ PARAMS = (
     Param("d_freq", 5.0, "disturbance frequency [rad/s]", "G", positive=True, hi=1e4),
     Param("T", 14.0, "horizon [s]", "C", positive=True, hi=1e6),
     Param("dt_save", 1e-3, "save interval [s]", "G", lo=1e-6, hi=1e6),
-    *integrator_params(1e-5, 1e-9, "measured: |theta_hat - ref| 5e-5, |u - ref| 4e-5"),
+    *integrator_params(1e-6, 1e-9, "measured: |theta_hat - ref| 3e-5, |u - ref| 3e-5 (Rodas4 "
+                       "at 1e-5: 4e-5 and 4e-5 in 3.5 times the steps)", method="rodas5p"),
 )
 
 
