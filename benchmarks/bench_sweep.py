@@ -2,7 +2,7 @@
 
 Khalil, *High-Gain Observers in Nonlinear Feedback Control*, Lecture 4, Example 1
 (slides 33-35), a and c unknown, output feedback, eps = 0.01, 50 s, the scenario's
-accurate default integrator (Rodas4, rtol 1e-6, atol 1e-9), ``(a, c)`` drawn uniformly from
+accurate default integrator (Rodas5P, rtol 1e-6, atol 1e-9), ``(a, c)`` drawn uniformly from
 ``Omega = [-1.9, 1.9] x [1.1, 2.9]``, metrics on a 10 ms grid (``--set dt_save=0.01``, as in
 ``bench_batch.py``; the scenario's own 1 ms grid is timed too). Measured in one run:
 
@@ -89,10 +89,16 @@ def main() -> None:
 
     n = args.runs
     grid10 = ["--set", "dt_save=0.01"]
-    print(f"{SC}: (a, c) ~ U(Omega), T = 50 s, Rodas4; {os.cpu_count()} cores")
+    from adaptctl.scenarios import get
+
+    base, _ = get(SC).build({})
+    print(f"{SC}: (a, c) ~ U(Omega), T = 50 s, {base.method} rtol {base.rtol:g} atol "
+          f"{base.atol:g} (the scenario's default); {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        _cli(4, tmp / "warm", grid10)  # kernels loaded into the cache once
+        # kernels compiled or loaded into the cache once, for both method families timed
+        _cli(4, tmp / "warm", grid10)
+        _cli(4, tmp / "warm5", grid10 + ["--set", "method=dopri5"])
         local = _cli(n, tmp / "local", grid10)
         print(f"  adaptctl sweep -n {n}, 10 ms grid, whole process:  {local:7.2f} s  "
               f"({n / local:6.0f} runs/s; target <= 6 s for 1000: "
