@@ -93,11 +93,12 @@ STATE_LAYOUT = ("plant.y", "plant.ydot", "reference.yr", "reference.yr_d1", "e_h
 #: Fixed-step methods run at their default step (``default_step``: 0.1 eps / max|root|).
 SETTINGS = {
     "rk4": [{}],
-    "dopri5": [dict(rtol=1e-6, atol=1e-9), dict(rtol=1e-8, atol=1e-10)],
+    "dopri5": [dict(rtol=1e-6, atol=1e-9), dict(rtol=1e-7, atol=1e-10),
+               dict(rtol=1e-8, atol=1e-10)],
     "rodas4": [dict(rtol=1e-5, atol=1e-8), dict(rtol=1e-6, atol=1e-9),
                dict(rtol=1e-8, atol=1e-10)],
     "rodas5p": [dict(rtol=1e-5, atol=1e-8), dict(rtol=1e-6, atol=1e-9),
-                dict(rtol=1e-8, atol=1e-10)],
+                dict(rtol=1e-7, atol=1e-10), dict(rtol=1e-8, atol=1e-10)],
 }
 #: For an adaptive method not in :data:`SETTINGS`.
 FALLBACK_ADAPTIVE = [dict(rtol=1e-6, atol=1e-9), dict(rtol=1e-8, atol=1e-10)]
