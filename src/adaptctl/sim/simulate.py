@@ -191,11 +191,12 @@ def simulate(
         Save interval of the uniform grid ``0, dt_save, ..., t_final``.
     t_eval : ndarray, shape (N,), optional
         Strictly increasing save times (overrides ``t_final``/``dt_save``).
-    method : {"rodas4", "dopri5", "rk4"}
+    method : {"rodas4", "rodas5p", "dopri5", "rk4"}
         The stiff-aware Rodas4 (default: adaptive, linearly implicit, its cost flat as a
         high-gain observer's eps shrinks; a dense Jacobian by forward differences, so for
-        loops with hundreds of states prefer an explicit method), the adaptive
-        Dormand-Prince 5(4) pair, or fixed-step classical RK4 (step from the fastest
+        loops with hundreds of states prefer an explicit method), Rodas5P (the same family,
+        order 5: about half Rodas4's steps at a given accuracy, the default of Khalil's
+        Examples 1 and 2), the adaptive Dormand-Prince 5(4) pair, or fixed-step classical RK4 (step from the fastest
         declared time scale; it steps exactly onto every save time). The adaptive methods
         fill the save times from their dense output (docs/integration.md).
     h : float, optional
