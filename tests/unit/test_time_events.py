@@ -44,7 +44,7 @@ def _exact(t):
 T = np.linspace(0.0, 3.0, 301)
 
 
-@pytest.mark.parametrize("method", ["dopri5", "rodas4"])
+@pytest.mark.parametrize("method", ["dopri5", "rodas4", "rodas5p"])
 def test_steps_stop_on_the_declared_jumps(method):
     loop = ClosedLoop((HeldSquare(),))
     res = simulate(loop, t_eval=T, method=method, rtol=1e-10, atol=1e-12)
@@ -58,7 +58,7 @@ def test_steps_stop_on_the_declared_jumps(method):
     assert res.stats["rhs_evaluations"] < blind.stats["rhs_evaluations"]
 
 
-@pytest.mark.parametrize("method", ["dopri5", "rodas4"])
+@pytest.mark.parametrize("method", ["dopri5", "rodas4", "rodas5p"])
 def test_results_do_not_depend_on_pauses(method, monkeypatch):
     """The driver pauses every few steps (progress, Ctrl-C); the PI memory, the sample and
     event indices travel in stats, and the FSAL stage is recomputed bit for bit."""
@@ -96,7 +96,7 @@ def test_noise_with_an_adaptive_method_is_cheap_and_converged():
     assert res.stats["rejected_steps"] < 0.05 * res.stats["steps"]
 
 
-@pytest.mark.parametrize("method", ["dopri5", "rodas4"])
+@pytest.mark.parametrize("method", ["dopri5", "rodas4", "rodas5p"])
 def test_a_paused_khalil_run_is_bit_identical(method, monkeypatch):
     """Example 1 (saturations, projection, peaking) paused every 3 step attempts."""
     import importlib
