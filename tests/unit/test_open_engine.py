@@ -472,3 +472,25 @@ def test_remembered_time_scales_follow_the_parameters(monkeypatch):
         rate = loop.fastest_rate(loop.params(**{"observer.eps": eps}))
         assert rate == pytest.approx(1.0 / eps, rel=1e-12)
         assert len(loop._cache_memo) <= 3
+
+
+def test_unusual_record_arguments_are_refused_with_a_message_not_remembered():
+    from adaptctl.scenarios import get
+
+    setup = get("khalil-ex1-unknown").build({"T": "1"})[0]
+    simulate(setup.loop, 0.1, dt_save=0.01)  # None remembered
+    for bad in ((["u"],), ("default", ("u",)), ("u", 3)):
+        with pytest.raises(ParameterError, match="record"):
+            simulate(setup.loop, 0.1, dt_save=0.01, record=bad)
+
+
+def test_the_driver_refuses_a_state_of_another_size():
+    # its loops run over the module's constant NX, unchecked inside the compiled code
+    import importlib
+
+    from adaptctl.scenarios import get
+
+    S = importlib.import_module("adaptctl.sim.simulate")
+    eng = get("khalil-ex1-unknown").build({"T": "1"})[0].loop.engine
+    with pytest.raises(ParameterError, match=r"state must have shape \(8,\)"):
+        S.run_compiled(eng.compile(), np.zeros(7), eng.param_vector(), 0.1, loop=eng)

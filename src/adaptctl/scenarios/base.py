@@ -70,9 +70,10 @@ METHOD_CHOICES = ("rodas4", "rodas5p", "dopri5", "rk4")
 def integrator_params(rtol: float, atol: float, why: str, method: str = "rodas4") -> tuple:
     """The ``method``, ``rtol``, ``atol`` and ``h`` parameters every scenario has.
 
-    The defaults are each scenario's *accurate default*: a Rosenbrock method (Rodas5P or
-    Rodas4, stiff-aware, cost flat in eps; docs/integration.md says which wins where) at
-    tolerances measured to keep theta_hat and u within 1e-3 of a converged reference
+    The defaults are each scenario's *accurate default*: for Khalil's loops a Rosenbrock
+    method (Rodas5P or Rodas4, stiff-aware, cost flat in eps; docs/integration.md says which
+    wins where), dopri5 for the sliding and approximation-based ones, at tolerances
+    measured to keep theta_hat and u within 1e-3 of a converged reference
     over the whole horizon, peaking included (``why`` says what was measured;
     tests/integration/test_default_accuracy.py checks it for every scenario).
     """

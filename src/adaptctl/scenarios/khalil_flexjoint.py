@@ -89,7 +89,7 @@ PARAMS = (
     Param("d_freq", 3.0, "disturbance frequency [rad/s]", "G", positive=True, hi=1e4),
     Param("T", 150.0, "horizon [s]", "G", positive=True, hi=1e6),
     Param("dt_save", 0.01, "save interval [s]", "G", lo=1e-6, hi=1e6),
-    *integrator_params(1e-6, 1e-6, "measured: |theta_hat - ref| 3e-5, |u - ref| 2e-4 in 0.3 s; "
+    *integrator_params(1e-6, 1e-6, "measured: |theta_hat - ref| 6e-5, |u - ref| 4e-4 in 0.3 s; "
                        "dopri5 at 1e-6 is off by 1.5e-3 in u, and tolerances below ~1e-8 reach "
                        "the round-off floor of the alpha_4 / eps^4 = 6e10 observer gain"),
 )

@@ -713,6 +713,8 @@ class ClosedLoop:
         p = self.param_vector() if params is None else self.check_params(params)
         rate = 0.0
         for c in self.components:
+            if type(c).fastest_rate is Component.fastest_rate:
+                continue  # declares no time scale (the base method's 0)
             a, b = self._L.p_ranges[c.name]
             block = p[a:b]
             # a component's rate is a function of its own block: a sweep over the plant's

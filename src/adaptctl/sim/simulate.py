@@ -195,7 +195,7 @@ def simulate(
         The stiff-aware Rodas4 (default: adaptive, linearly implicit, its cost flat as a
         high-gain observer's eps shrinks; a dense Jacobian by forward differences, so for
         loops with hundreds of states prefer an explicit method), Rodas5P (the same family,
-        order 5: about half Rodas4's steps at a given accuracy, the default of Khalil's
+        order 5: about half Rodas4's steps at the same tolerance, the default of Khalil's
         Examples 1 and 2), the adaptive Dormand-Prince 5(4) pair, or fixed-step classical RK4 (step from the fastest
         declared time scale; it steps exactly onto every save time). The adaptive methods
         fill the save times from their dense output (docs/integration.md).
@@ -282,12 +282,17 @@ def _record_plan(loop, record):
         isg = np.array([loop.column(s) - loop.nx for s in ss], dtype=np.int64)
         return xs, ss, store, aliases, ix, isg
 
-    key = record
-    if record is None and hasattr(loop, "default_record"):
-        key = ("default", tuple(loop.default_record))  # what None means now
+    # remembered only in the usual forms: None (keyed by what it means now), a string, or
+    # labels; anything else is checked afresh and refused with resolve_record's message
+    if not hasattr(loop, "_memo"):
+        return plan()
+    if record is None:
+        key = ("default", tuple(loop.default_record))
+    elif isinstance(record, str):
+        key = ("name", record)
     elif isinstance(record, (list, tuple)) and all(isinstance(r, str) for r in record):
-        key = tuple(record)
-    if not (key is None or isinstance(key, (str, tuple))) or not hasattr(loop, "_memo"):
+        key = ("labels", tuple(record))
+    else:
         return plan()
     xs, ss, store, aliases, ix, isg = loop._memo(("record", key), plan)
     return list(xs), list(ss), store, dict(aliases), ix.copy(), isg.copy()
@@ -328,6 +333,9 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     p = np.ascontiguousarray(params, dtype=float)
     x = np.array(x0, dtype=float).copy()
     nx = x.size
+    if x.shape != (int(getattr(mod, "NX", nx)),):  # the driver's loops run over NX
+        raise ParameterError(f"state must have shape ({int(mod.NX)},), got {x.shape}",
+                             hint="build it with loop.initial_state(...)")
     bnd = np.broadcast_to(np.asarray(bounds, dtype=float), (nx,)).copy()
     nsig = int(mod.NSIG)
     xs_lab, ss_lab, store, aliases, ix, isg = _record_plan(loop, record)

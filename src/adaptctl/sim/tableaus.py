@@ -6,9 +6,11 @@ stepping):
 * explicit Runge-Kutta methods (:class:`ButcherTableau`): classical RK4, fixed step, and the
   Dormand-Prince 5(4) pair, adaptive;
 * linearly implicit Rosenbrock methods (:class:`RosenbrockTableau`): Hairer and Wanner's
-  Rodas4, a stiffly accurate, L-stable 4(3) pair, adaptive; its cost does not grow as a
-  high-gain observer's eps shrinks (the observer poles roots(alpha)/eps are stiff modes that
-  the linear solve with ``I / (h gamma) - J`` damps instead of resolving).
+  Rodas4, a stiffly accurate, L-stable 4(3) pair, and Steinebach's Rodas5P (BIT Numer.
+  Math. 63, 27, 2023), a stiffly accurate, L-stable 5(4) pair, both adaptive; their cost
+  does not grow as a high-gain observer's eps shrinks (the observer poles roots(alpha)/eps
+  are stiff modes that the linear solve with ``I / (h gamma) - J`` damps instead of
+  resolving).
 
 Both carry a dense-output matrix ``P`` of the same shape convention (as scipy's ``RK45.P``):
 between ``t`` and ``t + h`` the solution is
