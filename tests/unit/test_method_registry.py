@@ -67,25 +67,51 @@ def test_fixed_step_order(name, problem):
         assert abs(slope - tab.order) < 0.2, (name, errs)
 
 
+#: save points inside every step: two (the interpolation weights formed per point) and five
+#: (the driver forms the interpolant's coefficients once per step, POLY_FROM = 3)
+FRACTIONS = {"per point": (0.37, 0.81), "per step": (0.1, 0.3, 0.5, 0.7, 0.9)}
+
+
+@pytest.mark.parametrize("fractions", sorted(FRACTIONS))
 @pytest.mark.parametrize("name", ADAPTIVE)
-def test_dense_output_order(name):
+def test_dense_output_order(name, fractions):
     """Between the steps (off the step points) the error is h^min(order, dense_order + 1)."""
     tab = METHODS[name]
     T = 3.0
     hs = np.array([T / 12, T / 24, T / 48])
     errs = []
     for h in hs:
-        # save at 0.37 and 0.81 of every step: never on a step point
-        tq = np.sort(np.concatenate([np.arange(0, T - 1e-9, h) + f * h for f in (0.37, 0.81)]))
+        # save at these fractions of every step: never on a step point
+        tq = np.sort(np.concatenate([np.arange(0, T - 1e-9, h) + f * h
+                                     for f in FRACTIONS[fractions]]))
         t_eval = np.concatenate([[0.0], tq])
-        # one save point per step at most, so the fixed steps are exactly h: integrate on
-        # the step grid and interpolate from the driver's dense output (adaptive, loose
+        # the steps are exactly h: integrate on the step grid and interpolate from the
+        # driver's dense output (adaptive, loose
         # tolerances: a step never rejected, h forced by the tolerances being huge)
         res = _run(name, t_eval, h=h, rtol=1e3, atol=1e3, max_step=h)
         assert res.stats["rejected_steps"] == 0
         errs.append(np.max(np.abs(res.states[1:, 0] - _exact(res.t[1:]))))
     expect = min(tab.order, tab.dense_order + 1)
     assert _slope(hs, errs) > expect - 0.35, (name, errs)
+
+
+@pytest.mark.parametrize("name", ADAPTIVE)
+def test_the_two_ways_of_evaluating_the_dense_output_agree(name):
+    """A step with many save points evaluates the interpolant from coefficients formed once
+    (Horner); with fewer, from weights formed per point. Same polynomial: same values to
+    rounding, at the save times the two grids share."""
+    T, h = 3.0, 0.25
+    steps = np.arange(0, T - 1e-9, h)
+    few = np.concatenate([[0.0], np.sort(np.concatenate([steps + f * h for f in (0.3, 0.7)]))])
+    many = np.concatenate([[0.0], np.sort(np.concatenate(
+        [steps + f * h for f in (0.1, 0.3, 0.5, 0.7, 0.9)]))])
+    a = _run(name, few, h=h, rtol=1e3, atol=1e3, max_step=h)
+    b = _run(name, many, h=h, rtol=1e3, atol=1e3, max_step=h)
+    # the last step ends on each grid's own last save time: compare before it
+    early = few < steps[-1]
+    shared = np.isin(np.round(many, 12), np.round(few[early], 12)) & (many < steps[-1])
+    assert shared.sum() == early.sum() > 20
+    assert np.max(np.abs(b.states[shared, 0] - a.states[early, 0])) < 1e-14
 
 
 @pytest.mark.parametrize("name", ADAPTIVE)

@@ -290,6 +290,13 @@ def _pi_factor(err, errold, rejected, expo1, expo2):
 
 
 
+#: a step holding this many save points or more forms its interpolant's coefficients once
+#: (nq x ns x nx sums) and evaluates them by Horner at each point (nq x nx); below it the
+#: weights are formed per point ((ns + nx) x nq + ns x nx). Measured on Example 1 on the 1 ms
+#: grid, alternated: dopri5 at rtol 1e-8 9.57 -> 7.82 ms, Rodas5P at rtol 1e-6 7.92 ->
+#: 7.15 ms; on the 10 ms grid (2 to 8 points a step) unchanged within noise.
+POLY_FROM = 3
+
 #: forward-difference increment of the Rosenbrock Jacobian, sqrt(machine epsilon)
 SQRT_EPS = 1.4901161193847656e-08
 
@@ -331,6 +338,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
     dxs = np.empty(nx)
     wts = np.empty(ns)
     nq = P.shape[1]
+    Q = np.empty((nq, nx))  # the dense output's coefficients in a step
     sig = np.empty(NSIG)
     nsteps = 0
     nfev = 0
@@ -492,6 +500,21 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                 # on a sampling instant is recorded after the update, below. Written out in both
                 # adaptive branches: as a called function it cost 1.3 ms of Example 1's 4 ms run (~30
                 # arguments per call), and numba fails to inline it into sampled loops.
+                # with POLY_FROM save points or more inside the step, the interpolant's
+                # coefficients Q[q] = scale sum_s P[s, q] K[s] are formed once and each point
+                # costs nq x nx (Horner) instead of (ns + nx) x nq + ns x nx
+                nin = 0
+                if store or rk.size > 0:
+                    while nin < POLY_FROM and k + 1 + nin <= k1 and tg[k + 1 + nin] < t_new:
+                        nin += 1
+                poly = nin >= POLY_FROM
+                if poly:
+                    for q in range(nq):
+                        for i in range(nx):
+                            a_ = 0.0
+                            for s in range(ns):
+                                a_ += P[s, q] * K[s, i]
+                            Q[q, i] = a_ * hh
                 while k < k1 and (tg[k + 1] < t_dense if sample_now else tg[k + 1] <= t_new):
                     if not store and rk.size == 0:  # nothing recorded or reduced: no work here
                         k += 1
@@ -500,6 +523,13 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                     if tg[k + 1] == t_new:
                         for i in range(nx):
                             xrow[i] = xn[i]
+                    elif poly:
+                        th = (tg[k + 1] - t) / hh
+                        for i in range(nx):
+                            v = Q[nq - 1, i]
+                            for q in range(nq - 2, -1, -1):
+                                v = v * th + Q[q, i]
+                            xrow[i] = x[i] + v * th
                     else:
                         th = (tg[k + 1] - t) / hh
                         for s in range(ns):
@@ -591,6 +621,7 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
     dxs = np.empty(nx)
     wts = np.empty(ns)
     nq = P.shape[1]
+    Q = np.empty((nq, nx))  # the dense output's coefficients in a step
     sig = np.empty(NSIG)
     nsteps = 0
     nfev = 0
@@ -739,6 +770,21 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                 # on a sampling instant is recorded after the update, below. Written out in both
                 # adaptive branches: as a called function it cost 1.3 ms of Example 1's 4 ms run (~30
                 # arguments per call), and numba fails to inline it into sampled loops.
+                # with POLY_FROM save points or more inside the step, the interpolant's
+                # coefficients Q[q] = scale sum_s P[s, q] K[s] are formed once and each point
+                # costs nq x nx (Horner) instead of (ns + nx) x nq + ns x nx
+                nin = 0
+                if store or rk.size > 0:
+                    while nin < POLY_FROM and k + 1 + nin <= k1 and tg[k + 1 + nin] < t_new:
+                        nin += 1
+                poly = nin >= POLY_FROM
+                if poly:
+                    for q in range(nq):
+                        for i in range(nx):
+                            a_ = 0.0
+                            for s in range(ns):
+                                a_ += P[s, q] * K[s, i]
+                            Q[q, i] = a_ * 1.0
                 while k < k1 and (tg[k + 1] < t_dense if sample_now else tg[k + 1] <= t_new):
                     if not store and rk.size == 0:  # nothing recorded or reduced: no work here
                         k += 1
@@ -747,6 +793,13 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                     if tg[k + 1] == t_new:
                         for i in range(nx):
                             xrow[i] = xn[i]
+                    elif poly:
+                        th = (tg[k + 1] - t) / hh
+                        for i in range(nx):
+                            v = Q[nq - 1, i]
+                            for q in range(nq - 2, -1, -1):
+                                v = v * th + Q[q, i]
+                            xrow[i] = x[i] + v * th
                     else:
                         th = (tg[k + 1] - t) / hh
                         for s in range(ns):
