@@ -80,9 +80,9 @@ RESULTS = Path(__file__).resolve().parent / "results" / "khalil_ex1.json"
 ADAPTCTL_CONFIGS = {
     "adaptctl rk4": dict(method="rk4"),
     "adaptctl dopri5": dict(method="dopri5", rtol=1e-8, atol=1e-10),
-    # the scenario's default from the integration issue to 2026-12-18
+    # the scenario's default since the integration issue
     "adaptctl rodas4": dict(method="rodas4", rtol=1e-6, atol=1e-9),
-    # the scenario's default since (docs/integration.md, "Rodas5P")
+    # fewer steps, less robust over Omega (docs/integration.md, "Rodas5P")
     "adaptctl rodas5p": dict(method="rodas5p", rtol=1e-6, atol=1e-9),
 }
 

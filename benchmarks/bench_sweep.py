@@ -2,7 +2,7 @@
 
 Khalil, *High-Gain Observers in Nonlinear Feedback Control*, Lecture 4, Example 1
 (slides 33-35), a and c unknown, output feedback, eps = 0.01, 50 s, the scenario's
-accurate default integrator (Rodas5P, rtol 1e-6, atol 1e-9), ``(a, c)`` drawn uniformly from
+accurate default integrator (Rodas4, rtol 1e-6, atol 1e-9), ``(a, c)`` drawn uniformly from
 ``Omega = [-1.9, 1.9] x [1.1, 2.9]``, metrics on a 10 ms grid (``--set dt_save=0.01``, as in
 ``bench_batch.py``; the scenario's own 1 ms grid is timed too). Measured in one run:
 

@@ -73,3 +73,41 @@ def test_default_run_matches_a_converged_reference(name, make):
     assert np.max(np.abs(R - R2)) < 0.3 * TOL
     err = np.max(np.abs(X - R), axis=0)
     assert np.all(err <= TOL), dict(zip(cols, err))
+
+
+#: draws of (a, c) from Omega (numpy default_rng(7), the first twelve) on which Rodas5P at
+#: rtol 1e-6 left the budget or came close to it (1.7e-3 in u on draw 5, about 9e-4 on the
+#: others; docs/integration.md, "Rodas5P"): Example 1's default must hold on them too
+OMEGA_SEED, OMEGA_DRAWS = 7, (3, 5, 7, 8, 10)
+
+
+def _omega_draws():
+    rng = np.random.default_rng(OMEGA_SEED)
+    draws = [(rng.uniform(-1.9, 1.9), rng.uniform(1.1, 2.9)) for _ in range(12)]
+    return [draws[i] for i in OMEGA_DRAWS]
+
+
+def _omega_errors(method=None, rtol=None):
+    sc = get("khalil-ex1-unknown")
+    setup, values = sc.build({})
+    eng = setup.loop.engine
+    cols = ["theta_hat.a", "theta_hat.c", "u"]
+    worst = np.zeros(3)
+    for a, c in _omega_draws():
+        p = eng.params(base=setup.params, **{"plant.a": a, "plant.c": c})
+        kw = dict(dt_save=setup.dt_save, params=p, record=cols)
+        ref = simulate(setup.loop, setup.t_final, method="dopri5", rtol=1e-10, atol=1e-12,
+                       **kw)
+        res = simulate(setup.loop, setup.t_final, method=method or setup.method,
+                       rtol=rtol or setup.rtol, atol=setup.atol, **kw)
+        assert res.status == "ok" and ref.status == "ok"
+        worst = np.maximum(worst, np.max(np.abs(_columns(res, cols) - _columns(ref, cols)),
+                                         axis=0))
+    return worst
+
+
+def test_example_1_default_holds_over_draws_from_omega():
+    """The Monte Carlo that ``adaptctl sweep`` runs: the default's accuracy is not only the
+    nominal run's."""
+    worst = _omega_errors()
+    assert np.all(worst <= TOL), worst

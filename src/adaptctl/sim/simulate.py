@@ -196,7 +196,7 @@ def simulate(
         high-gain observer's eps shrinks; a dense Jacobian by forward differences, so for
         loops with hundreds of states prefer an explicit method), Rodas5P (the same family,
         order 5: about half Rodas4's steps at the same tolerance, the default of Khalil's
-        Examples 1 and 2), the adaptive Dormand-Prince 5(4) pair, or fixed-step classical RK4 (step from the fastest
+        Example 2; less robust across the kinks of Example 1, docs/integration.md), the adaptive Dormand-Prince 5(4) pair, or fixed-step classical RK4 (step from the fastest
         declared time scale; it steps exactly onto every save time). The adaptive methods
         fill the save times from their dense output (docs/integration.md).
     h : float, optional
