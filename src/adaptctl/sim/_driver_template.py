@@ -340,6 +340,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
     nq = P.shape[1]
     Q = np.empty((nq, nx))  # the dense output's coefficients in a step
     sig = np.empty(NSIG)
+    keep = store or rk.size > 0  # a save point records or reduces something
     nsteps = 0
     nfev = 0
     nrej = 0
@@ -426,7 +427,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                 _eval(t, x, p, dxs, S[k])
                 if rk.size:
                     _reduce(t, tg[k - 1], X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
-            elif store or rk.size:  # _save written out (see _save); nothing to do otherwise
+            elif keep:  # _save written out (see _save); nothing to do otherwise
                 _eval(t, x, p, dxs, sig)
                 if store:
                     for j in range(ix.size):
@@ -504,7 +505,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                 # coefficients Q[q] = scale sum_s P[s, q] K[s] are formed once and each point
                 # costs nq x nx (Horner) instead of (ns + nx) x nq + ns x nx
                 nin = 0
-                if store or rk.size > 0:
+                if keep:
                     while nin < POLY_FROM and k + 1 + nin <= k1 and tg[k + 1 + nin] < t_new:
                         nin += 1
                 poly = nin >= POLY_FROM
@@ -516,7 +517,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                                 a_ += P[s, q] * K[s, i]
                             Q[q, i] = a_ * hh
                 while k < k1 and (tg[k + 1] < t_dense if sample_now else tg[k + 1] <= t_new):
-                    if not store and rk.size == 0:  # nothing recorded or reduced: no work here
+                    if not keep:  # nothing recorded or reduced: no work here
                         k += 1
                         continue
                     xrow = X[k + 1] if direct else xk  # straight into its row if every column is kept
@@ -623,6 +624,7 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
     nq = P.shape[1]
     Q = np.empty((nq, nx))  # the dense output's coefficients in a step
     sig = np.empty(NSIG)
+    keep = store or rk.size > 0  # a save point records or reduces something
     nsteps = 0
     nfev = 0
     nrej = 0
@@ -774,7 +776,7 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                 # coefficients Q[q] = scale sum_s P[s, q] K[s] are formed once and each point
                 # costs nq x nx (Horner) instead of (ns + nx) x nq + ns x nx
                 nin = 0
-                if store or rk.size > 0:
+                if keep:
                     while nin < POLY_FROM and k + 1 + nin <= k1 and tg[k + 1 + nin] < t_new:
                         nin += 1
                 poly = nin >= POLY_FROM
@@ -786,7 +788,7 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                                 a_ += P[s, q] * K[s, i]
                             Q[q, i] = a_ * 1.0
                 while k < k1 and (tg[k + 1] < t_dense if sample_now else tg[k + 1] <= t_new):
-                    if not store and rk.size == 0:  # nothing recorded or reduced: no work here
+                    if not keep:  # nothing recorded or reduced: no work here
                         k += 1
                         continue
                     xrow = X[k + 1] if direct else xk  # straight into its row if every column is kept

@@ -36,9 +36,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from adaptctl.errors import ParameterError
-from adaptctl.sim.recording import Reduction
+from adaptctl.sim.recording import Reduction, compile_reductions
 from adaptctl.sim.simulate import (
     DEFAULT_CHUNK,
+    MEMORY_BUDGET,
     STALL_STEPS,
     STATS_SIZE,
     _driver_args,
@@ -51,7 +52,6 @@ from adaptctl.sim.simulate import (
     stop_message,
     warm_up,
 )
-from adaptctl.sim.recording import compile_reductions
 from adaptctl.sim.tableaus import METHODS
 
 
@@ -176,8 +176,6 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
             raise ParameterError(f"record entries are labels (str), got {lab!r}")
         eng.column(lab)  # an unknown label is refused before any run
     if record:
-        from adaptctl.sim.simulate import MEMORY_BUDGET
-
         n_save = make_grid(t_final, dt_save, count_only=True) + 1
         need = 8.0 * R * n_save * len(record)
         if need > MEMORY_BUDGET:

@@ -196,7 +196,8 @@ def simulate(
         high-gain observer's eps shrinks; a dense Jacobian by forward differences, so for
         loops with hundreds of states prefer an explicit method), Rodas5P (the same family,
         order 5: about half Rodas4's steps at the same tolerance, the default of Khalil's
-        Example 2; less robust across the kinks of Example 1, docs/integration.md), the adaptive Dormand-Prince 5(4) pair, or fixed-step classical RK4 (step from the fastest
+        Example 2; less robust across the kinks of Example 1, docs/integration.md), the
+        adaptive Dormand-Prince 5(4) pair, or fixed-step classical RK4 (step from the fastest
         declared time scale; it steps exactly onto every save time). The adaptive methods
         fill the save times from their dense output (docs/integration.md).
     h : float, optional
@@ -268,7 +269,7 @@ def state_bounds(eng, bounds) -> np.ndarray:
                 bnd[eng.state_index(name)] = np.inf
         return np.minimum(bnd, eng.bounds)
 
-    if np.ndim(bounds) == 0 and hasattr(eng, "_memo"):
+    if np.ndim(bounds) == 0:
         return eng._memo(("bounds", float(bounds)), compute).copy()
     return compute()
 
@@ -284,8 +285,6 @@ def _record_plan(loop, record):
 
     # remembered only in the usual forms: None (keyed by what it means now), a string, or
     # labels; anything else is checked afresh and refused with resolve_record's message
-    if not hasattr(loop, "_memo"):
-        return plan()
     if record is None:
         key = ("default", tuple(loop.default_record))
     elif isinstance(record, str):
@@ -333,7 +332,7 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     p = np.ascontiguousarray(params, dtype=float)
     x = np.array(x0, dtype=float).copy()
     nx = x.size
-    if x.shape != (int(getattr(mod, "NX", nx)),):  # the driver's loops run over NX
+    if x.shape != (int(mod.NX),):  # the driver's loops run over the module's NX
         raise ParameterError(f"state must have shape ({int(mod.NX)},), got {x.shape}",
                              hint="build it with loop.initial_state(...)")
     bnd = np.broadcast_to(np.asarray(bounds, dtype=float), (nx,)).copy()
