@@ -40,6 +40,32 @@ def test_output_feedback_controller_ignores_plant_derivative():
     assert s3["u"] != s4["u"]
 
 
+@pytest.mark.parametrize("feedback", ["output", "state"])
+def test_save_points_compute_every_signal_without_the_derivative_only_calls(feedback):
+    """``_signals`` (save points) leaves out the calls that write only a derivative (the
+    observer's and the law's right-hand sides) and keeps the rest, the disturbance included
+    (it returns a signal and adds into the plant's derivative, so the plant's right-hand
+    side stays too); its signals equal a full evaluation's, bit for bit."""
+    setup, _ = get("khalil-ex1-unknown").build({"d": "0.5"}, feedback)
+    eng = setup.loop.engine
+    src = eng.source
+    body = src[src.index("def _signals("):src.index("def _update(")]
+    assert "_hgo_tracking_rhs(" not in body and "_proj_rhs(" not in body
+    assert "_add_disturbance(" in body and "_servo_rhs(" in body and "_ce_control(" in body
+    mod = eng.compile()
+    p = eng.param_vector()  # the build's values, d = 0.5 among them
+    assert p[eng.param_index("disturbance.gain")] == 0.5
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        x = rng.normal(scale=[1, 1, 1, 1, 0.2, 2, 1, 0.5], size=8)
+        x[7] += 2.0
+        t = rng.uniform(0, 50)
+        s_full, s_save = np.zeros(mod.NSIG), np.zeros(mod.NSIG)
+        mod._eval(t, x, p, np.zeros(8), s_full)
+        mod._signals(t, x, p, np.zeros(8), s_save)
+        assert np.array_equal(s_full, s_save)
+
+
 def test_new_parameter_values_reuse_the_compiled_module():
     sc = get("khalil-ex1-unknown")
     a, _ = sc.build({"eps": "0.01", "gamma": "10"})

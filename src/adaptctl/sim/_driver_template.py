@@ -1,9 +1,10 @@
 # ruff: noqa: F821
 # Driver template: appended verbatim to every generated closed-loop module, after the
-# glue functions ``_eval(t, x, p, dx, sig)`` (every signal; used at save points) and
-# ``_deriv`` (only what dx depends on; used in the stages) and the constants ``NSIG`` and
-# ``NX`` (the state's size; the Rosenbrock branch and its LU loop over it, and a constant
-# trip count lets LLVM unroll the 8 x 8 factorisation and the solves: Example 1's Rodas4
+# glue functions ``_eval(t, x, p, dx, sig)`` (every call; for dynamics() and the sample
+# instants), ``_signals`` (every signal, not the calls writing only dx; at save points:
+# Example 1's 65 -> 49 ns a point) and ``_deriv`` (only what dx depends on; used in the
+# stages) and the constants ``NSIG`` and ``NX`` (the state's size; the Rosenbrock branch and
+# its LU loop over it, and a constant trip count lets LLVM unroll the 8 x 8 factorisation and the solves: Example 1's Rodas4
 # steps 2.95 -> 2.48 ms a run, alternated; the explicit branch gained nothing from it). It is
 # the one loop that owns stepping, saving, reductions and stop conditions (cf. diffrax
 # ``_integrate.py``).
@@ -121,7 +122,7 @@ def _record(k, tk, tprev, xk, p, sig, dxs, X, S, ix, isg, store, direct, rk, ra,
     if direct:
         for i in range(xk.size):
             X[k, i] = xk[i]
-        _eval(tk, xk, p, dxs, S[k])
+        _signals(tk, xk, p, dxs, S[k])
         if rk.size:
             _reduce(tk, tprev, X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
     else:
@@ -209,7 +210,7 @@ def _save(k, t, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, r
     # a save point when only some columns are recorded (or none): gather them. Written out
     # at the save points inside the steps' loops: a call passing these ~12 arrays costs their
     # reference counts (atomic NRT operations) at every save point
-    _eval(t, xk, p, dxs, sig)
+    _signals(t, xk, p, dxs, sig)
     if store:
         for j in range(ix.size):
             X[k, j] = xk[ix[j]]
@@ -224,6 +225,7 @@ def _lu_factor(M, piv):
     # LU with partial pivoting, in place (LAPACK getrf's convention: whole rows swapped).
     # Hand-written because numba's np.linalg.solve factorises and allocates at every call,
     # while a Rosenbrock step solves s times with one small matrix inside a nogil loop.
+    # U's diagonal is stored as its reciprocals (_lu_solve multiplies by them).
     n = NX  # M is NX x NX: a constant size lets LLVM unroll the loops (below)
     for kk in range(n):
         imax = kk
@@ -241,6 +243,7 @@ def _lu_factor(M, piv):
                 M[kk, j] = M[imax, j]
                 M[imax, j] = tmp
         inv = 1.0 / M[kk, kk]
+        M[kk, kk] = inv  # the reciprocal pivot, for _lu_solve's multiplications
         for i in range(kk + 1, n):
             lik = M[i, kk] * inv
             M[i, kk] = lik
@@ -252,7 +255,8 @@ def _lu_factor(M, piv):
 
 @njit(cache=True, error_model='numpy')
 def _lu_solve(M, piv, b):
-    # solves M0 z = b in place, M holding _lu_factor's factors of M0
+    # solves M0 z = b in place, M holding _lu_factor's factors of M0 (reciprocal pivots on
+    # its diagonal)
     n = NX
     for kk in range(n):
         ip = piv[kk]
@@ -269,7 +273,7 @@ def _lu_solve(M, piv, b):
         s = b[i]
         for j in range(i + 1, n):
             s -= M[i, j] * b[j]
-        b[i] = s / M[i, i]
+        b[i] = s * M[i, i]
 
 
 @njit(cache=True, error_model='numpy')
@@ -424,11 +428,11 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
             if direct:  # every column recorded in layout order: rows written in place
                 for i in range(nx):
                     X[k, i] = x[i]
-                _eval(t, x, p, dxs, S[k])
+                _signals(t, x, p, dxs, S[k])
                 if rk.size:
                     _reduce(t, tg[k - 1], X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
             elif keep:  # _save written out (see _save); nothing to do otherwise
-                _eval(t, x, p, dxs, sig)
+                _signals(t, x, p, dxs, sig)
                 if store:
                     for j in range(ix.size):
                         X[k, j] = x[ix[j]]
@@ -547,11 +551,11 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                             xrow[i] = x[i] + a_
                     k += 1
                     if direct:
-                        _eval(tg[k], X[k], p, dxs, S[k])
+                        _signals(tg[k], X[k], p, dxs, S[k])
                         if rk.size:
                             _reduce(tg[k], tg[k - 1], X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
                     else:  # _save written out (see _save)
-                        _eval(tg[k], xk, p, dxs, sig)
+                        _signals(tg[k], xk, p, dxs, sig)
                         if store:
                             for j in range(ix.size):
                                 X[k, j] = xk[ix[j]]
@@ -690,20 +694,27 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
             event_now = kind == 2 and at_event and hit
             t_cap = t_end - EVENT_LEFT / erate if event_now else t_end
             if not have_jac:
+                # forward differences, one full evaluation a column. Re-running only the calls
+                # a column changes (from the base point's signals) was measured and dropped:
+                # Example 1's columns still run the controller and the projection law, which
+                # are most of an evaluation, and the Jacobian took 608 against 603 ns
                 _deriv(t, x, p, f0, sig)
                 for j in range(nx):
                     xj = x[j]
                     dj = SQRT_EPS * (abs(xj) if abs(xj) > 1.0 else 1.0)
                     x[j] = xj + dj
-                    dj = x[j] - xj  # the increment actually represented
+                    # 1 / the increment actually represented: multiplications below, as in
+                    # _lu_solve (divisions there and here cost 13 % of the steps, measured)
+                    dj = 1.0 / (x[j] - xj)
                     _deriv(t, x, p, rhs, sig)
                     x[j] = xj
                     for i in range(nx):
-                        J[i, j] = (rhs[i] - f0[i]) / dj
+                        J[i, j] = (rhs[i] - f0[i]) * dj
                 dt_ = SQRT_EPS * (abs(t) if abs(t) > 1.0 else 1.0)
                 _deriv(t + dt_, x, p, rhs, sig)
+                dt_ = 1.0 / dt_
                 for i in range(nx):
-                    ft[i] = (rhs[i] - f0[i]) / dt_
+                    ft[i] = (rhs[i] - f0[i]) * dt_
                 nfev += nx + 2
                 njev += 1
                 have_jac = True
@@ -818,11 +829,11 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                             xrow[i] = x[i] + a_
                     k += 1
                     if direct:
-                        _eval(tg[k], X[k], p, dxs, S[k])
+                        _signals(tg[k], X[k], p, dxs, S[k])
                         if rk.size:
                             _reduce(tg[k], tg[k - 1], X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
                     else:  # _save written out (see _save)
-                        _eval(tg[k], xk, p, dxs, sig)
+                        _signals(tg[k], xk, p, dxs, sig)
                         if store:
                             for j in range(ix.size):
                                 X[k, j] = xk[ix[j]]

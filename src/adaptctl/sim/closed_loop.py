@@ -95,6 +95,7 @@ class _Layout:
     labels: dict          # label -> (buffer, index)
     order: list           # [(component name, Call)], the continuous calls
     needed: frozenset     # indices into order of the calls the derivative depends on
+    sig_needed: frozenset  # indices into order of the calls the signals depend on
     sample_order: list    # [(component name, Call)], the sample calls in the order they run
     refresh: tuple        # per sample call: _eval before it (it reads a stale signal)
     discrete: dict        # component -> (a, b): discrete states (derivative 0, by the glue)
@@ -351,11 +352,14 @@ class ClosedLoop:
                                          "another value already")
                 labels[lab] = where
         needed = self._needed(order, slots, decls)
+        deps = [self._deps(name, call, slots, decls, x_ranges) for name, call in order]
+        sig_needed = _signal_calls(deps)
         return _Layout(decls=decls, x_ranges=x_ranges, p_ranges=p_ranges, p_groups=p_groups,
                        param_names=tuple(pnames), pvec=np.array(pvals, dtype=float),
                        x0=np.array(x0, dtype=float), state_names=tuple(state_names),
                        bounds=np.array(bounds, dtype=float), slots=slots, nsig=nsig,
-                       labels=labels, order=order, needed=needed, sample_order=sample_order,
+                       labels=labels, order=order, needed=needed, sig_needed=sig_needed,
+                       sample_order=sample_order,
                        refresh=refresh, discrete=discrete, held=held,
                        ts_index=period_index if sample_order else -1,
                        period_index=period_index)
@@ -512,6 +516,26 @@ class ClosedLoop:
                     need.add(w)
                     todo.append(w)
         return frozenset(need)
+
+    def _deps(self, name: str, call: Call, slots, decls, x_ranges) -> _Deps:
+        """The signal indices one call reads and writes and the derivative entries it
+        touches, from its arguments."""
+        d = decls[name]
+        rs, dx, ws = set(), set(), set()
+        for a in call.args:
+            if a == "dx" or a.startswith("dx:"):
+                dx.update(range(*x_ranges[name if a == "dx" else a[3:]]))
+            elif a.startswith("out:"):
+                sl = slots[a[4:]]
+                ws.update(range(sl.start, sl.start + 1 if sl.scalar else sl.stop))
+            else:
+                r = self._read_of(name, a, d)
+                sl = slots[r] if r is not None else None
+                if sl is not None and sl.buffer == "sig":
+                    rs.update(range(sl.start, sl.start + 1 if sl.scalar else sl.stop))
+        if call.returns:
+            ws.add(slots[call.returns].start)
+        return _Deps(frozenset(rs), frozenset(dx), frozenset(ws))
 
     def _privileged(self, calls, slots, decls, kinds, x_ranges) -> set[str]:
         def with_views(names):
@@ -883,6 +907,8 @@ class ClosedLoop:
         # the stages need dx only: no monitor, no recorded-only signal, no write-back
         L += function("_deriv", self._L.needed, "# only what dx depends on: every stage of "
                       "every step", write_back=False)
+        L += function("_signals", self._L.sig_needed, "# every signal, not the calls writing "
+                      "only dx: at save points (dx is scratch there)")
         L += self._update_source(by_ref)
         L += self._event_source()
         return codegen.build_source(aliases, "\n".join(L))
@@ -1011,6 +1037,40 @@ class ClosedLoop:
         for lab, (buf, i) in self._L.labels.items():
             out[lab] = float(sig[i] if buf == "sig" else x[i])
         return dx, out
+
+
+@dataclass(frozen=True)
+class _Deps:
+    """One call's signal indices read, derivative entries touched (written or added into)
+    and signal indices written."""
+
+    sig: frozenset
+    dx: frozenset
+    out: frozenset
+
+
+def _closure(deps, start: set, pool) -> set:
+    """``start`` grown to what its calls need: the earlier calls (of ``pool``) writing a
+    signal they read, and every call of ``pool`` touching a derivative entry they touch (the
+    first writer sets it, later ones add into it: all of them run, in order)."""
+    need, grew = set(start), True
+    while grew:
+        grew = False
+        for i in sorted(need):
+            for j in pool:
+                if j in need:
+                    continue
+                if (j < i and deps[j].out & deps[i].sig) or deps[j].dx & deps[i].dx:
+                    need.add(j)
+                    grew = True
+    return need
+
+
+def _signal_calls(deps) -> frozenset:
+    """The calls the signals depend on (``_signals``, at save points): every call writing a
+    signal, and what those need; the calls writing only derivatives are left out."""
+    every = range(len(deps))
+    return frozenset(_closure(deps, {i for i in every if deps[i].out}, every))
 
 
 def _views(slots: dict, name: str) -> set[str]:
