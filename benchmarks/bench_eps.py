@@ -98,7 +98,8 @@ SETTINGS = {
     "rodas4": [dict(rtol=1e-5, atol=1e-8), dict(rtol=1e-6, atol=1e-9),
                dict(rtol=1e-6, atol=1e-7), dict(rtol=1e-8, atol=1e-10)],
     "rodas5p": [dict(rtol=1e-5, atol=1e-8), dict(rtol=1e-6, atol=1e-9),
-                dict(rtol=1e-7, atol=1e-10), dict(rtol=1e-8, atol=1e-10)],
+                dict(rtol=5e-7, atol=1e-7), dict(rtol=1e-7, atol=1e-10),
+                dict(rtol=1e-8, atol=1e-10)],
 }
 #: For an adaptive method not in :data:`SETTINGS`.
 FALLBACK_ADAPTIVE = [dict(rtol=1e-6, atol=1e-9), dict(rtol=1e-8, atol=1e-10)]
