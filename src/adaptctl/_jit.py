@@ -6,8 +6,10 @@ branch and an exception path on every division (measured 47 ns vs 15 ns per call
 certainty-equivalence kernel), and a hot loop must not raise anyway.
 
 ``inline="always"``: numba inlines a kernel's IR into the generated glue that calls it
-(``_eval`` and ``_deriv``, two call sites per kernel). numba compiles every dispatcher into
-its own library and links the libraries after optimising each, so without it LLVM mostly
+(``_deriv`` and ``_signals``, or ``_eval`` for the calls writing only ``dx``: two call
+sites per kernel; ``_eval`` calls ``_signals`` rather than inlining a third copy, which
+made the first compile of Example 1's loop 16-22 s instead of 13-15 s). numba compiles
+every dispatcher into its own library and links the libraries after optimising each, so without it LLVM mostly
 keeps a kernel as a call, with every array argument passed as a seven-word struct and its
 loops over runtime sizes. Measured on Example 1 (a, c unknown, alternating the two): one
 derivative evaluation 105 -> 65 ns, dopri5 at rtol 1e-8 4.95 -> 3.30 ms per 50 s run,

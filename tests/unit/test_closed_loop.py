@@ -40,30 +40,35 @@ def test_output_feedback_controller_ignores_plant_derivative():
     assert s3["u"] != s4["u"]
 
 
-@pytest.mark.parametrize("feedback", ["output", "state"])
-def test_save_points_compute_every_signal_without_the_derivative_only_calls(feedback):
+@pytest.mark.parametrize("feedback,over", [
+    ("output", {"d": "0.5"}), ("state", {"d": "0.5"}), ("output", {}),  # guard off: zeroed
+    ("output", {"d": "0.5", "Ts": "0.002"})])  # sampled: held states, sample calls
+def test_save_points_compute_every_signal_without_the_derivative_only_calls(feedback, over):
     """``_signals`` (save points) leaves out the calls that write only a derivative (the
     observer's and the law's right-hand sides) and keeps the rest, the disturbance included
     (it returns a signal and adds into the plant's derivative, so the plant's right-hand
-    side stays too); its signals equal a full evaluation's, bit for bit."""
-    setup, _ = get("khalil-ex1-unknown").build({"d": "0.5"}, feedback)
+    side stays too); every signal it writes equals a full evaluation's, bit for bit, and it
+    writes every signal (buffers start as NaN)."""
+    setup, _ = get("khalil-ex1-unknown").build(over, feedback)
     eng = setup.loop.engine
     src = eng.source
     body = src[src.index("def _signals("):src.index("def _update(")]
     assert "_hgo_tracking_rhs(" not in body and "_proj_rhs(" not in body
-    assert "_add_disturbance(" in body and "_servo_rhs(" in body and "_ce_control(" in body
+    assert "_add_disturbance(" in body and "_servo_rhs(" in body
+    # sampled, the controller runs at the samples (_update), not in the continuous glue
+    assert ("_ce_control(" in body) == ("Ts" not in over)
     mod = eng.compile()
-    p = eng.param_vector()  # the build's values, d = 0.5 among them
-    assert p[eng.param_index("disturbance.gain")] == 0.5
+    p = eng.param_vector()  # the build's values
+    assert p[eng.param_index("disturbance.gain")] == float(over.get("d", 0.0))
     rng = np.random.default_rng(3)
+    nx = eng.nx
     for _ in range(50):
-        x = rng.normal(scale=[1, 1, 1, 1, 0.2, 2, 1, 0.5], size=8)
-        x[7] += 2.0
+        x = rng.normal(scale=1.0, size=nx)
         t = rng.uniform(0, 50)
-        s_full, s_save = np.zeros(mod.NSIG), np.zeros(mod.NSIG)
-        mod._eval(t, x, p, np.zeros(8), s_full)
-        mod._signals(t, x, p, np.zeros(8), s_save)
-        assert np.array_equal(s_full, s_save)
+        s_full, s_save = np.full(mod.NSIG, np.nan), np.full(mod.NSIG, np.nan)
+        mod._eval(t, x, p, np.zeros(nx), s_full)
+        mod._signals(t, x, p, np.zeros(nx), s_save)
+        assert np.array_equal(s_full, s_save) and not np.any(np.isnan(s_save))
 
 
 def test_new_parameter_values_reuse_the_compiled_module():

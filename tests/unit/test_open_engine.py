@@ -199,6 +199,9 @@ class Broken(Component):
                                calls=(Call(_copy_scalar, ("yr",), returns="y"),))
         if self.how == "no_dx":
             return Declaration(states=("b",), x0=(0.0,))
+        if self.how == "returns_into_vector":  # w[0] returned, w read whole elsewhere
+            return Declaration(signals=(Signal("w", shape=2), Signal("w0", source="w[0]")),
+                               calls=(Call(_copy_scalar, ("yr",), returns="w0"),))
         if self.how == "cycle":
             return Declaration(signals=(Signal("c1"), Signal("c2")),
                                calls=(Call(_copy_scalar, ("c2",), returns="c1"),
@@ -392,6 +395,7 @@ def test_controller_with_its_own_state_matches_its_transcription():
     ("two_writers", "signal 'y' is written by both 'plant' and 'broken'"),
     ("no_dx", "has 1 states and 0 calls writing its derivative"),
     ("cycle", "algebraic loop"),
+    ("returns_into_vector", "returns='w0' names an entry of its vector signal 'w'"),
 ])
 def test_build_time_checks_name_the_component(how, message):
     with pytest.raises(ParameterError, match=message.replace("(", r"\(").replace(")", r"\)")):

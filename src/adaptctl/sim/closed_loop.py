@@ -11,8 +11,9 @@ declarations and fixes, once per structure:
   other signals cost nothing;
 - the order of the kernel calls: a topological order of their data dependences (a call runs
   after the calls writing what it reads); a cycle is an algebraic loop and is refused;
-- the glue ``_eval(t, x, p, dx, sig)``: generated source calling each kernel with its
-  arguments as constant slices, compiled by numba together with the one driver loop
+- the glue ``_eval(t, x, p, dx, sig)`` (every call), ``_deriv`` (the calls ``dx`` depends
+  on: the stages) and ``_signals`` (the calls the signals depend on: the save points):
+  generated source calling each kernel with its arguments as constant slices, compiled by numba together with the one driver loop
   (:mod:`adaptctl.sim.codegen`);
 - for sampled-data loops (``Call(..., at="sample")``, item 11 of
   :mod:`adaptctl.sim.contract`): the sampling period, one parameter of the loop named by
@@ -303,6 +304,20 @@ class ClosedLoop:
                         raise ParameterError(f"component {name!r}: returns={call.returns!r} "
                                              "must name one of its own buffered scalar "
                                              "signals")
+                    # a returned value lives in a local until the glue's end, and the call
+                    # order sees only whole-signal writers: a reader of an enclosing vector
+                    # would get a stale entry, so such a target is refused
+                    inside = sorted(o for o, osl in slots.items()
+                                    if o != call.returns and osl.owner == name
+                                    and osl.buffer == "sig" and not osl.scalar
+                                    and osl.start <= sl.start < osl.stop)
+                    if inside:
+                        raise ParameterError(
+                            f"component {name!r}: returns={call.returns!r} names an entry of "
+                            f"its vector signal {inside[0]!r}; a returned value must be a "
+                            "signal of its own",
+                            hint=f"write {inside[0]!r} whole with an out:{inside[0]} argument, "
+                            f"or declare {call.returns!r} without source=")
                 (sample_list if call.sampled else call_list).append((name, call))
             nxc = x_ranges[name][1] - x_ranges[name][0]
             if nxc and dx_calls == 0 and updates_x:
@@ -501,7 +516,7 @@ class ClosedLoop:
     def _needed(self, order, slots, decls) -> frozenset:
         """The calls the derivative depends on: the ones writing ``dx`` and, transitively, the
         writers of what they read. The others (monitors, recorded-only signals) run only at
-        save points (``_eval``), not in every stage of every step (``_deriv``)."""
+        save points (``_signals``), not in every stage of every step (``_deriv``)."""
         writer = _writers(order, slots)
         need = {i for i, (_, call) in enumerate(order)
                 if any(a == "dx" or a.startswith("dx:") for a in call.args)}
@@ -857,8 +872,10 @@ class ClosedLoop:
                 scalars[sl.expr()] = f"s{len(scalars)}_{call.returns}"
         views: dict[str, str] = {}
 
+        live: set = set()  # the scalar returns of the function being emitted (locals there)
+
         def local(expr: str) -> str:
-            if expr in scalars:
+            if expr in live:
                 return scalars[expr]
             if ":" in expr and not expr.startswith("x[0:0]"):
                 if expr not in views:
@@ -886,9 +903,14 @@ class ClosedLoop:
                  for ln in (f"    for _i in range({a}, {b}):  # {comp}: discrete states",
                             "        dx[_i] = 0.0")]
 
-        def function(name: str, indices, doc: str, write_back: bool = True) -> list[str]:
+        def function(name: str, indices, doc: str, write_back: bool = True,
+                     first=()) -> list[str]:
+            # ``first``: lines run before the calls (scalar signals then come from sig)
             views.clear()
-            body = emit(indices)
+            live.clear()
+            live.update(self._L.slots[self._L.order[i][1].returns].expr() for i in indices
+                        if self._L.order[i][1].returns)
+            body = list(first) + emit(indices)
             used = {ln.split(" = ")[0].strip() for ln in body if " = " in ln}
             written = [sc for sc in scalars.items() if sc[1] in used and write_back]
             head = [f"    {nm} = {expr}" for expr, nm in views.items()]
@@ -903,7 +925,13 @@ class ClosedLoop:
              f"TS_INDEX = {self._L.ts_index}  # the sampling period p[TS_INDEX]; -1: none", "",
              "# _nrt=False: the glue only takes views of x, p, dx and sig; without the runtime's",
              "# reference counting those views are free (with it, ~4 ns each, ~20 per call)."]
-        L += function("_eval", every, "# every signal: at save points and for dynamics()")
+        # every call: _signals, then the calls writing only dx (they read what _signals wrote;
+        # no signal depends on them). One inlined copy of the signal kernels fewer than a
+        # full body: the first compile of Example 1's loop measured 16-22 s with three
+        # copies against 13-15 s with two
+        L += function("_eval", [i for i in every if i not in self._L.sig_needed],
+                      "# every call: for dynamics(), _eval_at and the sample instants",
+                      first=["    _signals(t, x, p, dx, sig)"])
         # the stages need dx only: no monitor, no recorded-only signal, no write-back
         L += function("_deriv", self._L.needed, "# only what dx depends on: every stage of "
                       "every step", write_back=False)

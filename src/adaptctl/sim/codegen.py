@@ -89,7 +89,8 @@ def build_source(imports: dict[str, tuple[str, str]], body: str,
     imports : dict alias -> (module, name)
         Kernels to import under local aliases.
     body : str
-        The glue code (must define ``_eval``, ``NSIG`` and ``NX`` when ``driver`` is true).
+        The glue code (must define ``_eval``, ``_deriv``, ``_signals``, ``NSIG`` and ``NX``
+        when ``driver`` is true).
     driver : bool
         Append the simulation driver (``_driver_template.py``).
     """
