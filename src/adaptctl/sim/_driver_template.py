@@ -306,6 +306,26 @@ SQRT_EPS = 1.4901161193847656e-08
 
 
 @njit(cache=True, error_model='numpy')
+def _interpolant(tg, k, k1, t_new, P, K, Q, scale):
+    # with POLY_FROM save points or more inside the step ending at t_new, the interpolant's
+    # coefficients Q[q] = scale sum_s P[s, q] K[s] are formed once (True) and each point
+    # costs nq x nx (Horner) instead of (ns + nx) x nq + ns x nx; called once a step from
+    # both adaptive branches
+    nin = 0
+    while nin < POLY_FROM and k + 1 + nin <= k1 and tg[k + 1 + nin] < t_new:
+        nin += 1
+    if nin < POLY_FROM:
+        return False
+    for q in range(Q.shape[0]):
+        for i in range(Q.shape[1]):
+            a_ = 0.0
+            for s in range(K.shape[0]):
+                a_ += P[s, q] * K[s, i]
+            Q[q, i] = a_ * scale
+    return True
+
+
+@njit(cache=True, error_model='numpy')
 def _finish(stats, nsteps, nfev, nrej, njev, h, t_fail, i_fail, k, status, t, ks, ke, errold,
             rejected):
     # the call's counts and the stepping state that carries over a pause (layout above)
@@ -505,21 +525,8 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                 # on a sampling instant is recorded after the update, below. Written out in both
                 # adaptive branches: as a called function it cost 1.3 ms of Example 1's 4 ms run (~30
                 # arguments per call), and numba fails to inline it into sampled loops.
-                # with POLY_FROM save points or more inside the step, the interpolant's
-                # coefficients Q[q] = scale sum_s P[s, q] K[s] are formed once and each point
-                # costs nq x nx (Horner) instead of (ns + nx) x nq + ns x nx
-                nin = 0
-                if keep:
-                    while nin < POLY_FROM and k + 1 + nin <= k1 and tg[k + 1 + nin] < t_new:
-                        nin += 1
-                poly = nin >= POLY_FROM
-                if poly:
-                    for q in range(nq):
-                        for i in range(nx):
-                            a_ = 0.0
-                            for s in range(ns):
-                                a_ += P[s, q] * K[s, i]
-                            Q[q, i] = a_ * hh
+                # (the save-point loop itself; its interpolant's coefficients: _interpolant)
+                poly = keep and _interpolant(tg, k, k1, t_new, P, K, Q, hh)
                 while k < k1 and (tg[k + 1] < t_dense if sample_now else tg[k + 1] <= t_new):
                     if not keep:  # nothing recorded or reduced: no work here
                         k += 1
@@ -783,21 +790,8 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                 # on a sampling instant is recorded after the update, below. Written out in both
                 # adaptive branches: as a called function it cost 1.3 ms of Example 1's 4 ms run (~30
                 # arguments per call), and numba fails to inline it into sampled loops.
-                # with POLY_FROM save points or more inside the step, the interpolant's
-                # coefficients Q[q] = scale sum_s P[s, q] K[s] are formed once and each point
-                # costs nq x nx (Horner) instead of (ns + nx) x nq + ns x nx
-                nin = 0
-                if keep:
-                    while nin < POLY_FROM and k + 1 + nin <= k1 and tg[k + 1 + nin] < t_new:
-                        nin += 1
-                poly = nin >= POLY_FROM
-                if poly:
-                    for q in range(nq):
-                        for i in range(nx):
-                            a_ = 0.0
-                            for s in range(ns):
-                                a_ += P[s, q] * K[s, i]
-                            Q[q, i] = a_ * 1.0
+                # (the save-point loop itself; its interpolant's coefficients: _interpolant)
+                poly = keep and _interpolant(tg, k, k1, t_new, P, K, Q, 1.0)
                 while k < k1 and (tg[k + 1] < t_dense if sample_now else tg[k + 1] <= t_new):
                     if not keep:  # nothing recorded or reduced: no work here
                         k += 1

@@ -366,9 +366,8 @@ class ClosedLoop:
                     raise ParameterError(f"label {lab!r} of signal {s.name} ({s.owner}) names "
                                          "another value already")
                 labels[lab] = where
-        needed = self._needed(order, slots, decls)
         deps = [self._deps(name, call, slots, decls, x_ranges) for name, call in order]
-        sig_needed = _signal_calls(deps)
+        needed, sig_needed = _calls_needed(deps)
         return _Layout(decls=decls, x_ranges=x_ranges, p_ranges=p_ranges, p_groups=p_groups,
                        param_names=tuple(pnames), pvec=np.array(pvals, dtype=float),
                        x0=np.array(x0, dtype=float), state_names=tuple(state_names),
@@ -512,25 +511,6 @@ class ClosedLoop:
             dirty |= writes[i]
         return ([sample_list[i] for i in idx], tuple(refresh),
                 tuple(sorted(set().union(set(), *writes))))
-
-    def _needed(self, order, slots, decls) -> frozenset:
-        """The calls the derivative depends on: the ones writing ``dx`` and, transitively, the
-        writers of what they read. The others (monitors, recorded-only signals) run only at
-        save points (``_signals``), not in every stage of every step (``_deriv``)."""
-        writer = _writers(order, slots)
-        need = {i for i, (_, call) in enumerate(order)
-                if any(a == "dx" or a.startswith("dx:") for a in call.args)}
-        todo = list(need)
-        while todo:
-            name, call = order[todo.pop()]
-            d = decls[name]
-            for a in call.args:
-                r = self._read_of(name, a, d)
-                w = writer.get(r) if r is not None else None
-                if w is not None and w not in need:
-                    need.add(w)
-                    todo.append(w)
-        return frozenset(need)
 
     def _deps(self, name: str, call: Call, slots, decls, x_ranges) -> _Deps:
         """The signal indices one call reads and writes and the derivative entries it
@@ -1094,11 +1074,14 @@ def _closure(deps, start: set, pool) -> set:
     return need
 
 
-def _signal_calls(deps) -> frozenset:
-    """The calls the signals depend on (``_signals``, at save points): every call writing a
-    signal, and what those need; the calls writing only derivatives are left out."""
+def _calls_needed(deps) -> tuple[frozenset, frozenset]:
+    """The calls the derivative depends on (``_deriv``: the calls touching ``dx`` and what
+    they need; monitors and recorded-only signals run only at save points) and the calls the
+    signals depend on (``_signals``: the calls writing a signal and what they need; the calls
+    writing only derivatives are left out)."""
     every = range(len(deps))
-    return frozenset(_closure(deps, {i for i in every if deps[i].out}, every))
+    return (frozenset(_closure(deps, {i for i in every if deps[i].dx}, every)),
+            frozenset(_closure(deps, {i for i in every if deps[i].out}, every)))
 
 
 def _views(slots: dict, name: str) -> set[str]:
