@@ -264,16 +264,18 @@ def _lu_solve(M, piv, b):
             tmp = b[kk]
             b[kk] = b[ip]
             b[ip] = tmp
-    for i in range(n):
-        s = b[i]
-        for j in range(i):
-            s -= M[i, j] * b[j]
-        b[i] = s
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for j in range(i + 1, n):
-            s -= M[i, j] * b[j]
-        b[i] = s * M[i, i]
+    # column-oriented substitutions: the updates of the rows below (above) b[j] are
+    # independent of each other, where the row-oriented dot products were one dependent
+    # chain per row (latency-bound: 61 against 39 ns a solve, measured)
+    for j in range(n):
+        bj = b[j]
+        for i in range(j + 1, n):
+            b[i] -= M[i, j] * bj
+    for j in range(n - 1, -1, -1):
+        bj = b[j] * M[j, j]
+        b[j] = bj
+        for i in range(j):
+            b[i] -= M[i, j] * bj
 
 
 @njit(cache=True, error_model='numpy')
@@ -303,6 +305,14 @@ POLY_FROM = 3
 
 #: forward-difference increment of the Rosenbrock Jacobian, sqrt(machine epsilon)
 SQRT_EPS = 1.4901161193847656e-08
+
+
+@njit(cache=True, _nrt=False, error_model='numpy')
+def _signals_row(t, x, k, p, dx, S):
+    # the signals at state x into row k of S: without the runtime (as the glue) the view
+    # S[k] costs no reference count, which at every save point measured about 4 % of
+    # Example 1's run (with the Horner loop below, 1.74 -> 1.65 ms)
+    _signals(t, x, p, dx, S[k])
 
 
 @njit(cache=True, error_model='numpy')
@@ -531,17 +541,20 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                     if not keep:  # nothing recorded or reduced: no work here
                         k += 1
                         continue
-                    xrow = X[k + 1] if direct else xk  # straight into its row if every column is kept
+                    # into the scratch xk (a view X[k + 1] costs its reference count here);
+                    # Horner over all states at once (the inner loop is over the NX states)
                     if tg[k + 1] == t_new:
                         for i in range(nx):
-                            xrow[i] = xn[i]
+                            xk[i] = xn[i]
                     elif poly:
                         th = (tg[k + 1] - t) / hh
                         for i in range(nx):
-                            v = Q[nq - 1, i]
-                            for q in range(nq - 2, -1, -1):
-                                v = v * th + Q[q, i]
-                            xrow[i] = x[i] + v * th
+                            xk[i] = Q[nq - 1, i]
+                        for q in range(nq - 2, -1, -1):
+                            for i in range(nx):
+                                xk[i] = xk[i] * th + Q[q, i]
+                        for i in range(nx):
+                            xk[i] = x[i] + xk[i] * th
                     else:
                         th = (tg[k + 1] - t) / hh
                         for s in range(ns):
@@ -555,12 +568,14 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                             a_ = 0.0
                             for s in range(ns):  # no test for zero weights: it measured slower
                                 a_ += wts[s] * K[s, i]
-                            xrow[i] = x[i] + a_
+                            xk[i] = x[i] + a_
                     k += 1
-                    if direct:
-                        _signals(tg[k], X[k], p, dxs, S[k])
+                    if direct:  # every column recorded: straight into the rows
+                        for i in range(nx):
+                            X[k, i] = xk[i]
+                        _signals_row(tg[k], xk, k, p, dxs, S)
                         if rk.size:
-                            _reduce(tg[k], tg[k - 1], X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
+                            _reduce(tg[k], tg[k - 1], xk, S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
                     else:  # _save written out (see _save)
                         _signals(tg[k], xk, p, dxs, sig)
                         if store:
@@ -796,17 +811,20 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                     if not keep:  # nothing recorded or reduced: no work here
                         k += 1
                         continue
-                    xrow = X[k + 1] if direct else xk  # straight into its row if every column is kept
+                    # into the scratch xk (a view X[k + 1] costs its reference count here);
+                    # Horner over all states at once (the inner loop is over the NX states)
                     if tg[k + 1] == t_new:
                         for i in range(nx):
-                            xrow[i] = xn[i]
+                            xk[i] = xn[i]
                     elif poly:
                         th = (tg[k + 1] - t) / hh
                         for i in range(nx):
-                            v = Q[nq - 1, i]
-                            for q in range(nq - 2, -1, -1):
-                                v = v * th + Q[q, i]
-                            xrow[i] = x[i] + v * th
+                            xk[i] = Q[nq - 1, i]
+                        for q in range(nq - 2, -1, -1):
+                            for i in range(nx):
+                                xk[i] = xk[i] * th + Q[q, i]
+                        for i in range(nx):
+                            xk[i] = x[i] + xk[i] * th
                     else:
                         th = (tg[k + 1] - t) / hh
                         for s in range(ns):
@@ -820,12 +838,14 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                             a_ = 0.0
                             for s in range(ns):  # no test for zero weights: it measured slower
                                 a_ += wts[s] * K[s, i]
-                            xrow[i] = x[i] + a_
+                            xk[i] = x[i] + a_
                     k += 1
-                    if direct:
-                        _signals(tg[k], X[k], p, dxs, S[k])
+                    if direct:  # every column recorded: straight into the rows
+                        for i in range(nx):
+                            X[k, i] = xk[i]
+                        _signals_row(tg[k], xk, k, p, dxs, S)
                         if rk.size:
-                            _reduce(tg[k], tg[k - 1], X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
+                            _reduce(tg[k], tg[k - 1], xk, S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
                     else:  # _save written out (see _save)
                         _signals(tg[k], xk, p, dxs, sig)
                         if store:
