@@ -77,6 +77,9 @@ def test_khalil_loop_refuses_components_of_the_wrong_kind(loop):
     ({"method": 5}, "unknown method"),
     ({"max_wall": -1.0}, "max_wall must be"),
     ({"max_steps": 0}, "max_steps must be"),
+    ({"max_steps": 10**400}, "max_steps must be"),  # too large for a float: no OverflowError
+    ({"rtol": math.inf}, "rtol must be"),
+    ({"dt_save": 10**400}, "dt_save must be"),
     ({"bounds": np.ones(3)}, "bounds must be"),
     ({"dt_save": 0.0}, "dt_save must be"),
     ({"record": ["nope"]}, "no state or signal 'nope'"),
@@ -87,7 +90,7 @@ def test_simulate_refuses_bad_arguments(loop, kwargs, message):
         simulate(loop, 1.0, **kwargs)
 
 
-@pytest.mark.parametrize("t_final", ["2", math.inf, -1.0, None])
+@pytest.mark.parametrize("t_final", ["2", math.inf, -1.0, None, 10**400, np.float64("nan")])
 def test_simulate_refuses_a_bad_horizon(loop, t_final):
     with pytest.raises(AdaptctlError):
         simulate(loop, t_final)

@@ -721,11 +721,16 @@ class ClosedLoop:
         ``trajectory.csv`` and what the figures read), so that hundreds of weights do not
         multiply the memory of every signal.
         """
-        if self.record is None or self.nx + self._L.nsig <= self.RECORD_ALL_UP_TO:
-            sigs = tuple(self._L.labels)  # views of states (u = z_1) included, as aliases
-        else:
-            sigs = self.record
-        return self.state_names + tuple(s for s in sigs if s not in self.state_names)
+        def compute():
+            if self.record is None or self.nx + self._L.nsig <= self.RECORD_ALL_UP_TO:
+                sigs = tuple(self._L.labels)  # views of states (u = z_1) included, as aliases
+            else:
+                sigs = self.record
+            xs = self.state_names
+            return xs + tuple(s for s in sigs if s not in xs)
+
+        # read by every simulate() call; keyed by the threshold, a class attribute
+        return self._memo(("default_record", self.RECORD_ALL_UP_TO), compute)
 
     def fastest_rate(self, params=None) -> float:
         """Max over components of :meth:`Component.fastest_rate` for ``params``."""

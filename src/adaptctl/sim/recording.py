@@ -128,6 +128,9 @@ def tracking_reductions(loop, t_final: float, last: float = 10.0,
 def compile_reductions(loop, reductions) -> tuple[np.ndarray, ...]:
     """Arrays ``(kind, a, b, t0, t1, (tol, offset))`` for the driver, from :class:`Reduction` s."""
     reds = tuple(reductions or ())
+    if not reds:  # the usual case, without the list comprehensions below
+        z = np.zeros(0, dtype=np.int64)
+        return z, z.copy(), z.copy(), np.zeros(0), np.zeros(0), np.zeros((0, 2))
     for r in reds:
         if not isinstance(r, Reduction):
             raise ParameterError(f"{r!r} is not a Reduction")

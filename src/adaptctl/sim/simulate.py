@@ -83,9 +83,24 @@ def warm_up(mod, nx: int, np_: int, method: str = DEFAULT_METHOD) -> None:
 STATS_SIZE = 16
 
 
+#: _driver_args' answers, by (id(tab), fixed); each entry holds its tableau (which keeps
+#: the id from being reused). The driver only reads these arrays.
+_DRIVER_ARGS: dict = {}
+
+
 def _driver_args(tab, fixed: bool = False) -> tuple:
     """The method's coefficients as the driver takes them: ``A, B, C, E, P, G, Dt, gamma,
-    kind, order, pi`` (``fixed``: a Rosenbrock method at a fixed step, for order tests)."""
+    kind, order, pi`` (``fixed``: a Rosenbrock method at a fixed step, for order tests).
+    Remembered per tableau (tableaus are frozen)."""
+    hit = _DRIVER_ARGS.get((id(tab), fixed))
+    if hit is not None and hit[0] is tab:
+        return hit[1]
+    args = _driver_args_of(tab, fixed)
+    _DRIVER_ARGS[(id(tab), fixed)] = (tab, args)
+    return args
+
+
+def _driver_args_of(tab, fixed: bool) -> tuple:
     s = tab.stages
     z = np.zeros(s)
     P = tab.P if tab.P is not None else np.zeros((s, 1))
@@ -102,9 +117,11 @@ def _driver_args(tab, fixed: bool = False) -> tuple:
 
 def _engine(loop):
     """The :class:`~adaptctl.sim.ClosedLoop` behind ``loop`` (an assembly may wrap one)."""
-    eng = getattr(loop, "engine", loop)
     from adaptctl.sim.closed_loop import ClosedLoop
 
+    if isinstance(loop, ClosedLoop):
+        return loop
+    eng = getattr(loop, "engine", loop)
     if not isinstance(eng, ClosedLoop):
         raise ParameterError(f"simulate needs a ClosedLoop, got {type(loop).__name__}")
     return eng
@@ -120,17 +137,26 @@ def default_step(loop, params=None) -> float:
     return STEP_FACTOR / rate if rate > 0 else FALLBACK_STEP
 
 
+def _finite(v) -> bool:
+    """``math.isfinite`` of a real number, False for an int too large for a float (a
+    ufunc call, ``np.isfinite``, costs ~1 us on a Python number)."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
 def make_grid(t_final: float, dt_save: float, t0: float = 0.0, count_only: bool = False):
     """The save grid ``t0, t0 + dt_save, ..., t_final`` (``t_final`` appended if off-grid).
 
     With ``count_only`` only the arguments are checked (nothing is allocated).
     """
     if not (isinstance(t_final, (int, float, np.floating, np.integer))
-            and np.isfinite(t_final) and t_final > t0):
+            and _finite(t_final) and t_final > t0):
         raise ParameterError(f"horizon must be a finite number > {t0:g}, got {t_final!r}",
                              hint="e.g. --set T=50")
     if not (isinstance(dt_save, (int, float, np.floating, np.integer))
-            and np.isfinite(dt_save) and dt_save > 0):
+            and _finite(dt_save) and dt_save > 0):
         raise ParameterError(f"save interval dt_save must be a number > 0, got {dt_save!r}")
     n = (t_final - t0) / dt_save
     if n > 1e12:
@@ -139,7 +165,10 @@ def make_grid(t_final: float, dt_save: float, t0: float = 0.0, count_only: bool 
     n = int(math.floor(n + 1e-9))
     if count_only:
         return n + 1
-    grid = t0 + dt_save * np.arange(n + 1)
+    grid = np.arange(n + 1, dtype=float)
+    grid *= dt_save  # in place: this runs at every simulate() call
+    if t0 != 0.0:
+        grid += t0
     if t_final - grid[-1] > 1e-12 * max(1.0, t_final):
         grid = np.append(grid, t_final)
     return grid
@@ -150,7 +179,7 @@ def _positive(name, v, allow_none=False, integer=False):
         return None
     ok = isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
     if ok:
-        ok = np.isfinite(v) and v > 0 and (not integer or float(v).is_integer())
+        ok = _finite(v) and v > 0 and (not integer or float(v).is_integer())
     if not ok:
         raise ParameterError(f"{name} must be a finite number > 0"
                              + (" (an integer)" if integer else "") + f", got {v!r}")
@@ -356,8 +385,10 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
             "record='none' for a summary only, or raise max_memory")
     grid = _check_grid(t_final, dt_save, t_eval)
     N = grid.size
-    X = np.full((rows, ix.size), np.nan)
-    S = np.full((rows, isg.size), np.nan)
+    # not NaN-filled: the driver writes every row up to the last save point it reaches
+    # (k), and only rows 0..k are returned; filling 5001 x 31 doubles cost 41 us a run
+    X = np.empty((rows, ix.size))
+    S = np.empty((rows, isg.size))
     acc = np.zeros(rk.size)
     cnt = np.zeros(rk.size)
     drv = _driver_args(tab, fixed=fixed)
