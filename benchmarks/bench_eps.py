@@ -46,6 +46,17 @@ would be missed by a factor of 10 (the peaking lies between two save points). Ad
 steps hardly depend on the save grid (dense output fills the save points): the script
 prints a note when the error run took a different number of evaluations.
 
+Errors from other step sequences
+--------------------------------
+An adaptive method's error depends on where its steps fall, and on Example 1 a step can
+pass over a feature unseen: at eps = 1e-2, t = 0.0360-0.0364 s, phi_a is positive for
+0.35 ms while a_hat sits on the projection band's outer edge, and a_hat moves 3.8e-4
+inward; a step that spans the pulse with no stage inside it misses the move, and the run is
+then off by 3.5e-4 (measured: Rodas5P at 5e-7/1e-7 does this in 4 of 12 initial steps).
+Each adaptive row therefore also runs from the initial steps :data:`H0_FACTORS` x the
+default (the same problem, other step sequences); the column "worst th" and targets 2 and 3
+use the worst theta_hat error over those runs and the timed run's.
+
 The script is a report: it exits 0 whatever the targets say. Results are also written to
 ``benchmarks/results/eps.json`` (git-ignored).
 
@@ -59,6 +70,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import statistics
@@ -113,6 +125,10 @@ REF_CHECK_TOL = dict(rtol=1e-11, atol=1e-13)
 
 #: python-control RK45 (explicit, step ~eps) runs this long at eps < 1e-2, extrapolated.
 RK45_HORIZON = 5.0
+
+#: Initial steps (times the default, ``default_step``) of the extra error runs of every
+#: adaptive row: the targets take the worst theta_hat error over these and the timed run.
+H0_FACTORS = (0.5, 0.6, 0.7, 0.8, 0.9, 1.1, 1.25, 1.4, 1.6, 1.8, 2.0)
 
 #: A run longer than this (seconds) is timed once.
 SLOW_S = 1.0
@@ -264,6 +280,18 @@ def run_adaptctl(loop, p, method, kw, repeats, dt_save, egrid):
     st = res.stats
     out.update(a=res.state("theta_hat.a"), c=res.state("theta_hat.c"), u=res.signal("u"),
                nfev_err=st.get("rhs_evaluations", st.get("nfev")))
+    if getattr(METHODS[method], "adaptive", True) and "h" not in kw:
+        # the same problem from other initial steps: an accuracy that holds only for one
+        # step sequence is luck (a step can pass over a feature unseen, see the module
+        # docstring), so the targets use the worst of these runs
+        h0 = default_step(loop, p)
+        out["perturbed"] = []
+        for f in H0_FACTORS:
+            rp = simulate(loop, T_FINAL, method=method, params=p, t_eval=egrid, h=h0 * f, **kw)
+            if not rp.ok:
+                out["perturbed"].append(None)
+                continue
+            out["perturbed"].append((rp.state("theta_hat.a"), rp.state("theta_hat.c")))
     return out
 
 
@@ -320,9 +348,18 @@ def errors(r, ref, signals, iu, egrid):
     else:
         a, c, u = r["a"], r["c"], r["u"]
         n = a.size
-    return dict(err_a=float(np.max(np.abs(a - ref["X"][:n, 6]))),
-                err_c=float(np.max(np.abs(c - ref["X"][:n, 7]))),
-                err_u=float(np.max(np.abs(u - ref["u"][:n]))))
+    out = dict(err_a=float(np.max(np.abs(a - ref["X"][:n, 6]))),
+               err_c=float(np.max(np.abs(c - ref["X"][:n, 7]))),
+               err_u=float(np.max(np.abs(u - ref["u"][:n]))))
+    worst = max(out["err_a"], out["err_c"])
+    for pa in r.get("perturbed", ()):
+        if pa is None:  # a perturbed run that failed
+            worst = math.inf
+            continue
+        worst = max(worst, float(np.max(np.abs(pa[0] - ref["X"][:, 6]))),
+                    float(np.max(np.abs(pa[1] - ref["X"][:, 7]))))
+    out["err_theta_worst"] = worst
+    return out
 
 
 # -- report ----------------------------------------------------------------------------
@@ -345,7 +382,7 @@ def print_eps_table(eps, rows, ref, egrid):
     print(f"  plain-Python vs compiled right-hand side along the reference: max diff "
           f"{ref['rhs_diff']:.1e}")
     hdr = (f"  {'method':<24}{'ms/run':>10}{'min ms':>9}{'runs':>5}{'in-loop ms':>11}{'RHS evals':>11}"
-           f"{'|a_hat err|':>12}{'|c_hat err|':>12}{'|u err|':>10}")
+           f"{'|a_hat err|':>12}{'|c_hat err|':>12}{'|u err|':>10}{'worst th':>10}")
     print(hdr)
     print("  " + "-" * (len(hdr) - 2))
     notes = []
@@ -357,7 +394,8 @@ def print_eps_table(eps, rows, ref, egrid):
         star = "*" if r.get("extrapolated") else " "
         print(f"  {label:<24}{1e3 * r['median']:>9.2f}{star}{1e3 * min(r['times']):>9.2f}"
               f"{len(r['times']):>5}{inner:>11}"
-              f"{_fmt_n(r['nfev']):>11}{r['err_a']:>12.1e}{r['err_c']:>12.1e}{r['err_u']:>10.1e}")
+              f"{_fmt_n(r['nfev']):>11}{r['err_a']:>12.1e}{r['err_c']:>12.1e}{r['err_u']:>10.1e}"
+              + (f"{r['err_theta_worst']:>10.1e}" if r.get("perturbed") else f"{'-':>10}"))
         if r.get("nfev_err") is not None and r["nfev_err"] != r["nfev"]:
             notes.append(f"  note: {label}: the error run took {r['nfev_err']} evaluations, the "
                          f"timed run {r['nfev']} ({r['nfev_err'] / r['nfev'] - 1:+.2%}: its "
@@ -377,8 +415,8 @@ def check_targets(results, eps_list):
         per = {e: results[e].get(lab) for e in eps_list}
         ok = {e: r for e, r in per.items() if r is not None and "failed" not in r}
 
-        def err(r):
-            return max(r["err_a"], r["err_c"])
+        def err(r):  # the worst over the initial steps tried (adaptive rows)
+            return r.get("err_theta_worst", max(r["err_a"], r["err_c"]))
 
         t1 = None
         if 1e-2 in ok and 1e-4 in ok:
@@ -419,7 +457,10 @@ def print_ratios_and_targets(results, eps_list, targets):
     print(f"  T1: t(1e-4) <= {TARGET_RATIO:g} t(1e-2)\n"
           f"  T2: max|theta_hat err| <= {TARGET_ERR:g} at every eps run\n"
           f"  T3: at eps = 1e-2, <= {TARGET_MS:g} ms per warm run with max|theta_hat err| <= "
-          f"{TARGET_ERR_FAST:g}")
+          f"{TARGET_ERR_FAST:g}\n"
+          f"  (adaptive rows: the errors are the worst over the timed run's step sequence and "
+          f"{len(H0_FACTORS)} others, from initial steps {H0_FACTORS[0]:g}-{H0_FACTORS[-1]:g} x "
+          f"the default: column 'worst th')")
     print(f"  {'method':<24}{'T1':>6}{'T2':>6}{'T3':>6}{'all':>6}")
     for lab in labels:
         vals = list(targets[lab].values())
@@ -526,7 +567,8 @@ def main(argv=None):
         "peer_tolerances": PEER_TOL, "reference_tolerances": REF_TOL,
         "reference": {str(e): {k: v for k, v in r.items() if k not in ("X", "u")}
                       for e, r in refs.items()},
-        "runs": {str(e): {lab: {k: v for k, v in r.items() if k not in ("X", "a", "c", "u")}
+        "runs": {str(e): {lab: {k: v for k, v in r.items()
+                                if k not in ("X", "a", "c", "u", "perturbed")}
                           for lab, r in rows.items()} for e, rows in results.items()},
         "targets": targets,
         "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
