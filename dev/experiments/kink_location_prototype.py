@@ -3,7 +3,9 @@ compiled vector field of Example 1, to find where its theta_hat error comes from
 stopping the steps on the projection's and the saturations' switching surfaces removes it.
 
 Measured 2026-12-18 (docs/integration.md, the 1.5 ms target; dev/experiments/README.md).
-Run: python dev/experiments/kink_location_prototype.py (about a minute).
+Run: python dev/experiments/kink_location_prototype.py (about a minute), or with the
+argument ``interior`` for the switch test at interior points of each step (12 initial
+steps per setting; a few minutes).
 """
 import numpy as np
 from adaptctl.scenarios import get
@@ -80,10 +82,15 @@ def run(T_, loop, p, x0, T, rtol, atol, grid, policy="step", refresh=10):
         h *= fac
     return out, dict(acc=nacc, rej=nrej, nfev=nfev, njac=njac)
 
-def run2(T_, loop, p, x0, T, rtol, atol, grid, jacmode="fwd", events=False):
+def run2(T_, loop, p, x0, T, rtol, atol, grid, jacmode="fwd", events=False, h0=1e-3,
+         interior=0, gf=None):
+    """``events``: stop the steps on sign changes of ``gf`` (default ``gfun``) between a
+    step's ends; ``interior`` > 0: also test at that many interior points of the dense
+    output (a feature inside one step, with the same sign at both ends)."""
+    gf = gf or gfun
     mod = loop.compile(); sig = np.empty(max(int(mod.NSIG),1))
     f = lambda t, x: mod._eval_at(float(t), np.ascontiguousarray(x), p, sig)
-    nx = x0.size; t = 0.0; x = x0.copy(); h = 1e-3
+    nx = x0.size; t = 0.0; x = x0.copy(); h = h0
     A_, G_, gam, c_, d_, m_, e_, P_, k = (T_[n] for n in "A G gamma c d m e P k".split())
     ns = m_.size; nq = P_.shape[1]
     nacc = nrej = 0; errold = 1e-4; rejected = False
@@ -122,14 +129,22 @@ def run2(T_, loop, p, x0, T, rtol, atol, grid, jacmode="fwd", events=False):
             err = np.sqrt(np.mean(((e_ @ K)/sc)**2))
             if err <= 1:
                 if events and not locked:
-                    g0 = gfun(t, x); g1 = gfun(t + h, xn)
-                    if np.any(np.sign(g0) != np.sign(g1)):
-                        lo, hi = 0.0, 1.0
+                    g0 = gf(t, x)
+                    lo, hi = 0.0, None
+                    for th_ in [(j + 1) / (interior + 1) for j in range(interior)] + [1.0]:
+                        xm = xn if th_ == 1.0 else x + (P_ @ (th_**np.arange(1, nq+1))) @ K
+                        NG[0] += 1
+                        if np.any(np.sign(gf(t + th_*h, xm)) != np.sign(g0)):
+                            hi = th_
+                            break
+                        lo = th_
+                    if hi is not None:
                         for it in range(30):
                             mid = 0.5*(lo+hi); xm = x + (P_ @ (mid**np.arange(1, nq+1))) @ K
-                            if np.any(np.sign(gfun(t + mid*h, xm)) != np.sign(g0)): hi = mid
+                            NG[0] += 1
+                            if np.any(np.sign(gf(t + mid*h, xm)) != np.sign(g0)): hi = mid
                             else: lo = mid
-                        if hi < 0.999 and hi*h > 1e-12:
+                        if hi is not None and hi < 0.999 and hi*h > 1e-12:
                             h = hi*h; NEV[0] += 1; locked = True
                             continue
                 break
@@ -141,22 +156,69 @@ def run2(T_, loop, p, x0, T, rtol, atol, grid, jacmode="fwd", events=False):
         if rejected and fac > 1: fac = 1
         errold = max(err, 1e-4); rejected = False; h *= fac
     return out, dict(acc=nacc, rej=nrej)
-setup, values = get("khalil-ex1-unknown").build({}, "output")
-loop = setup.loop; p = loop.params(**{"observer.eps": 1e-2}); x0 = loop.initial_state()
-grid = np.linspace(0, 50, 5001)
-ref = simulate(loop, 50.0, method="dopri5", params=p, t_eval=grid, rtol=1e-12, atol=1e-14)
-ia, ic = loop.state_names.index("theta_hat.a"), loop.state_names.index("theta_hat.c")
-R = np.stack([ref.state("theta_hat.a"), ref.state("theta_hat.c")], 1)
-
+NG = [0]  # switching-function evaluations (one signal evaluation each)
 NEV = [0]
-mod = loop.compile(); sg = np.empty(mod.NSIG); names = list(loop.signal_names)
-ipa, ipc, ips = names.index("phi.a"), names.index("phi.c"), names.index("psi")
+
+
 def gfun(t, x):
+    """The saturations' and Omega's switching surfaces (a_hat, c_hat on Omega's bounds;
+    |phi_a|, |phi_c|, |psi| on their saturation levels 10, 32.2, 10.1)."""
     mod._eval_at(float(t), np.ascontiguousarray(x), p, sg)
-    return np.array([x[6] + 1.9, x[6] - 1.9, x[7] - 1.1, x[7] - 2.9, abs(sg[ipa]) - 32.2, abs(sg[ipc]) - 10.0, abs(sg[ips]) - 10.1])
-for ev in (False, True):
-    for rt, at in ((1e-6, 1e-7), (1e-6, 1e-6), (3e-6, 1e-6), (1e-5, 1e-6)):
-        NEV[0] = 0
-        out, st = run2(mk(RODAS5P), loop, p, x0, 50.0, rt, at, grid, "fwd", ev)
-        err = np.abs(out[:, [ia, ic]] - R); i = np.unravel_index(np.argmax(err), err.shape)
-        print("rodas5p events" if ev else "rodas5p", rt, at, "theta err %.2e at t=%.3f" % (err.max(), grid[i[0]]), st, "located", NEV[0])
+    return np.array([x[6] + 1.9, x[6] - 1.9, x[7] - 1.1, x[7] - 2.9, abs(sg[ipa]) - 10.0,
+                     abs(sg[ipc]) - 32.2, abs(sg[ips]) - 10.1])
+
+
+def gfun_proj(t, x):
+    """gfun and the projection's own switch: the sign of phi_i while theta_hat_i is outside
+    Omega (inside it the law is gamma phi whatever the sign: no kink there)."""
+    g = gfun(t, x)
+    ga = sg[ipa] if (x[6] < -1.9 or x[6] > 1.9) else 1.0
+    gc = sg[ipc] if (x[7] < 1.1 or x[7] > 2.9) else 1.0
+    return np.concatenate([g, [ga, gc]])
+
+
+if __name__ == "__main__":
+    import sys
+    setup, values = get("khalil-ex1-unknown").build({}, "output")
+    loop = setup.loop; p = loop.params(**{"observer.eps": 1e-2}); x0 = loop.initial_state()
+    mod = loop.compile(); sg = np.empty(mod.NSIG); names = list(loop.signal_names)
+    ipa, ipc, ips = names.index("phi.a"), names.index("phi.c"), names.index("psi")
+    ia, ic = loop.state_names.index("theta_hat.a"), loop.state_names.index("theta_hat.c")
+    if len(sys.argv) > 1 and sys.argv[1] == "interior":
+        # the pulse at t = 0.036 s (bench_eps.py's docstring): every 1 ms to 0.1 s, so that a
+        # lost pulse shows as its 3.5e-4, then every 10 ms; 12 initial steps per setting
+        grid = np.concatenate([np.arange(100) * 1e-3, 0.1 + 0.01 * np.arange(4991)])
+        ref = simulate(loop, 50.0, method="dopri5", params=p, t_eval=grid, rtol=1e-12,
+                       atol=1e-14)
+        R = np.stack([ref.state("theta_hat.a"), ref.state("theta_hat.c")], 1)
+        settings = ((5e-7, 1e-7, False, 0, None), (5e-7, 1e-7, True, 0, gfun_proj),
+                    (5e-7, 1e-7, True, 3, gfun_proj), (1e-6, 1e-7, True, 3, gfun_proj),
+                    (3e-6, 1e-6, True, 3, gfun_proj), (1e-5, 1e-6, True, 3, gfun_proj),
+                    (1e-5, 1e-7, True, 3, gfun_proj), (3e-6, 1e-6, True, 1, gfun_proj),
+                    (3e-6, 1e-6, True, 3, gfun))
+        if len(sys.argv) > 2:  # a subset, by index
+            settings = [settings[int(i)] for i in sys.argv[2:]]
+        for rt, at, ev, m, gf in settings:
+            errs, acc, rej, nev, ng = [], [], [], [], []
+            for h0 in np.linspace(0.5e-3, 2e-3, 12):
+                NEV[0] = NG[0] = 0
+                out, st = run2(mk(RODAS5P), loop, p, x0, 50.0, rt, at, grid, "fwd", ev,
+                               h0=h0, interior=m, gf=gf)
+                errs.append(np.abs(out[:, [ia, ic]] - R).max())
+                acc.append(st["acc"]); rej.append(st["rej"]); nev.append(NEV[0]); ng.append(NG[0])
+            errs = np.array(errs)
+            gname = "" if gf is None else gf.__name__
+            print(f"rodas5p {rt:g}/{at:g} events={ev} {gname} interior={m}: worst {errs.max():.2e}, "
+                  f"median {np.median(errs):.2e}, above 1e-5: {(errs > 1e-5).sum()}/12; "
+                  f"accepted {min(acc)}-{max(acc)}, rejected {min(rej)}-{max(rej)}, "
+                  f"located {min(nev)}-{max(nev)}, switch evaluations {min(ng)}-{max(ng)}")
+        raise SystemExit(0)
+    grid = np.linspace(0, 50, 5001)
+    ref = simulate(loop, 50.0, method="dopri5", params=p, t_eval=grid, rtol=1e-12, atol=1e-14)
+    R = np.stack([ref.state("theta_hat.a"), ref.state("theta_hat.c")], 1)
+    for ev in (False, True):
+        for rt, at in ((1e-6, 1e-7), (1e-6, 1e-6), (3e-6, 1e-6), (1e-5, 1e-6)):
+            NEV[0] = 0
+            out, st = run2(mk(RODAS5P), loop, p, x0, 50.0, rt, at, grid, "fwd", ev)
+            err = np.abs(out[:, [ia, ic]] - R); i = np.unravel_index(np.argmax(err), err.shape)
+            print("rodas5p events" if ev else "rodas5p", rt, at, "theta err %.2e at t=%.3f" % (err.max(), grid[i[0]]), st, "located", NEV[0])
