@@ -141,3 +141,41 @@ def test_interrupt_right_after_a_paused_call():
     # one chunk of 501 save points spans 50 000 steps: the first call pauses after 20 000
     res = simulate(setup.loop, 50.0, dt_save=0.1, method="rk4", progress=progress)
     assert res.status == "interrupted" and 0 < res.t[-1] < 50.0
+
+
+def test_interrupt_before_the_first_call_returns_no_made_up_row(monkeypatch):
+    """The result arrays are not NaN-filled (the driver writes every row it returns), but
+    a Ctrl-C inside the run's loop before its first compiled call returns row 0 unwritten:
+    it must read NaN, not whatever the memory held."""
+    import sys
+    import time as time_mod
+
+    from adaptctl.sim import simulate
+
+    sim = sys.modules["adaptctl.sim.simulate"]
+    setup, _ = get("khalil-ex1-known-c").build({"T": "1"})
+    simulate(setup.loop, 0.05, dt_save=0.01)  # compiled and warm
+
+    class Clock:  # the run's 2nd perf_counter() is the one inside its loop, before the call
+        n = 0
+
+        def perf_counter(self):
+            if sys._getframe(1).f_code.co_name == "run_compiled":
+                Clock.n += 1
+                if Clock.n == 2:
+                    raise KeyboardInterrupt
+            return time_mod.perf_counter()
+
+        def __getattr__(self, name):
+            return getattr(time_mod, name)
+
+    for _ in range(3):  # freed blocks of non-NaN numbers left for the allocator to reuse
+        junk = np.full((6, 60), 1.2345e300)
+        del junk
+        Clock.n = 0
+        monkeypatch.setattr(sim, "time", Clock())
+        res = simulate(setup.loop, 0.05, dt_save=0.01)
+        monkeypatch.setattr(sim, "time", time_mod)
+        assert res.status == "interrupted"
+        assert res.t[0] == 0.0 and np.all(np.isnan(res.states[0]))
+        assert np.all(np.isnan(res.signals[0]))

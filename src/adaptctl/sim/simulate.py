@@ -96,6 +96,8 @@ def _driver_args(tab, fixed: bool = False) -> tuple:
     if hit is not None and hit[0] is tab:
         return hit[1]
     args = _driver_args_of(tab, fixed)
+    if len(_DRIVER_ARGS) >= 64:  # tableaus built at run time: keep the memory bounded
+        _DRIVER_ARGS.clear()
     _DRIVER_ARGS[(id(tab), fixed)] = (tab, args)
     return args
 
@@ -386,9 +388,12 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     grid = _check_grid(t_final, dt_save, t_eval)
     N = grid.size
     # not NaN-filled: the driver writes every row up to the last save point it reaches
-    # (k), and only rows 0..k are returned; filling 5001 x 31 doubles cost 41 us a run
+    # (k), and only rows 0..k are returned; filling 5001 x 31 doubles cost 41 us a run.
+    # Row 0 is NaN until the first call records it (a Ctrl-C before that call returns it)
     X = np.empty((rows, ix.size))
     S = np.empty((rows, isg.size))
+    X[:1] = np.nan
+    S[:1] = np.nan
     acc = np.zeros(rk.size)
     cnt = np.zeros(rk.size)
     drv = _driver_args(tab, fixed=fixed)
