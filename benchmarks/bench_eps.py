@@ -52,7 +52,8 @@ An adaptive method's error depends on where its steps fall, and on Example 1 a s
 pass over a feature unseen: at eps = 1e-2, t = 0.0360-0.0364 s, phi_a is positive for
 0.35 ms while a_hat sits on the projection band's outer edge, and a_hat moves 3.8e-4
 inward; a step that spans the pulse with no stage inside it misses the move, and the run is
-then off by 3.5e-4 (measured: Rodas5P at 5e-7/1e-7 does this in 4 of 12 initial steps).
+then off by 3.5e-4 (measured: Rodas5P at 5e-7/1e-7 does this from 4 of 12 initial steps
+equally spaced over 0.5-2 ms, ``dev/experiments/README.md``).
 Each adaptive row therefore also runs from the initial steps :data:`H0_FACTORS` x the
 default (the same problem, other step sequences); the column "worst th" and targets 2 and 3
 use the worst theta_hat error over those runs and the timed run's.
