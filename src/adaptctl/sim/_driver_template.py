@@ -122,9 +122,9 @@ def _record(k, tk, tprev, xk, p, sig, dxs, X, S, ix, isg, store, direct, rk, ra,
     if direct:
         for i in range(xk.size):
             X[k, i] = xk[i]
-        _signals(tk, xk, p, dxs, S[k])
+        _signals_row(tk, xk, k, p, dxs, S)
         if rk.size:
-            _reduce(tk, tprev, X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
+            _reduce(tk, tprev, xk, S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
     else:
         _save(k, tk, tprev, xk, p, sig, dxs, X, S, ix, isg, store, rk, ra, rb, rt0, rt1, rc, acc,
               cnt)
@@ -458,9 +458,9 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
             if direct:  # every column recorded in layout order: rows written in place
                 for i in range(nx):
                     X[k, i] = x[i]
-                _signals(t, x, p, dxs, S[k])
+                _signals_row(t, x, k, p, dxs, S)
                 if rk.size:
-                    _reduce(t, tg[k - 1], X[k], S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
+                    _reduce(t, tg[k - 1], x, S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
             elif keep:  # _save written out (see _save); nothing to do otherwise
                 _signals(t, x, p, dxs, sig)
                 if store:
