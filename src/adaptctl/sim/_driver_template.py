@@ -315,6 +315,22 @@ def _signals_row(t, x, k, p, dx, S):
     _signals(t, x, p, dx, S[k])
 
 
+@njit(cache=True, _nrt=False, error_model='numpy')
+def _horner(Q, x, th, xk):
+    # the dense output at theta = th from _interpolant's coefficients, into xk:
+    # x + th (Q[0] + th (Q[1] + ...)), Horner over all states at once (the inner loops run
+    # over the NX states); a function of four arrays, inlined, costs nothing over the
+    # loops written out (the save-point loop itself stays written out, see its comment)
+    nq = Q.shape[0]
+    for i in range(NX):
+        xk[i] = Q[nq - 1, i]
+    for q in range(nq - 2, -1, -1):
+        for i in range(NX):
+            xk[i] = xk[i] * th + Q[q, i]
+    for i in range(NX):
+        xk[i] = x[i] + xk[i] * th
+
+
 @njit(cache=True, error_model='numpy')
 def _interpolant(tg, k, k1, t_new, P, K, Q, scale):
     # with POLY_FROM save points or more inside the step ending at t_new, the interpolant's
@@ -541,20 +557,12 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                     if not keep:  # nothing recorded or reduced: no work here
                         k += 1
                         continue
-                    # into the scratch xk (a view X[k + 1] costs its reference count here);
-                    # Horner over all states at once (the inner loop is over the NX states)
+                    # into the scratch xk (a view X[k + 1] costs its reference count here)
                     if tg[k + 1] == t_new:
                         for i in range(nx):
                             xk[i] = xn[i]
                     elif poly:
-                        th = (tg[k + 1] - t) / hh
-                        for i in range(nx):
-                            xk[i] = Q[nq - 1, i]
-                        for q in range(nq - 2, -1, -1):
-                            for i in range(nx):
-                                xk[i] = xk[i] * th + Q[q, i]
-                        for i in range(nx):
-                            xk[i] = x[i] + xk[i] * th
+                        _horner(Q, x, (tg[k + 1] - t) / hh, xk)
                     else:
                         th = (tg[k + 1] - t) / hh
                         for s in range(ns):
@@ -811,20 +819,12 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                     if not keep:  # nothing recorded or reduced: no work here
                         k += 1
                         continue
-                    # into the scratch xk (a view X[k + 1] costs its reference count here);
-                    # Horner over all states at once (the inner loop is over the NX states)
+                    # into the scratch xk (a view X[k + 1] costs its reference count here)
                     if tg[k + 1] == t_new:
                         for i in range(nx):
                             xk[i] = xn[i]
                     elif poly:
-                        th = (tg[k + 1] - t) / hh
-                        for i in range(nx):
-                            xk[i] = Q[nq - 1, i]
-                        for q in range(nq - 2, -1, -1):
-                            for i in range(nx):
-                                xk[i] = xk[i] * th + Q[q, i]
-                        for i in range(nx):
-                            xk[i] = x[i] + xk[i] * th
+                        _horner(Q, x, (tg[k + 1] - t) / hh, xk)
                     else:
                         th = (tg[k + 1] - t) / hh
                         for s in range(ns):
