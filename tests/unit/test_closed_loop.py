@@ -179,3 +179,40 @@ def test_interrupt_before_the_first_call_returns_no_made_up_row(monkeypatch):
         assert res.status == "interrupted"
         assert res.t[0] == 0.0 and np.all(np.isnan(res.states[0]))
         assert np.all(np.isnan(res.signals[0]))
+
+
+def test_interrupt_right_after_a_call_keeps_state_and_time_together(monkeypatch):
+    """A Ctrl-C landing after a compiled call has returned (the state advanced in place)
+    but before its end point is read back: the kept state must carry its own time, also in
+    a summary-only run (it carried the time before the call)."""
+    import sys
+    import time as time_mod
+
+    from adaptctl.sim import simulate
+
+    sim = sys.modules["adaptctl.sim.simulate"]
+    setup, _ = get("khalil-ex1-known-c").build({"T": "1"})
+    full = simulate(setup.loop, 0.05, dt_save=0.01, record="none")
+
+    class Clock:  # the run's 3rd perf_counter() follows the first call's return
+        n = 0
+
+        def perf_counter(self):
+            if sys._getframe(1).f_code.co_name == "run_compiled":
+                Clock.n += 1
+                if Clock.n == 3:
+                    raise KeyboardInterrupt
+            return time_mod.perf_counter()
+
+        def __getattr__(self, name):
+            return getattr(time_mod, name)
+
+    for record in ("none", None):
+        Clock.n = 0
+        monkeypatch.setattr(sim, "time", Clock())
+        res = simulate(setup.loop, 0.05, dt_save=0.01, record=record)
+        monkeypatch.setattr(sim, "time", time_mod)
+        assert res.status == "interrupted"
+        # the one call integrated the whole horizon: it is all kept, with its time
+        assert res.t[-1] == pytest.approx(0.05)
+        assert np.array_equal(res.final_state, full.final_state)

@@ -422,6 +422,7 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     k = 0
     first = True  # the first call also records the initial point
     t = float(grid[0])
+    stats[6], stats[8] = k, t  # updated by every call to its end point; read on Ctrl-C
     status = 0
     interrupted = False
     out_of_time = False
@@ -467,6 +468,10 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
                 mark_t, mark_steps = t, stats[0]
     except KeyboardInterrupt:
         interrupted = True
+        # a Ctrl-C between a call's return and the lines reading its stats: x has advanced
+        # with that call, so its end point comes from stats (always consistent with x)
+        k = int(stats[6])
+        t = float(stats[8])
         if status == 5:  # Ctrl-C right after a paused call: the run itself was fine
             status = 0
     names = tuple(xs_lab)
