@@ -5,7 +5,7 @@ stopping the steps on the projection's and the saturations' switching surfaces r
 Measured 2026-12-18 (docs/integration.md, the 1.5 ms target; dev/experiments/README.md).
 Run: python dev/experiments/kink_location_prototype.py (about a minute), or with the
 argument ``interior`` for the switch test at interior points of each step (12 initial
-steps per setting; a few minutes).
+steps per setting; a few minutes), or ``rosw`` for the ROS34PW2 / stale-Jacobian rows.
 """
 import numpy as np
 from adaptctl.scenarios import get
@@ -184,6 +184,18 @@ if __name__ == "__main__":
     mod = loop.compile(); sg = np.empty(mod.NSIG); names = list(loop.signal_names)
     ipa, ipc, ips = names.index("phi.a"), names.index("phi.c"), names.index("psi")
     ia, ic = loop.state_names.index("theta_hat.a"), loop.state_names.index("theta_hat.c")
+    if len(sys.argv) > 1 and sys.argv[1] == "rosw":
+        # the ROS34PW2 rows of dev/experiments/README.md (rtol 1e-5, atol 1e-8): the W-method
+        # with its Jacobian refreshed every 10 steps and on rejections, Rodas4 with a fresh
+        # Jacobian every step, and Rodas4 with one kept over 5 steps (it loses its order)
+        from adaptctl.sim.tableaus import RODAS4
+        grid = np.linspace(0, 50, 5001)
+        for label, tab, policy, refresh in (("ros34pw2, J every 10", mk_w(), "every", 10),
+                                            ("rodas4", mk(RODAS4), "step", 1),
+                                            ("rodas4, J every 5", mk(RODAS4), "every", 5)):
+            out, st = run(tab, loop, p, x0, 50.0, 1e-5, 1e-8, grid, policy, refresh)
+            print(label, st)
+        raise SystemExit(0)
     if len(sys.argv) > 1 and sys.argv[1] == "interior":
         # the pulse at t = 0.036 s (bench_eps.py's docstring): every 1 ms to 0.1 s, so that a
         # lost pulse shows as its 3.5e-4, then every 10 ms; 12 initial steps per setting

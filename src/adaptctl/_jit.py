@@ -9,13 +9,13 @@ certainty-equivalence kernel), and a hot loop must not raise anyway.
 (``_deriv`` and ``_signals``, or ``_eval`` for the calls writing only ``dx``: two call
 sites per kernel; ``_eval`` calls ``_signals`` rather than inlining a third copy, which
 made the first compile of Example 1's loop 16-22 s instead of 13-15 s). numba compiles
-every dispatcher into its own library and links the libraries after optimising each, so without it LLVM mostly
-keeps a kernel as a call, with every array argument passed as a seven-word struct and its
-loops over runtime sizes. Measured on Example 1 (a, c unknown, alternating the two): one
-derivative evaluation 105 -> 65 ns, dopri5 at rtol 1e-8 4.95 -> 3.30 ms per 50 s run,
-Rodas4 at rtol 1e-6 6.56 -> 4.74 ms, and the first compile of the loop unchanged
-(16.3-17.6 s both ways, three alternations). Kernels that only the design tools call from
-Python compile as usual.
+every dispatcher into its own library and links the libraries after optimising each, so
+without it LLVM mostly keeps a kernel as a call, with every array argument passed as a
+seven-word struct and its loops over runtime sizes. Measured on Example 1 (a, c unknown,
+alternating the two): one derivative evaluation 105 -> 65 ns, dopri5 at rtol 1e-8 4.95 ->
+3.30 ms per 50 s run, Rodas4 at rtol 1e-6 6.56 -> 4.74 ms, and the first compile of the
+loop unchanged (16.3-17.6 s both ways, three alternations). Kernels that only the design
+tools call from Python compile as usual.
 
 Kernels avoid the builtins ``min``/``max`` on integers (measured ~35 ns per call in
 numba 0.68) and write explicit comparisons instead.

@@ -143,39 +143,43 @@ def test_interrupt_right_after_a_paused_call():
     assert res.status == "interrupted" and 0 < res.t[-1] < 50.0
 
 
-def test_interrupt_before_the_first_call_returns_no_made_up_row(monkeypatch):
-    """The result arrays are not NaN-filled (the driver writes every row it returns), but
-    a Ctrl-C inside the run's loop before its first compiled call returns row 0 unwritten:
-    it must read NaN, not whatever the memory held."""
+def _ctrl_c_at(monkeypatch, n):
+    """Make the ``n``-th ``time.perf_counter()`` call of ``run_compiled`` raise
+    KeyboardInterrupt, as a Ctrl-C landing there would (the 1st is before the run's loop,
+    the 2nd inside it before the first compiled call, the 3rd right after that call)."""
     import sys
     import time as time_mod
 
-    from adaptctl.sim import simulate
-
-    sim = sys.modules["adaptctl.sim.simulate"]
-    setup, _ = get("khalil-ex1-known-c").build({"T": "1"})
-    simulate(setup.loop, 0.05, dt_save=0.01)  # compiled and warm
-
-    class Clock:  # the run's 2nd perf_counter() is the one inside its loop, before the call
-        n = 0
+    class Clock:
+        count = 0
 
         def perf_counter(self):
             if sys._getframe(1).f_code.co_name == "run_compiled":
-                Clock.n += 1
-                if Clock.n == 2:
+                Clock.count += 1
+                if Clock.count == n:
                     raise KeyboardInterrupt
             return time_mod.perf_counter()
 
         def __getattr__(self, name):
             return getattr(time_mod, name)
 
+    monkeypatch.setattr(sys.modules["adaptctl.sim.simulate"], "time", Clock())
+
+
+def test_interrupt_before_the_first_call_returns_no_made_up_row(monkeypatch):
+    """The result arrays are not NaN-filled (the driver writes every row it returns), but
+    a Ctrl-C inside the run's loop before its first compiled call returns row 0 unwritten:
+    it must read NaN, not whatever the memory held."""
+    from adaptctl.sim import simulate
+
+    setup, _ = get("khalil-ex1-known-c").build({"T": "1"})
+    simulate(setup.loop, 0.05, dt_save=0.01)  # compiled and warm
     for _ in range(3):  # freed blocks of non-NaN numbers left for the allocator to reuse
         junk = np.full((6, 60), 1.2345e300)
         del junk
-        Clock.n = 0
-        monkeypatch.setattr(sim, "time", Clock())
-        res = simulate(setup.loop, 0.05, dt_save=0.01)
-        monkeypatch.setattr(sim, "time", time_mod)
+        with monkeypatch.context() as m:
+            _ctrl_c_at(m, 2)  # inside the run's loop, before the first compiled call
+            res = simulate(setup.loop, 0.05, dt_save=0.01)
         assert res.status == "interrupted"
         assert res.t[0] == 0.0 and np.all(np.isnan(res.states[0]))
         assert np.all(np.isnan(res.signals[0]))
@@ -185,33 +189,14 @@ def test_interrupt_right_after_a_call_keeps_state_and_time_together(monkeypatch)
     """A Ctrl-C landing after a compiled call has returned (the state advanced in place)
     but before its end point is read back: the kept state must carry its own time, also in
     a summary-only run (it carried the time before the call)."""
-    import sys
-    import time as time_mod
-
     from adaptctl.sim import simulate
 
-    sim = sys.modules["adaptctl.sim.simulate"]
     setup, _ = get("khalil-ex1-known-c").build({"T": "1"})
     full = simulate(setup.loop, 0.05, dt_save=0.01, record="none")
-
-    class Clock:  # the run's 3rd perf_counter() follows the first call's return
-        n = 0
-
-        def perf_counter(self):
-            if sys._getframe(1).f_code.co_name == "run_compiled":
-                Clock.n += 1
-                if Clock.n == 3:
-                    raise KeyboardInterrupt
-            return time_mod.perf_counter()
-
-        def __getattr__(self, name):
-            return getattr(time_mod, name)
-
     for record in ("none", None):
-        Clock.n = 0
-        monkeypatch.setattr(sim, "time", Clock())
-        res = simulate(setup.loop, 0.05, dt_save=0.01, record=record)
-        monkeypatch.setattr(sim, "time", time_mod)
+        with monkeypatch.context() as m:
+            _ctrl_c_at(m, 3)  # right after the first compiled call returned
+            res = simulate(setup.loop, 0.05, dt_save=0.01, record=record)
         assert res.status == "interrupted"
         # the one call integrated the whole horizon: it is all kept, with its time
         assert res.t[-1] == pytest.approx(0.05)

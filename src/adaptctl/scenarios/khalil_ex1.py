@@ -94,11 +94,12 @@ _COMMON = (
     Param("d_freq", 5.0, "disturbance frequency [rad/s]", "G", positive=True, hi=1e4),
     Param("T", 50.0, "horizon [s]", "C", positive=True, hi=1e6),
     Param("dt_save", 1e-3, "save interval of the trajectory [s]", "G", lo=1e-6, hi=1e6),
-    *integrator_params(1e-6, 1e-7, "measured on khalil-ex1-unknown: |theta_hat - ref| 9e-6, "
-                       "|u - ref| 4e-5, and over it and 12 draws of (a, c) from Omega at most 1.3e-5 "
-                       "and 3.9e-5 (atol 1e-9: 1.0e-5 and 3.7e-5 in 35 % more steps, spent on the "
-                       "zero crossings of y' and y_r'; Rodas5P at 1e-6: 4e-4 and 1.7e-3); RK4 "
-                       "at its pole-rule step is off by 0.12 and 1.0"),
+    *integrator_params(1e-6, 1e-7, "measured on khalil-ex1-unknown: |theta_hat - ref| 5e-6, "
+                       "|u - ref| 3e-5, and (when it was chosen) over it and 12 draws of "
+                       "(a, c) from Omega at most 1.3e-5 and 3.9e-5 (atol 1e-9: 1.0e-5 and "
+                       "3.7e-5 in 35 % more steps, spent on the zero crossings of y' and "
+                       "y_r'; Rodas5P at 1e-6: 4e-4 and 1.7e-3); RK4 at its pole-rule step "
+                       "is off by 0.12 and 1.0"),
 )
 
 KNOWN_C_PARAMS = (

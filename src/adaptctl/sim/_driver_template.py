@@ -4,8 +4,9 @@
 # instants), ``_signals`` (every signal, not the calls writing only dx; at save points:
 # Example 1's 65 -> 49 ns a point) and ``_deriv`` (only what dx depends on; used in the
 # stages) and the constants ``NSIG`` and ``NX`` (the state's size; the Rosenbrock branch and
-# its LU loop over it, and a constant trip count lets LLVM unroll the 8 x 8 factorisation and the solves: Example 1's Rodas4
-# steps 2.95 -> 2.48 ms a run, alternated; the explicit branch gained nothing from it). It is
+# its LU loop over it, and a constant trip count lets LLVM unroll the 8 x 8 factorisation
+# and the solves: Example 1's Rodas4 steps 2.95 -> 2.48 ms a run, alternated; the explicit
+# branch gained nothing from it). It is
 # the one loop that owns stepping, saving, reductions and stop conditions (cf. diffrax
 # ``_integrate.py``).
 # It is not imported on its own.
@@ -583,7 +584,8 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                             X[k, i] = xk[i]
                         _signals_row(tg[k], xk, k, p, dxs, S)
                         if rk.size:
-                            _reduce(tg[k], tg[k - 1], xk, S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
+                            _reduce(tg[k], tg[k - 1], xk, S[k], p, rk, ra, rb, rt0, rt1, rc, acc,
+                                    cnt)
                     else:  # _save written out (see _save)
                         _signals(tg[k], xk, p, dxs, sig)
                         if store:
@@ -845,7 +847,8 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                             X[k, i] = xk[i]
                         _signals_row(tg[k], xk, k, p, dxs, S)
                         if rk.size:
-                            _reduce(tg[k], tg[k - 1], xk, S[k], p, rk, ra, rb, rt0, rt1, rc, acc, cnt)
+                            _reduce(tg[k], tg[k - 1], xk, S[k], p, rk, ra, rb, rt0, rt1, rc, acc,
+                                    cnt)
                     else:  # _save written out (see _save)
                         _signals(tg[k], xk, p, dxs, sig)
                         if store:

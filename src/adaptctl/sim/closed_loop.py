@@ -13,8 +13,8 @@ declarations and fixes, once per structure:
   after the calls writing what it reads); a cycle is an algebraic loop and is refused;
 - the glue ``_eval(t, x, p, dx, sig)`` (every call), ``_deriv`` (the calls ``dx`` depends
   on: the stages) and ``_signals`` (the calls the signals depend on: the save points):
-  generated source calling each kernel with its arguments as constant slices, compiled by numba together with the one driver loop
-  (:mod:`adaptctl.sim.codegen`);
+  generated source calling each kernel with its arguments as constant slices, compiled by
+  numba together with the one driver loop (:mod:`adaptctl.sim.codegen`);
 - for sampled-data loops (``Call(..., at="sample")``, item 11 of
   :mod:`adaptctl.sim.contract`): the sampling period, one parameter of the loop named by
   ``period`` (its flat index is the generated constant ``TS_INDEX``, -1 without sample
