@@ -16,7 +16,9 @@ Kernel contract: ``rhs(th, phi, p, dth)`` with ``p = [gamma(p), a(p), b(p), delt
 
 Loop declaration (:mod:`adaptctl.sim.contract`): states ``theta_hat.<name>``; parameters
 ``law.gamma.<name>``, ``law.lo.<name>``, ``law.hi.<name>``, ``law.delta.<name>``; reads
-``phi_s``; writes ``theta_hat``, a view of its state.
+``phi_s``; writes ``theta_hat``, a view of its state. Switching functions (contract item
+14), three per parameter: ``th_i - a_i``, ``th_i - b_i`` and, while ``th_i`` is outside
+``[a_i, b_i]``, ``phi_i`` (the update's kinks; ``1`` inside).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from adaptctl._jit import kernel
 from adaptctl.components._base import as_tuple, finite_array
 from adaptctl.design.sets import Box
 from adaptctl.errors import ParameterError
-from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
+from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal, Switches
 
 
 @kernel
@@ -49,6 +51,21 @@ def _proj_rhs(th, phi, p, dth):
             dth[i] = g * (1.0 + (t - a) / d) * ph
         else:
             dth[i] = g * ph
+
+
+@kernel
+def _proj_switches(th, phi, p, g):
+    # the projection's kinks (contract item 14), three per parameter: th_i = a_i, th_i = b_i,
+    # and phi_i = 0 while th_i is outside [a_i, b_i] (1 inside, where the law is gamma phi
+    # whatever the sign: no kink there, no located crossing)
+    q = th.size
+    for i in range(q):
+        a = p[q + i]
+        b = p[2 * q + i]
+        t = th[i]
+        g[3 * i] = t - a
+        g[3 * i + 1] = t - b
+        g[3 * i + 2] = phi[i] if (t > b or t < a) else 1.0
 
 
 def _per_parameter(value, p: int, what: str, hint: str) -> np.ndarray:
@@ -136,7 +153,8 @@ class ProjectionLaw(Component):
             states=self.states, x0=self.x0,
             params=(ParamGroup("", self.param_names, tuple(self.param_vector())),),
             signals=(Signal("theta_hat", shape=self.p, source="x"),),
-            calls=(Call(_proj_rhs, ("x", "phi_s", "p", "dx")),))
+            calls=(Call(_proj_rhs, ("x", "phi_s", "p", "dx")),),
+            switches=Switches(_proj_switches, ("x", "phi_s", "p"), 3 * self.p))
 
     def dynamics(self, theta_hat: Sequence[float], phi: Sequence[float]) -> np.ndarray:
         """Checked ``Proj(theta_hat, phi)``, shape (p,)."""

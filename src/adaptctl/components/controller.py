@@ -23,7 +23,8 @@ explicit state-feedback mode), ``YR`` and ``theta_hat``; writes ``X = e + Y_R`` 
 ``X.d0 ..``), ``f0``, ``f`` (``f.<theta>``), the output block ``ce`` and its views ``psi``,
 ``psi_s``, ``phi`` (``phi.<theta>``), ``phi_s`` (``phi_s.<theta>``), ``v = psi^s`` and the
 plant input ``u`` (``u = v`` for ``m = 0``, ``u = z_1`` otherwise), and ``z``, the view of
-its integrators.
+its integrators. Switching functions (contract item 14): ``|psi| - S`` and ``|phi_i| - S_i``,
+the saturations' kinks.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from adaptctl.components._base import as_tuple, finite_array
 from adaptctl.components.model import IOModel
 from adaptctl.design.polynomials import chain_matrices
 from adaptctl.errors import ParameterError
-from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
+from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal, Switches
 
 #: The certainty-equivalence kernel's output block, in order; ``q`` entries each for phi.
 OUTPUT_LAYOUT = ("psi", "psi_s", "phi", "phi_s")
@@ -96,6 +97,17 @@ def _ce_control(e, YR, th, f0v, fv, p, out):
         ph = pbe * (fv[j] + p[2 * n + 1 + j] * psi)
         out[2 + j] = ph
         out[2 + q + j] = _clip(ph, p[2 * n + 2 + q + j])
+
+
+@kernel
+def _ce_switches(ce, p, g):
+    # the saturations' kinks (contract item 14): |psi| = S and |phi_j| = S_j; an infinite
+    # level gives -inf, never a sign change. ce = [psi, psi^s, phi(q), phi^s(q)], p = p.ctrl
+    q = (ce.size - 2) // 2
+    n = (p.size - 2 - 2 * q) // 2
+    g[0] = abs(ce[0]) - p[2 * n + 1 + q]
+    for j in range(q):
+        g[1 + j] = abs(ce[2 + j]) - p[2 * n + 2 + q + j]
 
 
 @dataclass(frozen=True)
@@ -213,7 +225,8 @@ class CertaintyEquivalenceController(Component):
             params=(ParamGroup("model", model_names, tuple(mdl.param_vector())),
                     ParamGroup("ctrl", self.param_names, tuple(self.param_vector()))),
             signals=tuple(signals), calls=tuple(calls),
-            state_feedback={"e_hat": "e"})
+            state_feedback={"e_hat": "e"},
+            switches=Switches(_ce_switches, ("ce", "p.ctrl"), 1 + q))
 
     def evaluate(self, e, YR, theta_hat, z=()) -> dict[str, np.ndarray | float]:
         """Checked ``psi, psi^s, phi, phi^s`` at ``(e, Y_R, theta_hat, z)``; ``z`` shape (m,)."""

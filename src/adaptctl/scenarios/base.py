@@ -86,6 +86,10 @@ def integrator_params(rtol: float, atol: float, why: str, method: str = "rodas4"
               hi=1.0, positive=True),
         Param("h", 0.0, "RK4 step, or the adaptive methods' first step (0: 0.1 eps / "
               "max|root(alpha)|, from the fastest observer pole)", "G", lo=0.0, hi=10.0),
+        Param("locate_switches", 1, "1: adaptive steps stop on the declared switching "
+              "functions (saturation levels, projection edges) instead of stepping across "
+              "them; 0: the error estimate alone decides (docs/integration.md)", "G",
+              lo=0, hi=1, integer=True),
     )
 
 
@@ -206,6 +210,9 @@ class Setup:
     params: object = None  # the loop's parameter array when --set gave loop names (e.g. observer.eps)
     rtol: float = 1e-6
     atol: float = 1e-9
+    #: adaptive steps stop on the loop's switching functions (``simulate``'s
+    #: ``locate_switches``; the scenario parameter of that name)
+    locate_switches: bool = True
     #: labels to record (``None``: the loop's default); the approximation scenarios leave out
     #: their hundreds of weights (``weight_norm`` summarizes them)
     record: tuple[str, ...] | None = None
@@ -318,6 +325,10 @@ class Scenario:
         scen = {k: v for k, v in values.items() if k in self.param_names and k != "Ts"}
         loop_over = {k: v for k, v in values.items() if k not in self.param_names}
         setup = self.builder(scen, feedback)
+        if "locate_switches" in values:
+            from dataclasses import replace
+
+            setup = replace(setup, locate_switches=bool(values["locate_switches"]))
         if values.get("Ts", 0.0) > 0:
             setup = sampled_setup(setup, values["Ts"])
         if loop_over:
@@ -340,7 +351,8 @@ class Scenario:
     @staticmethod
     def simulate(setup: Setup, progress=None, **kwargs) -> SimulationResult:
         """Simulate a built set-up as the scenario prescribes (horizon, grid, method, step)."""
-        kw = {"rtol": setup.rtol, "atol": setup.atol, **kwargs}
+        kw = {"rtol": setup.rtol, "atol": setup.atol,
+              "locate_switches": setup.locate_switches, **kwargs}
         if setup.record is not None and "record" not in kw:
             kw["record"] = setup.record
         return simulate(setup.loop, setup.t_final, dt_save=setup.dt_save, method=setup.method,

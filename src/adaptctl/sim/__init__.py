@@ -6,12 +6,13 @@ component declares, :class:`ClosedLoop` wires the declarations, :func:`simulate`
 
 from adaptctl.sim.batch import BatchResult, simulate_batch
 from adaptctl.sim.closed_loop import ClosedLoop
-from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal, TimeEvents
+from adaptctl.sim.contract import (Call, Component, Declaration, ParamGroup, Signal, Switches,
+                                   TimeEvents)
 from adaptctl.sim.recording import Reduction
 from adaptctl.sim.result import SimulationResult
 from adaptctl.sim.simulate import default_step, make_grid, simulate
 from adaptctl.sim.tableaus import DOPRI5, RK4, ButcherTableau
 
 __all__ = ["DOPRI5", "RK4", "BatchResult", "ButcherTableau", "Call", "ClosedLoop", "Component", "Declaration",
-           "ParamGroup", "Reduction", "Signal", "TimeEvents", "SimulationResult", "default_step", "make_grid",
+           "ParamGroup", "Reduction", "Signal", "Switches", "TimeEvents", "SimulationResult", "default_step", "make_grid",
            "simulate", "simulate_batch"]

@@ -37,12 +37,23 @@
 # Rosenbrock (tableaus.py). ``order`` is the error estimator's order + 1, ``pi`` the two PI
 # exponents; adaptive steps never exceed ``hmax``.
 #
-# stats layout (STATS_SIZE = 16): [0 steps, 1 rhs evaluations (Jacobians included),
+# stats layout (STATS_SIZE = 20): [0 steps, 1 rhs evaluations (Jacobians included),
 #   2 rejected steps, 3 last step, 4 t at failure, 5 index of failing state, 6 last grid
 #   index saved, 7 status, 8 current t, 9 index of the next sampling instant, 10 Jacobians,
 #   11 previous error (PI control), 12 last step rejected, 13 index of the next time
-#   event (TimeEvents), 14-15 spare]; 9, 11, 12 and 13 carry
-#   the stepping state over pauses, so results do not depend on where a run paused.
+#   event (TimeEvents), 14 switching-function evaluations, 15 located switches, 16 a
+#   located step's retry in progress, 17 the step to resume with after it, 18-19 spare];
+#   9, 11, 12, 13, 16 and 17 carry the stepping state over pauses, so results do not
+#   depend on where a run paused.
+#
+# Switching functions (the glue's NSW > 0 and pi[2] = m >= 0; contract item 14): every
+# accepted adaptive step is tested for a sign change of a switching function at m interior
+# points of its dense output and at its end (_switch_find); the first change is located by
+# bisection on the dense output and the step retried up to just past it (the Jacobian and
+# the first stage kept), so that no step integrates across a kink of the vector field and
+# no short excursion (a pulse of the regressor between two stages) is stepped over unseen.
+# The retry is not tested again; the step after it resumes at least the step the full
+# attempt would have proposed. With NSW = 0 (a constant) all of this folds away.
 #
 # Sampled data (the glue's TS_INDEX >= 0, Ts = p[TS_INDEX]): no step crosses a sampling
 # instant t_0 + k Ts (t_0 = tg[0]); steps stop exactly on it, the glue's _update runs the
@@ -332,6 +343,95 @@ def _horner(Q, x, th, xk):
         xk[i] = x[i] + xk[i] * th
 
 
+#: a located sign change this close to an accepted step's end or start (as a fraction of
+#: the step) is not retried: the step crosses the kink by less than 0.1 % of its length.
+#: One at the start is where the step began (a state resting on a switching surface: a
+#: projection's estimate on its set's edge while the update is ~1e-15, which a retry of a
+#: few ulps could not move off it; without this rule such a state took 15,000 retries of
+#: 6e-12 s each), so the test goes on from just past it
+SWITCH_EDGE = 1e-3
+
+#: the bisection on the dense output stops when the bracket is this fraction of the step:
+#: a retried step ends at most this far past the crossing (its error from the kink is then
+#: of the order of this fraction squared)
+SWITCH_TOL = 1e-7
+
+
+@njit(cache=True, _nrt=False, error_model='numpy')
+def _dense_at(th, x, K, P, scale, xk):
+    # the dense output at theta = th into xk, x + scale sum_s K[s] sum_q P[s, q] th^(q+1)
+    # (the save points' formula, tableaus.py), for the switch test
+    ns = P.shape[0]
+    nq = P.shape[1]
+    for i in range(NX):
+        xk[i] = x[i]
+    for s in range(ns):
+        w = 0.0
+        pw = th
+        for q in range(nq):
+            w += P[s, q] * pw
+            pw *= th
+        w *= scale
+        for i in range(NX):
+            xk[i] += w * K[s, i]
+
+
+@njit(cache=True, _nrt=False, error_model='numpy')
+def _sign_changed(g0, g):
+    # a switching function on the other side of zero (> 0 or not: NaN counts as not)
+    for i in range(NSW):
+        if (g0[i] > 0.0) != (g[i] > 0.0):
+            return True
+    return False
+
+
+@njit(cache=True, _nrt=False, error_model='numpy')
+def _switch_find(m, t, hh, t_last, x, xn, K, P, scale, p, sig, dxs, g0, g, xk):
+    # the first sign change, against g0 (the values at the step's start), of a switching
+    # function inside the accepted step [t, t + hh]: tested at m interior points of the
+    # dense output and at the end (xn, evaluated at t_last: the end, or the left limit of a
+    # time event there), then located by bisection on the dense output. A change within
+    # SWITCH_EDGE of the start is where the step began: g0 takes the values just past it and
+    # the test goes on from there (at most NSW times). Returns (found, theta just past the
+    # change, evaluations); when none is found g holds the end's values
+    lo = 0.0
+    nev = 0
+    restarts = 0
+    j = 1
+    while j <= m + 1:
+        if j == m + 1:
+            th = 1.0
+            _switches(t_last, xn, p, dxs, sig, g)
+        else:
+            th = j / (m + 1.0)
+            _dense_at(th, x, K, P, scale, xk)
+            _switches(t + th * hh, xk, p, dxs, sig, g)
+        nev += 1
+        if not _sign_changed(g0, g):
+            lo = th
+            j += 1
+            continue
+        hi = th
+        while hi - lo > SWITCH_TOL:
+            mid = 0.5 * (lo + hi)
+            _dense_at(mid, x, K, P, scale, xk)
+            _switches(t + mid * hh, xk, p, dxs, sig, g)
+            nev += 1
+            if _sign_changed(g0, g):
+                hi = mid
+            else:
+                lo = mid
+        if hi > SWITCH_EDGE or restarts >= NSW:
+            return True, hi, nev
+        # at the step's start: the values just past it (g at hi) are the new reference
+        _dense_at(hi, x, K, P, scale, xk)
+        _switches(t + hi * hh, xk, p, dxs, sig, g0)
+        nev += 1
+        lo = hi
+        restarts += 1
+    return False, 1.0, nev
+
+
 @njit(cache=True, error_model='numpy')
 def _interpolant(tg, k, k1, t_new, P, K, Q, scale):
     # with POLY_FROM save points or more inside the step ending at t_new, the interpolant's
@@ -354,8 +454,12 @@ def _interpolant(tg, k, k1, t_new, P, K, Q, scale):
 
 @njit(cache=True, error_model='numpy')
 def _finish(stats, nsteps, nfev, nrej, njev, h, t_fail, i_fail, k, status, t, ks, ke, errold,
-            rejected):
+            rejected, nswev, nloc, locked, h_after):
     # the call's counts and the stepping state that carries over a pause (layout above)
+    stats[14] += nswev
+    stats[15] += nloc
+    stats[16] = 1.0 if locked else 0.0
+    stats[17] = h_after
     stats[0] += nsteps
     stats[1] += nfev
     stats[2] += nrej
@@ -407,6 +511,14 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
     expo2 = pi[1]
     errold = stats[11] if stats[11] > 0.0 else 1e-4  # carried over pauses
     rejected = stats[12] != 0.0
+    # the switch test (see the header): m = pi[2] interior points, -1 (or NSW = 0): none
+    msw = int(pi[2]) if (NSW > 0 and (kind == 1 or kind == 2)) else -1
+    g0 = np.empty(NSW)  # the switching functions at the step's start
+    g1 = np.empty(NSW)
+    nswev = 0
+    nloc = 0
+    locked = stats[16] != 0.0  # a located step's retry (carried over pauses)
+    h_after = stats[17]  # the step to resume with after it
     # declared time events ke / erate (erate = 0: none), the next index kept in stats[13]
     erate = _event_rate(p)
     ke = int(stats[13])
@@ -423,6 +535,9 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
     if save_first:  # the initial point, recorded like every other save point
         _record(k, t, t, x, p, sig, dxs, X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1,
                 rc, acc, cnt)
+    if msw >= 0:
+        _switches(t, x, p, dxs, sig, g0)
+        nswev += 1
     if kind == 0:
         while k < k1 and status == 0:
             t_start = t
@@ -542,6 +657,31 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                     t_fail = t + hh
                     i_fail = bad
                     break
+                retried = False
+                if msw >= 0:  # the switch test (see the header)
+                    if locked:  # the located step's retry: not tested again
+                        locked = False
+                        retried = True
+                        _switches(t_cap, xn, p, dxs, sig, g0)
+                        nswev += 1
+                    else:
+                        found, th_sw, nev = _switch_find(msw, t, hh, t_cap, x, xn, K, P, hh,
+                                                         p, sig, dxs, g0, g1, xk)
+                        nswev += nev
+                        if (found and SWITCH_EDGE < th_sw < 1.0 - SWITCH_EDGE
+                                and th_sw * hh > 1e-12 * max(1.0, abs(t))):
+                            # retried up to just past the change, f(t, x) kept
+                            h_after = hh * _pi_factor(err, errold, rejected, expo1, expo2)
+                            h = th_sw * hh
+                            locked = True
+                            nloc += 1
+                            continue
+                        if found:  # at the very end: accepted; g at the end for the next step
+                            _switches(t_cap, xn, p, dxs, sig, g0)
+                            nswev += 1
+                        else:
+                            for i in range(NSW):
+                                g0[i] = g1[i]
                 t_new = t_end
                 sample_now = at_sample and hit
                 t_dense = t_new - _sample_tol(t_new, Ts) if sample_now else t_new
@@ -611,6 +751,9 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                         k += 1
                         _record(k, tg[k], tg[k - 1], x, p, sig, dxs, X, S, ix, isg, store,
                                 direct, rk, ra, rb, rt0, rt1, rc, acc, cnt)
+                if msw >= 0 and (event_now or sample_now):  # the switching functions jumped
+                    _switches(t, x, p, dxs, sig, g0)
+                    nswev += 1
                 nsteps += 1
                 fac = _pi_factor(err, errold, rejected, expo1, expo2)
                 errold = err if err > 1e-4 else 1e-4
@@ -619,6 +762,8 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                     h = h * fac if fac < 1.0 else h
                 else:
                     h = hh * fac
+                if retried and h < h_after:  # what the full attempt would have proposed
+                    h = h_after
                 if nsteps >= steps_left:
                     status = 4
                     t_fail = t
@@ -638,7 +783,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                 elif nsteps + nrej >= call_steps:
                     status = 5
     _finish(stats, nsteps, nfev, nrej, njev, h, t_fail, i_fail, k, status, t, ks, ke, errold,
-            rejected)
+            rejected, nswev, nloc, locked, h_after)
     return status
 
 
@@ -676,6 +821,14 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
     expo2 = pi[1]
     errold = stats[11] if stats[11] > 0.0 else 1e-4  # carried over pauses
     rejected = stats[12] != 0.0
+    # the switch test (see the header): m = pi[2] interior points, -1 (or NSW = 0): none
+    msw = int(pi[2]) if (NSW > 0 and (kind == 1 or kind == 2)) else -1
+    g0 = np.empty(NSW)  # the switching functions at the step's start
+    g1 = np.empty(NSW)
+    nswev = 0
+    nloc = 0
+    locked = stats[16] != 0.0  # a located step's retry (carried over pauses)
+    h_after = stats[17]  # the step to resume with after it
     # declared time events ke / erate (erate = 0: none), the next index kept in stats[13]
     erate = _event_rate(p)
     ke = int(stats[13])
@@ -692,6 +845,9 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
     if save_first:  # the initial point, recorded like every other save point
         _record(k, t, t, x, p, sig, dxs, X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1,
                 rc, acc, cnt)
+    if msw >= 0:
+        _switches(t, x, p, dxs, sig, g0)
+        nswev += 1
     if kind == 2 or kind == 3:
         # Rosenbrock (kind 2 adaptive, 3 fixed step): stages solve with W = I/(h gamma) - J,
         # J and df/dt by forward differences at the step's start, kept over rejections
@@ -807,6 +963,31 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                     t_fail = t + hh
                     i_fail = bad
                     break
+                retried = False
+                if msw >= 0 and kind == 2:  # the switch test (see the header)
+                    if locked:  # the located step's retry: not tested again
+                        locked = False
+                        retried = True
+                        _switches(t_cap, xn, p, dxs, sig, g0)
+                        nswev += 1
+                    else:
+                        found, th_sw, nev = _switch_find(msw, t, hh, t_cap, x, xn, K, P, 1.0,
+                                                         p, sig, dxs, g0, g1, xk)
+                        nswev += nev
+                        if (found and SWITCH_EDGE < th_sw < 1.0 - SWITCH_EDGE
+                                and th_sw * hh > 1e-12 * max(1.0, abs(t))):
+                            # retried up to just past the change, J and f(t, x) kept
+                            h_after = hh * _pi_factor(err, errold, rejected, expo1, expo2)
+                            h = th_sw * hh
+                            locked = True
+                            nloc += 1
+                            continue
+                        if found:  # at the very end: accepted; g at the end for the next step
+                            _switches(t_cap, xn, p, dxs, sig, g0)
+                            nswev += 1
+                        else:
+                            for i in range(NSW):
+                                g0[i] = g1[i]
                 t_new = t_end
                 sample_now = at_sample and hit
                 t_dense = t_new - _sample_tol(t_new, Ts) if sample_now else t_new
@@ -872,6 +1053,9 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                         k += 1
                         _record(k, tg[k], tg[k - 1], x, p, sig, dxs, X, S, ix, isg, store,
                                 direct, rk, ra, rb, rt0, rt1, rc, acc, cnt)
+                if msw >= 0 and (event_now or sample_now):  # the switching functions jumped
+                    _switches(t, x, p, dxs, sig, g0)
+                    nswev += 1
                 nsteps += 1
                 if kind == 2:
                     fac = _pi_factor(err, errold, rejected, expo1, expo2)
@@ -881,6 +1065,8 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                         h = h * fac if fac < 1.0 else h
                     else:
                         h = hh * fac
+                    if retried and h < h_after:  # what the full attempt would have proposed
+                        h = h_after
                 if nsteps >= steps_left:
                     status = 4
                     t_fail = t
@@ -904,7 +1090,7 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                 elif nsteps + nrej >= call_steps:
                     status = 5
     _finish(stats, nsteps, nfev, nrej, njev, h, t_fail, i_fail, k, status, t, ks, ke, errold,
-            rejected)
+            rejected, nswev, nloc, locked, h_after)
     return status
 
 

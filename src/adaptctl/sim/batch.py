@@ -112,7 +112,8 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
                    method: str = "dopri5", h: float | None = None, rtol: float = 1e-6,
                    atol: float = 1e-9, reductions: tuple[Reduction, ...] = (),
                    bounds: float = 1e8, max_steps: int = 10**8, workers: int | None = None,
-                   progress=None, record: tuple[str, ...] = ()) -> BatchResult:
+                   progress=None, record: tuple[str, ...] = (),
+                   locate_switches: bool = True) -> BatchResult:
     """Run ``loop`` once per row of ``params`` (and ``x0``), in parallel.
 
     Parameters
@@ -126,7 +127,7 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
         Initial states (default the loop's).
     dt_save : float
         The grid the reductions are evaluated on.
-    method, h, rtol, atol, bounds, max_steps
+    method, h, rtol, atol, bounds, max_steps, locate_switches
         As in :func:`adaptctl.sim.simulate`; the default RK4 step follows each run's
         parameters.
     reductions : sequence of Reduction
@@ -216,7 +217,8 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
                            rtol=rtol, atol=atol, bounds=bnd,
                            max_steps=max_steps, loop=eng, chunk=CHUNK,
                            record=list(record) if record else "none",
-                           reductions=reductions, progress=halt)
+                           reductions=reductions, progress=halt,
+                           locate_switches=locate_switches)
         status[i] = res.status
         messages[i] = res.message
         finals[i] = res.final_state
@@ -238,7 +240,10 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
     if fast:  # the compiled loop over runs; every argument checked as run_compiled does
         tab = METHODS[method]
         batch_fn = mod._batch_ros if tab.family == "rosenbrock" else mod._batch_rk
-        drv = _driver_args(tab)
+        if not isinstance(locate_switches, (bool, np.bool_)):
+            raise ParameterError("locate_switches must be True or False, got "
+                                 f"{locate_switches!r}")
+        drv = _driver_args(tab, switches=bool(locate_switches))
         rt, at = _positive("rtol", rtol), _positive("atol", atol)
         H0 = np.array([_positive("step h", default_step(eng, P[i]) if h is None else h)
                        for i in range(R)])

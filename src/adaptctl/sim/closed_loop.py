@@ -15,6 +15,10 @@ declarations and fixes, once per structure:
   on: the stages) and ``_signals`` (the calls the signals depend on: the save points):
   generated source calling each kernel with its arguments as constant slices, compiled by
   numba together with the one driver loop (:mod:`adaptctl.sim.codegen`);
+- for loops whose components declare switching functions (item 14 of
+  :mod:`adaptctl.sim.contract`): the glue ``_switches(t, x, p, dx, sig, g)``, the calls the
+  switch kernels read and then the kernels into ``g`` (``NSW`` entries, in component
+  order), which the adaptive driver evaluates on its dense output; ``NSW = 0`` otherwise;
 - for sampled-data loops (``Call(..., at="sample")``, item 11 of
   :mod:`adaptctl.sim.contract`): the sampling period, one parameter of the loop named by
   ``period`` (its flat index is the generated constant ``TS_INDEX``, -1 without sample
@@ -103,6 +107,9 @@ class _Layout:
     held: tuple           # indices of the states sample calls update (sorted)
     ts_index: int         # flat index of the period (-1: no sample calls)
     period_index: int     # flat index of the period (-1: no period), for "Ts" arguments
+    switches: tuple = ()  # [(component name, Switches, a, b)]: its functions are g[a:b]
+    sw_needed: frozenset = frozenset()  # indices into order of the calls they depend on
+    nsw: int = 0          # switching functions in all
 
 
 @dataclass(frozen=True)
@@ -368,6 +375,7 @@ class ClosedLoop:
                 labels[lab] = where
         deps = [self._deps(name, call, slots, decls, x_ranges) for name, call in order]
         needed, sig_needed = _calls_needed(deps)
+        switches, sw_needed = self._switch_layout(decls, slots, deps)
         return _Layout(decls=decls, x_ranges=x_ranges, p_ranges=p_ranges, p_groups=p_groups,
                        param_names=tuple(pnames), pvec=np.array(pvals, dtype=float),
                        x0=np.array(x0, dtype=float), state_names=tuple(state_names),
@@ -376,7 +384,41 @@ class ClosedLoop:
                        sample_order=sample_order,
                        refresh=refresh, discrete=discrete, held=held,
                        ts_index=period_index if sample_order else -1,
-                       period_index=period_index)
+                       period_index=period_index, switches=switches, sw_needed=sw_needed,
+                       nsw=sum(b - a for _, _, a, b in switches))
+
+    def _switch_layout(self, decls, slots, deps) -> tuple[tuple, frozenset]:
+        """The declared switching functions (item 14 of :mod:`adaptctl.sim.contract`), their
+        places ``g[a:b]`` in declaration order, and the calls computing what they read."""
+        found, reads, n = [], set(), 0
+        for name, d in decls.items():
+            sw = d.switches
+            if sw is None:
+                continue
+            kernel_ref(sw.kernel, f"component {name!r} switch kernel")
+            npar = _arity(sw.kernel)
+            if npar is not None and npar != len(sw.args) + 1:
+                raise ParameterError(
+                    f"component {name!r}: switch kernel {_kname(sw.kernel)} takes {npar} "
+                    f"arguments but the declaration gives {len(sw.args)} and the output g: "
+                    f"({', '.join(sw.args + ('g',))})",
+                    hint="a switch kernel takes its declared arguments, then g")
+            for a in sw.args:
+                r = self._read_of(name, a, d)
+                if r is None:
+                    continue
+                if r not in slots:
+                    raise ParameterError(
+                        f"component {name!r}: its switch kernel reads signal {r!r}, which no "
+                        "component writes", hint="signals written: " + ", ".join(sorted(slots)))
+                sl = slots[r]
+                if sl.buffer == "sig":
+                    reads.update(range(sl.start, sl.start + 1 if sl.scalar else sl.stop))
+            found.append((name, sw, n, n + sw.n))
+            n += sw.n
+        every = range(len(deps))
+        start = {i for i in every if deps[i].out & reads}
+        return tuple(found), frozenset(_closure(deps, start, every))
 
     def _read_of(self, comp: str, arg: str, d: Declaration) -> str | None:
         """The signal an argument reads (after the state-feedback swap), or ``None``."""
@@ -835,8 +877,11 @@ class ClosedLoop:
 
     def _aliases(self) -> dict[str, tuple[str, str]]:
         aliases, seen = {}, {}
-        for comp, call in self._L.order + self._L.sample_order:
-            ref = kernel_ref(call.kernel)
+        kernels = [call.kernel for _, call in self._L.order + self._L.sample_order]
+        for _, sw, _, _ in self._L.switches:
+            kernels.append(sw.kernel)
+        for kern in kernels:
+            ref = kernel_ref(kern)
             if ref not in seen:
                 seen[ref] = f"k{len(seen)}_{ref[1].lstrip('_')}"
                 aliases[seen[ref]] = ref
@@ -889,25 +934,34 @@ class ClosedLoop:
                             "        dx[_i] = 0.0")]
 
         def function(name: str, indices, doc: str, write_back: bool = True,
-                     first=()) -> list[str]:
-            # ``first``: lines run before the calls (scalar signals then come from sig)
+                     first=(), last=None, signature="t, x, p, dx, sig") -> list[str]:
+            # ``first``: lines run before the calls (scalar signals then come from sig);
+            # ``last()``: lines after them (formed once the locals are known)
             views.clear()
             live.clear()
             live.update(self._L.slots[self._L.order[i][1].returns].expr() for i in indices
                         if self._L.order[i][1].returns)
-            body = list(first) + emit(indices)
+            body = list(first) + emit(indices) + (last(local) if last else [])
             used = {ln.split(" = ")[0].strip() for ln in body if " = " in ln}
             written = [sc for sc in scalars.items() if sc[1] in used and write_back]
             head = [f"    {nm} = {expr}" for expr, nm in views.items()]
             tail = [f"    {expr} = {nm}" for expr, nm in written]
             return (["", "", doc, "@njit(cache=True, _nrt=False, error_model='numpy')",
-                     f"def {name}(t, x, p, dx, sig):"]
+                     f"def {name}({signature}):"]
                     + (head + zeros + body + tail or ["    pass"]))
+
+        def switch_calls(loc) -> list[str]:
+            out = []
+            for comp, sw, a, b in self._L.switches:
+                args = [loc(self._arg_expr(comp, arg)) for arg in sw.args] + [f"g[{a}:{b}]"]
+                out.append(f"    {by_ref[kernel_ref(sw.kernel)]}({', '.join(args)})  # {comp}")
+            return out
 
         every = range(len(self._L.order))
         L = [f"NSIG = {max(self._L.nsig, 1)}",
              f"NX = {len(self._L.state_names)}  # the state's size, a constant for the driver",
-             f"TS_INDEX = {self._L.ts_index}  # the sampling period p[TS_INDEX]; -1: none", "",
+             f"TS_INDEX = {self._L.ts_index}  # the sampling period p[TS_INDEX]; -1: none",
+             f"NSW = {self._L.nsw}  # switching functions (contract item 14); 0: none", "",
              "# _nrt=False: the glue only takes views of x, p, dx and sig; without the runtime's",
              "# reference counting those views are free (with it, ~4 ns each, ~20 per call)."]
         # every call: _signals, then the calls writing only dx (they read what _signals wrote;
@@ -922,6 +976,16 @@ class ClosedLoop:
                       "every step", write_back=False)
         L += function("_signals", self._L.sig_needed, "# every signal, not the calls writing "
                       "only dx: at save points (dx is scratch there)")
+        # the switching functions into g (NSW entries), after the calls they read; only
+        # adaptive steps of a loop with NSW > 0 call it (dx is scratch there)
+        if self._L.switches:
+            L += function("_switches", self._L.sw_needed, "# the switching functions into g: "
+                          "the switch test of adaptive steps", write_back=False,
+                          last=switch_calls, signature="t, x, p, dx, sig, g")
+        else:
+            L += ["", "", "# no switching functions (NSW = 0): never called",
+                  "@njit(cache=True, _nrt=False, error_model='numpy')",
+                  "def _switches(t, x, p, dx, sig, g):", "    pass"]
         L += self._update_source(by_ref)
         L += self._event_source()
         return codegen.build_source(aliases, "\n".join(L))
@@ -998,6 +1062,9 @@ class ClosedLoop:
             mod._event_rate(p)
             if self._L.sample_order:
                 mod._update(0.0, x.copy(), p, sig)  # every sample call, typed
+            if self._L.nsw:
+                mod._switches(0.0, x.copy(), p, np.empty(x.size), sig,
+                              np.empty(self._L.nsw))  # every switch kernel, typed
         except Exception as exc:  # numba's TypingError and friends: trace them to a call
             from numba.core.errors import NumbaError
 
@@ -1028,6 +1095,23 @@ class ClosedLoop:
                     f"arguments ({', '.join(call.args)}): {first}",
                     hint="check the kernel's signature against item 6 of "
                     "adaptctl.sim.contract (scalars are floats, vectors 1-D float arrays)")
+        for comp, sw, a, b in self._L.switches:
+            ref = kernel_ref(sw.kernel)
+            args = ", ".join([self._arg_expr(comp, arg) for arg in sw.args] + [f"g[{a}:{b}]"])
+            body = "\n".join(["@njit(cache=False, error_model='numpy')",
+                              "def _probe(t, x, p, dx, sig, g):", f"    kk({args})"])
+            probe = codegen.load_kernels(body, prefix="adaptctl_probe", imports={"kk": ref})
+            try:
+                probe._probe(0.0, np.zeros(nx), self._L.pvec.copy(), np.zeros(nx),
+                             np.zeros(nsig), np.zeros(self._L.nsw))
+            except Exception as e2:
+                msg = str(e2).strip().splitlines()
+                first = next((ln for ln in msg if ln.strip()), "")
+                return ParameterError(
+                    f"component {comp!r}: switch kernel {ref[0]}.{ref[1]} does not accept its "
+                    f"declared arguments ({', '.join(sw.args + ('g',))}): {first}",
+                    hint="check the kernel's signature against items 6 and 14 of "
+                    "adaptctl.sim.contract")
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         return ParameterError(f"the generated closed loop does not compile: {first}")
 

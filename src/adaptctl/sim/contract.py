@@ -59,6 +59,14 @@ Implementer's checklist (one line per item; checked when the loop is built)
 13. Components are immutable (frozen dataclasses); they pickle with their kernels by
     reference (module and name; a kernel in a generated module travels with the module's
     source), so a loop simulates in another process bit for bit (:mod:`adaptctl.sim.kernels`).
+14. Optional: ``Declaration.switches``, a :class:`Switches` kernel writing ``n`` switching
+    functions whose sign changes mark where the component's vector field is not smooth (a
+    saturation's level, a projection's edges). Its arguments follow item 6 (reads only: no
+    ``dx``, ``dx:<c>`` or ``out:``), and the kernel takes the output array ``g`` (``n``
+    entries) as one more, last, argument. Adaptive steps are then tested for a sign change
+    at interior points of their dense output and retried up to it (see
+    :func:`adaptctl.sim.simulate`, ``locate_switches``). A switch kernel may read any
+    signal, privileged ones included: the integrator evaluates it, not the controller.
 """
 
 from __future__ import annotations
@@ -229,6 +237,54 @@ class TimeEvents:
 
 
 @dataclass(frozen=True)
+class Switches(KernelPickle):
+    """The switching functions of a component: where its vector field has a kink.
+
+    A saturation ``sat(v / S)`` has a kink where ``|v| = S``, a parameter projection where
+    the estimate crosses its set's edges and, outside the set, where the update's sign
+    changes. An adaptive step across such a point is accurate only to low order there, and
+    its error estimate can miss it: a step long enough to span a short excursion (a pulse
+    of the regressor) with no stage inside it loses the excursion whole. With the switching
+    functions declared, the integrator tests every accepted step for a sign change of any
+    of them at interior points of its dense output, locates the first by bisection and
+    retries the step up to just past it (event location; Hairer, Norsett, Wanner I, II.6,
+    "discontinuous right-hand sides"; Shampine and Thompson, "Event location for ordinary
+    differential equations", Comput. Math. Appl. 39, 2000).
+
+    Parameters
+    ----------
+    kernel : numba dispatcher
+        A module-level ``@njit`` function ``kernel(*args, g)`` writing ``g[0:n]``; the sign
+        of ``g[i]`` (``> 0`` or not) is what is tested, so a function that is 1 where it
+        does not matter (e.g. a projection's update sign while the estimate is inside its
+        set) costs no located crossings.
+    args : tuple of str
+        The arguments before ``g``, as for :class:`Call` (item 6 of the module docstring),
+        reads only.
+    n : int
+        How many switching functions (``>= 1``).
+    """
+
+    kernel: object
+    args: tuple[str, ...]
+    n: int
+
+    def __post_init__(self):
+        object.__setattr__(self, "args", tuple(self.args))
+        if not (isinstance(self.n, (int, np.integer)) and not isinstance(self.n, bool)
+                and self.n >= 1):
+            raise ParameterError(f"Switches.n must be an integer >= 1, got {self.n!r}")
+        object.__setattr__(self, "n", int(self.n))
+        bad = [a for a in self.args
+               if a == "dx" or a.startswith(("dx:", "out:"))]
+        if bad:
+            raise ParameterError(f"a switching-function kernel only reads; argument "
+                                 f"{bad[0]!r} writes",
+                                 hint="its output is the array g, passed as its last "
+                                 "argument (not declared in args)")
+
+
+@dataclass(frozen=True)
 class Declaration:
     """Everything a component tells the loop (see the module docstring's checklist).
 
@@ -245,6 +301,9 @@ class Declaration:
     time_events : TimeEvents, optional
         The vector field jumps at the instants ``k / rate`` (a held input, e.g. sensor
         noise): adaptive steps stop on them instead of failing across them.
+    switches : Switches, optional
+        Where the component's vector field has kinks (item 14): adaptive steps are retried
+        up to a sign change of these functions instead of stepping across it.
     """
 
     states: tuple[str, ...] = ()
@@ -255,9 +314,13 @@ class Declaration:
     state_feedback: Mapping[str, str] = field(default_factory=dict)
     bounds: tuple[float, ...] | None = None
     time_events: TimeEvents | None = None
+    switches: Switches | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "states", tuple(self.states))
+        if self.switches is not None and not isinstance(self.switches, Switches):
+            raise ParameterError(f"Declaration.switches must be a Switches, got "
+                                 f"{type(self.switches).__name__}")
         if self.time_events is not None:
             names = {n for g in self.params for n in g.names}
             te = self.time_events

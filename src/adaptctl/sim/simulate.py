@@ -80,7 +80,14 @@ def warm_up(mod, nx: int, np_: int, method: str = DEFAULT_METHOD) -> None:
 #: Length of the driver's ``stats`` array (layout in ``_driver_template.py``); entries 9
 #: (the next sampling instant), 11 and 12 (the PI controller's memory) carry the stepping
 #: state across the driver's pauses.
-STATS_SIZE = 16
+STATS_SIZE = 20
+
+#: Interior points of an accepted adaptive step at which the loop's switching functions
+#: (contract item 14) are tested, besides the step's end (``locate_switches``). Measured on
+#: Example 1 at eps = 1e-2 (Rodas5P, rtol 1e-6 / atol 1e-7, 12 initial steps): with 3 the
+#: worst theta_hat error over the 12 step sequences is 2.4e-6, with the ends only 3.5e-4
+#: (a 0.35 ms pulse of the regressor passed between two test points; docs/integration.md).
+SWITCH_POINTS = 3
 
 
 #: _driver_args' answers, by (id(tab), fixed); each entry holds its tableau (which keeps
@@ -88,25 +95,27 @@ STATS_SIZE = 16
 _DRIVER_ARGS: dict = {}
 
 
-def _driver_args(tab, fixed: bool = False) -> tuple:
+def _driver_args(tab, fixed: bool = False, switches: bool = True) -> tuple:
     """The method's coefficients as the driver takes them: ``A, B, C, E, P, G, Dt, gamma,
-    kind, order, pi`` (``fixed``: a Rosenbrock method at a fixed step, for order tests).
-    Remembered per tableau (tableaus are frozen)."""
-    hit = _DRIVER_ARGS.get((id(tab), fixed))
+    kind, order, pi`` (``fixed``: a Rosenbrock method at a fixed step, for order tests;
+    ``pi``: the two PI exponents and the switch test's interior points, -1 without
+    ``switches``). Remembered per tableau (tableaus are frozen)."""
+    hit = _DRIVER_ARGS.get((id(tab), fixed, switches))
     if hit is not None and hit[0] is tab:
         return hit[1]
-    args = _driver_args_of(tab, fixed)
+    args = _driver_args_of(tab, fixed, switches)
     if len(_DRIVER_ARGS) >= 64:  # tableaus built at run time: keep the memory bounded
         _DRIVER_ARGS.clear()
-    _DRIVER_ARGS[(id(tab), fixed)] = (tab, args)
+    _DRIVER_ARGS[(id(tab), fixed, switches)] = (tab, args)
     return args
 
 
-def _driver_args_of(tab, fixed: bool) -> tuple:
+def _driver_args_of(tab, fixed: bool, switches: bool = True) -> tuple:
     s = tab.stages
     z = np.zeros(s)
     P = tab.P if tab.P is not None else np.zeros((s, 1))
-    pi = np.array(pi_exponents(tab) if tab.adaptive else (0.2, 0.0))
+    m = SWITCH_POINTS if switches else -1
+    pi = np.array((*pi_exponents(tab), m) if tab.adaptive else (0.2, 0.0, -1), dtype=float)
     if tab.family == "rosenbrock":
         kind = FIXED_ROSENBROCK if fixed else ADAPTIVE_ROSENBROCK
         return (tab.A, tab.m, tab.c, tab.e, P, tab.G, tab.d, float(tab.gamma), kind,
@@ -209,6 +218,7 @@ def simulate(
     reductions: tuple[Reduction, ...] = (),
     max_memory: float = MEMORY_BUDGET,
     progress: Callable[[float, float], None] | None = None,
+    locate_switches: bool = True,
 ) -> SimulationResult:
     """Simulate ``loop`` and return the trajectory on a save grid.
 
@@ -269,6 +279,15 @@ def simulate(
         Refuse a trajectory larger than this many bytes (default 2 GiB).
     progress : callable(t, t_final), optional
         Called after each compiled call.
+    locate_switches : bool
+        For a loop whose components declare switching functions (the kinks of a saturation
+        or a projection; :class:`~adaptctl.sim.contract.Switches`), test every accepted
+        adaptive step for a sign change at :data:`SWITCH_POINTS` interior points of its
+        dense output and at its end, and retry it up to just past the first change, located
+        by bisection (default). ``False``: step across the kinks (the error estimate alone
+        decides; cheaper, but a short excursion inside one step can pass unseen). Fixed-step
+        methods never test. The counts are in ``stats["switch_evaluations"]`` and
+        ``stats["switches_located"]``.
 
     Returns
     -------
@@ -285,7 +304,8 @@ def simulate(
                         method=method, h=h0, rtol=rtol, atol=atol, max_step=max_step,
                         bounds=bnd,
                         max_steps=max_steps, max_wall=max_wall, chunk=chunk, progress=progress,
-                        loop=eng, record=record, reductions=reductions, max_memory=max_memory)
+                        loop=eng, record=record, reductions=reductions, max_memory=max_memory,
+                        locate_switches=locate_switches)
 
 
 def state_bounds(eng, bounds) -> np.ndarray:
@@ -344,7 +364,7 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
                  method=DEFAULT_METHOD, h=1e-3, rtol=1e-6, atol=1e-9, bounds=1e8,
                  max_steps=10**9,
                  max_wall=None, chunk=DEFAULT_CHUNK, progress=None, record=None, reductions=(),
-                 max_memory=MEMORY_BUDGET, fixed=False, max_step=None):
+                 max_memory=MEMORY_BUDGET, fixed=False, max_step=None, locate_switches=True):
     """Integrate ``loop``'s generated module ``mod`` (``loop.compile()``, already warmed up)
     on a save grid; see :func:`simulate`."""
     if not isinstance(method, str) or method not in METHODS:
@@ -396,7 +416,9 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     S[:1] = np.nan
     acc = np.zeros(rk.size)
     cnt = np.zeros(rk.size)
-    drv = _driver_args(tab, fixed=fixed)
+    if not isinstance(locate_switches, (bool, np.bool_)):
+        raise ParameterError(f"locate_switches must be True or False, got {locate_switches!r}")
+    drv = _driver_args(tab, fixed=fixed, switches=bool(locate_switches))
     segment = driver(mod, tab)
     if not segment.overloads:  # this family's first use in the process: compile/load it
         try:
@@ -525,7 +547,8 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
         status=st, message=msg, wall_time=wall,
         stats={"steps": int(stats[0]), "rhs_evaluations": int(stats[1]),
                "rejected_steps": int(stats[2]), "method": method,
-               "jacobians": int(stats[10]), "h": h0 if not adaptive else float(stats[3])},
+               "jacobians": int(stats[10]), "h": h0 if not adaptive else float(stats[3]),
+               "switch_evaluations": int(stats[14]), "switches_located": int(stats[15])},
         reductions=reds, final_state=full_x, all_state_names=state_names, aliases=aliases,
     )
 

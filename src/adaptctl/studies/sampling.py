@@ -91,7 +91,8 @@ def _run(setup, over: dict, T: float, last: float, reference: bool = False):
     loop = setup.loop
     p = loop.params(setup.params, **over)
     how = dict(REFERENCE) if reference else {"method": setup.method, "h": setup.h,
-                                              "rtol": setup.rtol, "atol": setup.atol}
+                                              "rtol": setup.rtol, "atol": setup.atol,
+                                              "locate_switches": setup.locate_switches}
     res = simulate(loop, setup.t_final, dt_save=setup.dt_save, params=p, record=["y"],
                    reductions=loop.summary_reductions(T, last), **how)
     if res.status == "interrupted":

@@ -493,7 +493,7 @@ def _simulate_recorded(g, p):
     """The run of group ``g`` with parameter array ``p``, recorded (a study's run again)."""
     return simulate(g.setup.loop, g.setup.t_final, dt_save=g.setup.dt_save,
                     method=g.setup.method, h=g.setup.h, rtol=g.setup.rtol, atol=g.setup.atol,
-                    params=p)
+                    params=p, locate_switches=g.setup.locate_switches)
 
 
 def rerun(out_dir, runs: Sequence[int]) -> dict:
@@ -684,6 +684,7 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
                 if f"theta_hat.{k}" in state_names}
     kw = {"dt_save": base_setup.dt_save, "method": base_setup.method, "h": base_setup.h,
           "rtol": base_setup.rtol, "atol": base_setup.atol,
+          "locate_switches": base_setup.locate_switches,
           "reductions": _reductions(base_setup.loop, T, sc, base_setup.theta_true, names)}
     if post is not None:
         kw["record"] = tuple(post.record)

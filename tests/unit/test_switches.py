@@ -1,0 +1,168 @@
+"""Switching functions (contract item 14): declared kinks located by the adaptive driver.
+
+Independent facts used here: the integral of a pulse known in closed form, the time of a
+kink known in closed form, and a converged reference for Khalil's Example 1.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from numba import njit
+
+from adaptctl.errors import ParameterError
+from adaptctl.sim import (Call, ClosedLoop, Component, Declaration, ParamGroup, Signal,
+                          Switches, simulate, simulate_batch)
+
+T_C, W = 0.5, 0.05  # the pulse f(t) = max(0, W^2 - (t - T_C)^2) on [T_C - W, T_C + W]
+
+
+@njit(cache=True)
+def _pulse_rhs(t, x, p, dx):
+    # x' = max(0, w^2 - (t - tc)^2): zero but for a pulse of width 2 w around tc
+    v = p[1] ** 2 - (t - p[0]) ** 2
+    dx[0] = v if v > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _pulse_switches(t, p, g):
+    g[0] = p[1] ** 2 - (t - p[0]) ** 2
+
+
+@njit(cache=True)
+def _two_args(t, g):
+    g[0] = t
+
+
+@dataclass(frozen=True)
+class Pulse(Component):
+    name: str = "pulse"
+    switches: bool = True
+    kind = "plant"
+
+    def declare(self, context):
+        return Declaration(
+            states=("x",), x0=(0.0,),
+            params=(ParamGroup("", ("tc", "w"), (T_C, W)),),
+            signals=(Signal("xv", source="x[0]"),),
+            calls=(Call(_pulse_rhs, ("t", "x", "p", "dx")),),
+            switches=Switches(_pulse_switches, ("t", "p"), 1) if self.switches else None)
+
+
+def _run(loop, method="dopri5", **kw):
+    # a first step of 1 s spans the pulse with no stage inside it (dopri5's nodes
+    # c = 0, 0.2, 0.3, 0.8, 0.89, 1): the error estimate is exactly 0 there
+    return simulate(loop, 2.0, dt_save=0.5, method=method, h=1.0, rtol=1e-6, atol=1e-9,
+                    record="all", **kw)
+
+
+@pytest.mark.parametrize("method", ["dopri5", "rodas4", "rodas5p"])
+def test_a_pulse_inside_one_step_is_found_and_integrated(method):
+    loop = ClosedLoop((Pulse(),), feedback="state")
+    exact = 4.0 * W**3 / 3.0  # the integral of w^2 - s^2 over [-w, w]
+    res = _run(loop, method)
+    assert res.status == "ok"
+    assert res.stats["switches_located"] >= 2  # the pulse's start and end
+    assert abs(res.final_state[0] - exact) <= 10 * 1e-9  # within ten atol
+    # without the test the steps pass over the pulse unseen: it is lost whole
+    off = _run(loop, method, locate_switches=False)
+    assert off.stats["switches_located"] == 0 and off.stats["switch_evaluations"] == 0
+    assert abs(off.final_state[0]) < 1e-3 * exact
+
+
+def test_a_loop_without_switches_runs_as_before():
+    plain = ClosedLoop((Pulse(switches=False),), feedback="state")
+    a, b = _run(plain), _run(plain, locate_switches=False)
+    assert a.stats["switch_evaluations"] == 0
+    np.testing.assert_array_equal(a.states, b.states)
+    assert "NSW = 0" in plain.source
+
+
+def test_batch_runs_locate_like_simulate():
+    loop = ClosedLoop((Pulse(),), feedback="state")
+    # pulses around the first step's test points 0.25, 0.5 and 0.75 (a narrower pulse
+    # between two of them would pass unseen: the test samples, it does not bound)
+    P = np.stack([loop.params(**{"pulse.tc": tc}) for tc in (0.27, 0.5, 0.73)])
+    b = simulate_batch(loop, 2.0, params=P, dt_save=0.5, method="dopri5", h=1.0, rtol=1e-6,
+                       atol=1e-9)
+    exact = 4.0 * W**3 / 3.0
+    np.testing.assert_allclose(b.final_states[:, 0], exact, atol=1e-8, rtol=0)
+    one = simulate(loop, 2.0, dt_save=0.5, method="dopri5", h=1.0, rtol=1e-6, atol=1e-9,
+                   params=P[1], record="none")
+    np.testing.assert_array_equal(b.final_states[1], one.final_state)
+
+
+def test_results_do_not_depend_on_where_a_run_paused(monkeypatch):
+    from adaptctl.scenarios import get
+
+    sim_mod = importlib.import_module("adaptctl.sim.simulate")
+    setup, _ = get("khalil-ex1-unknown").build({"T": 1.0})
+    kw = dict(method="rodas5p", rtol=5e-7, atol=1e-7, dt_save=1e-2, record="all")
+    ref = simulate(setup.loop, 1.0, **kw)
+    assert ref.stats["switches_located"] > 5
+    # a pause after every step attempt (and every located retry's attempt)
+    monkeypatch.setattr(sim_mod, "FIRST_CALL_STEPS", 1)
+    monkeypatch.setattr(sim_mod, "CALL_SECONDS", 0.0)
+    paused = simulate(setup.loop, 1.0, **kw)
+    np.testing.assert_array_equal(ref.states, paused.states)
+    np.testing.assert_array_equal(ref.signals, paused.signals)
+    assert ref.stats["switches_located"] == paused.stats["switches_located"]
+
+
+def _example_1_errors(locate: bool) -> np.ndarray:
+    """theta_hat errors of Rodas5P 5e-7/1e-7 from 12 initial steps (0.5-2 ms), Example 1
+    at eps = 1e-2, against dopri5 at rtol 1e-12; every 0.1 ms over the peaking."""
+    from adaptctl.scenarios import get
+
+    setup, _ = get("khalil-ex1-unknown").build({"T": 1.0})
+    loop = setup.loop
+    grid = np.concatenate([np.arange(1000) * 1e-4, 0.1 + 0.01 * np.arange(91)])
+    cols = ["theta_hat.a", "theta_hat.c"]
+    ref = simulate(loop, 1.0, t_eval=grid, method="dopri5", rtol=1e-12, atol=1e-14,
+                   record=cols, locate_switches=False)
+    R = np.stack([ref.state(c) for c in cols], 1)
+    errs = []
+    for h0 in np.linspace(0.5e-3, 2e-3, 12):
+        r = simulate(loop, 1.0, t_eval=grid, method="rodas5p", rtol=5e-7, atol=1e-7, h=h0,
+                     record=cols, locate_switches=locate)
+        errs.append(np.abs(np.stack([r.state(c) for c in cols], 1) - R).max())
+    return np.array(errs)
+
+
+def test_example_1_is_robust_to_the_step_sequence_with_the_switch_test():
+    # the 0.35 ms pulse of phi_a at t = 0.036 s while a_hat rests on the projection band's
+    # edge: steps that span it unseen lose a_hat's 3.8e-4 move (docs/integration.md)
+    off = _example_1_errors(False)
+    assert off.max() > 1e-4
+    on = _example_1_errors(True)
+    assert on.max() <= 1e-5, on
+
+
+def test_switch_declarations_are_checked():
+    with pytest.raises(ParameterError, match="n must be an integer"):
+        Switches(_pulse_switches, ("t", "p"), 0)
+    with pytest.raises(ParameterError, match="only reads"):
+        Switches(_pulse_switches, ("t", "dx"), 1)
+    with pytest.raises(ParameterError, match="must be a Switches"):
+        Declaration(switches=object())
+
+    @dataclass(frozen=True)
+    class Bad(Pulse):
+        reads: tuple = ("t", "p")
+        kernel: object = _pulse_switches
+
+        def declare(self, context):
+            d = super().declare(context)
+            from dataclasses import replace
+
+            return replace(d, switches=Switches(self.kernel, self.reads, 1))
+
+    with pytest.raises(ParameterError, match="takes 2 arguments"):
+        ClosedLoop((Bad(kernel=_two_args),), feedback="state")
+    with pytest.raises(ParameterError, match="reads signal 'nothing'"):
+        ClosedLoop((Bad(reads=("t", "nothing")),), feedback="state")
+    with pytest.raises(ParameterError, match="locate_switches must be True or False"):
+        simulate(ClosedLoop((Pulse(),), feedback="state"), 1.0, locate_switches="yes")
