@@ -106,14 +106,19 @@ STATE_LAYOUT = ("plant.y", "plant.ydot", "reference.yr", "reference.yr_d1", "e_h
 #: Fixed-step methods run at their default step (``default_step``: 0.1 eps / max|root|).
 SETTINGS = {
     "rk4": [{}],
-    "dopri5": [dict(rtol=1e-6, atol=1e-9), dict(rtol=1e-7, atol=1e-10),
+    "dopri5": [dict(rtol=1e-6, atol=1e-8), dict(rtol=1e-7, atol=1e-10),
+               dict(rtol=1e-8, atol=1e-10), dict(rtol=1e-8, atol=1e-10, locate_switches=False)],
+    "rodas4": [dict(rtol=1e-5, atol=1e-8), dict(rtol=3e-6, atol=1e-6),
+               dict(rtol=1e-6, atol=1e-7), dict(rtol=1e-6, atol=1e-7, locate_switches=False),
                dict(rtol=1e-8, atol=1e-10)],
-    "rodas4": [dict(rtol=1e-5, atol=1e-8), dict(rtol=1e-6, atol=1e-9),
-               dict(rtol=1e-6, atol=1e-7), dict(rtol=1e-8, atol=1e-10)],
-    "rodas5p": [dict(rtol=1e-5, atol=1e-8), dict(rtol=1e-6, atol=1e-9),
-                dict(rtol=5e-7, atol=1e-7), dict(rtol=1e-7, atol=1e-10),
-                dict(rtol=1e-8, atol=1e-10)],
+    "rodas5p": [dict(rtol=1e-5, atol=1e-8), dict(rtol=1e-6, atol=1e-8),
+                dict(rtol=5e-7, atol=1e-7), dict(rtol=5e-7, atol=1e-7, locate_switches=False),
+                dict(rtol=1e-7, atol=1e-10), dict(rtol=1e-8, atol=1e-10)],
 }
+#: The rows marked "no-sw" run with ``locate_switches=False``: the steps cross the loop's
+#: declared switching functions (saturation levels, projection edges) where the error
+#: estimate lets them, as before the switch test existed; every other adaptive row stops
+#: on them (``simulate``'s default).
 #: For an adaptive method not in :data:`SETTINGS`.
 FALLBACK_ADAPTIVE = [dict(rtol=1e-6, atol=1e-9), dict(rtol=1e-8, atol=1e-10)]
 
@@ -150,7 +155,8 @@ def error_grid(h: float, dt_save: float) -> np.ndarray:
 # -- method rows -----------------------------------------------------------------------
 
 def _tol_label(kw):
-    return f"{kw['rtol']:.0e}/{kw['atol']:.0e}".replace("e-0", "e-")
+    lab = f"{kw['rtol']:.0e}/{kw['atol']:.0e}".replace("e-0", "e-")
+    return lab + (" no-sw" if kw.get("locate_switches") is False else "")
 
 
 def adaptctl_rows(names=None):

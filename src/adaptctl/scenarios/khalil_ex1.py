@@ -94,12 +94,13 @@ _COMMON = (
     Param("d_freq", 5.0, "disturbance frequency [rad/s]", "G", positive=True, hi=1e4),
     Param("T", 50.0, "horizon [s]", "C", positive=True, hi=1e6),
     Param("dt_save", 1e-3, "save interval of the trajectory [s]", "G", lo=1e-6, hi=1e6),
-    *integrator_params(1e-6, 1e-7, "measured on khalil-ex1-unknown: |theta_hat - ref| 5e-6, "
-                       "|u - ref| 3e-5, and (when it was chosen) over it and 12 draws of "
-                       "(a, c) from Omega at most 1.3e-5 and 3.9e-5 (atol 1e-9: 1.0e-5 and "
-                       "3.7e-5 in 35 % more steps, spent on the zero crossings of y' and "
-                       "y_r'; Rodas5P at 1e-6: 4e-4 and 1.7e-3); RK4 at its pole-rule step "
-                       "is off by 0.12 and 1.0"),
+    *integrator_params(5e-7, 1e-7, "Rodas5P with the switch test: measured on "
+                       "khalil-ex1-unknown over it and 12 draws of (a, c) from Omega, "
+                       "|theta_hat - ref| at most 2.4e-6 and |u - ref| 2.4e-6, and 1.4e-6 in "
+                       "theta_hat from 12 initial steps (Rodas4 at 1e-6 / 1e-7: 7.7e-6 and "
+                       "4.0e-5 in twice the steps; without the switch test Rodas5P loses a "
+                       "0.35 ms pulse of phi_a from some step sequences: 3.5e-4); RK4 at its "
+                       "pole-rule step is off by 0.12 and 1.0", method="rodas5p"),
 )
 
 KNOWN_C_PARAMS = (
