@@ -16,6 +16,8 @@ from numba import njit
 from adaptctl.errors import ParameterError
 from adaptctl.sim import (Call, ClosedLoop, Component, Declaration, ParamGroup, Signal,
                           Switches, simulate, simulate_batch)
+from adaptctl.sim.simulate import SWITCH_GAP, switch_points
+from adaptctl.sim.tableaus import METHODS
 
 T_C, W = 0.5, 0.05  # the pulse f(t) = max(0, W^2 - (t - T_C)^2) on [T_C - W, T_C + W]
 
@@ -53,22 +55,40 @@ class Pulse(Component):
 
 
 def _run(loop, method="dopri5", **kw):
-    # a first step of 1 s spans the pulse with no stage inside it (dopri5's nodes
-    # c = 0, 0.2, 0.3, 0.8, 0.89, 1): the error estimate is exactly 0 there
+    # a first step of 1 s spans the pulse; placed around a test point of the method (below),
+    # the pulse holds none of the method's stage nodes c, so the error estimate is exactly 0
     return simulate(loop, 2.0, dt_save=0.5, method=method, h=1.0, rtol=1e-6, atol=1e-9,
                     record="all", **kw)
 
 
+def _at_test_point(method, w=W):
+    """A pulse loop centred on the first interior test point of ``method``'s first step."""
+    tc = float(switch_points(METHODS[method])[0])
+    # no stage node inside the pulse: the test point alone can see it
+    assert not np.any(np.abs(METHODS[method].c - tc) < w)
+    loop = ClosedLoop((Pulse(),), feedback="state")
+    return loop, loop.params(**{"pulse.tc": tc, "pulse.w": w})
+
+
+def test_the_test_points_fill_the_gaps_between_stage_nodes():
+    for name, tab in METHODS.items():
+        if not tab.adaptive:
+            continue
+        nodes = np.unique(np.concatenate([[0.0, 1.0], tab.c, switch_points(tab)]))
+        assert np.max(np.diff(nodes)) <= SWITCH_GAP + 1e-12, name
+    np.testing.assert_allclose(switch_points(METHODS["dopri5"]), [0.55])
+
+
 @pytest.mark.parametrize("method", ["dopri5", "rodas4", "rodas5p"])
 def test_a_pulse_inside_one_step_is_found_and_integrated(method):
-    loop = ClosedLoop((Pulse(),), feedback="state")
+    loop, p = _at_test_point(method)
     exact = 4.0 * W**3 / 3.0  # the integral of w^2 - s^2 over [-w, w]
-    res = _run(loop, method)
+    res = _run(loop, method, params=p)
     assert res.status == "ok"
     assert res.stats["switches_located"] >= 2  # the pulse's start and end
     assert abs(res.final_state[0] - exact) <= 10 * 1e-9  # within ten atol
     # without the test the steps pass over the pulse unseen: it is lost whole
-    off = _run(loop, method, locate_switches=False)
+    off = _run(loop, method, locate_switches=False, params=p)
     assert off.stats["switches_located"] == 0 and off.stats["switch_evaluations"] == 0
     assert abs(off.final_state[0]) < 1e-3 * exact
 
@@ -82,14 +102,14 @@ def test_a_loop_without_switches_runs_as_before():
 
 
 def test_batch_runs_locate_like_simulate():
-    loop = ClosedLoop((Pulse(),), feedback="state")
-    # pulses around the first step's test points 0.25, 0.5 and 0.75 (a narrower pulse
-    # between two of them would pass unseen: the test samples, it does not bound)
-    P = np.stack([loop.params(**{"pulse.tc": tc}) for tc in (0.27, 0.5, 0.73)])
+    # pulses of three widths around dopri5's test point 0.55 (one narrower than a quarter of
+    # a step placed elsewhere in a gap could pass unseen: the test samples, it does not bound)
+    loop, _ = _at_test_point("dopri5")
+    ws = np.array([0.03, 0.04, 0.05])
+    P = np.stack([loop.params(**{"pulse.tc": 0.55, "pulse.w": w}) for w in ws])
     b = simulate_batch(loop, 2.0, params=P, dt_save=0.5, method="dopri5", h=1.0, rtol=1e-6,
                        atol=1e-9)
-    exact = 4.0 * W**3 / 3.0
-    np.testing.assert_allclose(b.final_states[:, 0], exact, atol=1e-8, rtol=0)
+    np.testing.assert_allclose(b.final_states[:, 0], 4.0 * ws**3 / 3.0, atol=1e-8, rtol=0)
     one = simulate(loop, 2.0, dt_save=0.5, method="dopri5", h=1.0, rtol=1e-6, atol=1e-9,
                    params=P[1], record="none")
     np.testing.assert_array_equal(b.final_states[1], one.final_state)
@@ -166,3 +186,15 @@ def test_switch_declarations_are_checked():
         ClosedLoop((Bad(reads=("t", "nothing")),), feedback="state")
     with pytest.raises(ParameterError, match="locate_switches must be True or False"):
         simulate(ClosedLoop((Pulse(),), feedback="state"), 1.0, locate_switches="yes")
+
+
+def test_the_scenario_parameter_turns_the_test_off():
+    from adaptctl.scenarios import get
+
+    sc = get("khalil-ex1-unknown")
+    on, _ = sc.build({"T": 0.2})
+    off, _ = sc.build({"T": 0.2, "locate_switches": "0"})
+    assert on.locate_switches is True and off.locate_switches is False
+    assert sc.simulate(on).stats["switches_located"] > 0
+    res = sc.simulate(off)
+    assert res.stats["switch_evaluations"] == 0 and res.status == "ok"

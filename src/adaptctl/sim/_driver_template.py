@@ -48,7 +48,8 @@
 #
 # Switching functions (the glue's NSW > 0 and pi[2] = m >= 0; contract item 14): every
 # accepted adaptive step is tested for a sign change of a switching function at m interior
-# points of its dense output and at its end (_switch_find); the first change is located by
+# points of its dense output (pi[3:3 + m], where the method's stages leave gaps) and at its
+# end (_switch_find); the first change is located by
 # bisection on the dense output and the step retried up to just past it (the Jacobian and
 # the first stage kept), so that no step integrates across a kink of the vector field and
 # no short excursion (a pulse of the regressor between two stages) is stepped over unseen.
@@ -386,10 +387,11 @@ def _sign_changed(g0, g):
 
 
 @njit(cache=True, _nrt=False, error_model='numpy')
-def _switch_find(m, t, hh, t_last, x, xn, K, P, scale, p, sig, dxs, g0, g, xk):
+def _switch_find(m, pi, t, hh, t_last, x, xn, K, P, scale, p, sig, dxs, g0, g, xk):
     # the first sign change, against g0 (the values at the step's start), of a switching
-    # function inside the accepted step [t, t + hh]: tested at m interior points of the
-    # dense output and at the end (xn, evaluated at t_last: the end, or the left limit of a
+    # function inside the accepted step [t, t + hh]: tested at the m interior points
+    # pi[3:3 + m] (fractions of the step, simulate.switch_points) of the dense output and at
+    # the end (xn, evaluated at t_last: the end, or the left limit of a
     # time event there), then located by bisection on the dense output. A change within
     # SWITCH_EDGE of the start is where the step began: g0 takes the values just past it and
     # the test goes on from there (at most NSW times). Returns (found, theta just past the
@@ -403,7 +405,7 @@ def _switch_find(m, t, hh, t_last, x, xn, K, P, scale, p, sig, dxs, g0, g, xk):
             th = 1.0
             _switches(t_last, xn, p, dxs, sig, g)
         else:
-            th = j / (m + 1.0)
+            th = pi[2 + j]
             _dense_at(th, x, K, P, scale, xk)
             _switches(t + th * hh, xk, p, dxs, sig, g)
         nev += 1
@@ -511,7 +513,8 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
     expo2 = pi[1]
     errold = stats[11] if stats[11] > 0.0 else 1e-4  # carried over pauses
     rejected = stats[12] != 0.0
-    # the switch test (see the header): m = pi[2] interior points, -1 (or NSW = 0): none
+    # the switch test (see the header): m = pi[2] interior points pi[3:3 + m], -1 (or
+    # NSW = 0): none
     msw = int(pi[2]) if (NSW > 0 and (kind == 1 or kind == 2)) else -1
     g0 = np.empty(NSW)  # the switching functions at the step's start
     g1 = np.empty(NSW)
@@ -665,7 +668,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                         _switches(t_cap, xn, p, dxs, sig, g0)
                         nswev += 1
                     else:
-                        found, th_sw, nev = _switch_find(msw, t, hh, t_cap, x, xn, K, P, hh,
+                        found, th_sw, nev = _switch_find(msw, pi, t, hh, t_cap, x, xn, K, P, hh,
                                                          p, sig, dxs, g0, g1, xk)
                         nswev += nev
                         if (found and SWITCH_EDGE < th_sw < 1.0 - SWITCH_EDGE
@@ -821,7 +824,8 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
     expo2 = pi[1]
     errold = stats[11] if stats[11] > 0.0 else 1e-4  # carried over pauses
     rejected = stats[12] != 0.0
-    # the switch test (see the header): m = pi[2] interior points, -1 (or NSW = 0): none
+    # the switch test (see the header): m = pi[2] interior points pi[3:3 + m], -1 (or
+    # NSW = 0): none
     msw = int(pi[2]) if (NSW > 0 and (kind == 1 or kind == 2)) else -1
     g0 = np.empty(NSW)  # the switching functions at the step's start
     g1 = np.empty(NSW)
@@ -971,7 +975,7 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                         _switches(t_cap, xn, p, dxs, sig, g0)
                         nswev += 1
                     else:
-                        found, th_sw, nev = _switch_find(msw, t, hh, t_cap, x, xn, K, P, 1.0,
+                        found, th_sw, nev = _switch_find(msw, pi, t, hh, t_cap, x, xn, K, P, 1.0,
                                                          p, sig, dxs, g0, g1, xk)
                         nswev += nev
                         if (found and SWITCH_EDGE < th_sw < 1.0 - SWITCH_EDGE

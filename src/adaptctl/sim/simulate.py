@@ -82,12 +82,35 @@ def warm_up(mod, nx: int, np_: int, method: str = DEFAULT_METHOD) -> None:
 #: state across the driver's pauses.
 STATS_SIZE = 20
 
-#: Interior points of an accepted adaptive step at which the loop's switching functions
-#: (contract item 14) are tested, besides the step's end (``locate_switches``). Measured on
-#: Example 1 at eps = 1e-2 (Rodas5P, rtol 1e-6 / atol 1e-7, 12 initial steps): with 3 the
-#: worst theta_hat error over the 12 step sequences is 2.4e-6, with the ends only 3.5e-4
-#: (a 0.35 ms pulse of the regressor passed between two test points; docs/integration.md).
-SWITCH_POINTS = 3
+#: The switch test (``locate_switches``, contract item 14) evaluates the loop's switching
+#: functions at the end of every accepted adaptive step and at interior points chosen so
+#: that no stretch of the step longer than this fraction is seen neither by a stage of the
+#: method nor by a test point (:func:`switch_points`). A stage inside a short excursion
+#: shows it to the error estimate; a test point shows it to the sign test.
+SWITCH_GAP = 0.25
+
+
+def switch_points(tab) -> np.ndarray:
+    """The interior points (fractions of a step) where the switch test evaluates.
+
+    Each gap between consecutive stage nodes ``c`` of the method (0 and 1 included) wider
+    than :data:`SWITCH_GAP` is cut into ``ceil(gap / SWITCH_GAP)`` equal parts; the points
+    are the cuts. dopri5 (nodes 0, 0.2, 0.3, 0.8, 0.89, 1): one point, 0.55; Rodas4: one;
+    Rodas5P (nodes 0, 0.41, 0.43, 0.64, 0.98, 1): two, 0.20 and 0.81. Measured on Example 1
+    (docs/integration.md): the test at these points keeps the worst theta_hat error over 12
+    step sequences within that of 3 equally spaced points, in fewer evaluations.
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        Increasing, in (0, 1).
+    """
+    nodes = np.unique(np.concatenate([[0.0, 1.0], np.clip(np.asarray(tab.c, float), 0, 1)]))
+    pts = []
+    for a, b in zip(nodes[:-1], nodes[1:]):
+        k = int(math.ceil((b - a) / SWITCH_GAP - 1e-12))
+        pts += [a + (b - a) * j / k for j in range(1, k)]
+    return np.array(pts, dtype=float)
 
 
 #: _driver_args' answers, by (id(tab), fixed); each entry holds its tableau (which keeps
@@ -114,8 +137,11 @@ def _driver_args_of(tab, fixed: bool, switches: bool = True) -> tuple:
     s = tab.stages
     z = np.zeros(s)
     P = tab.P if tab.P is not None else np.zeros((s, 1))
-    m = SWITCH_POINTS if switches else -1
-    pi = np.array((*pi_exponents(tab), m) if tab.adaptive else (0.2, 0.0, -1), dtype=float)
+    pts = switch_points(tab) if (switches and tab.adaptive) else np.zeros(0)
+    m = pts.size if (switches and tab.adaptive) else -1
+    # the PI exponents, then the switch test's interior points (m, then the m fractions)
+    pi = np.array((*(pi_exponents(tab) if tab.adaptive else (0.2, 0.0)), m, *pts),
+                  dtype=float)
     if tab.family == "rosenbrock":
         kind = FIXED_ROSENBROCK if fixed else ADAPTIVE_ROSENBROCK
         return (tab.A, tab.m, tab.c, tab.e, P, tab.G, tab.d, float(tab.gamma), kind,
@@ -282,8 +308,8 @@ def simulate(
     locate_switches : bool
         For a loop whose components declare switching functions (the kinks of a saturation
         or a projection; :class:`~adaptctl.sim.contract.Switches`), test every accepted
-        adaptive step for a sign change at :data:`SWITCH_POINTS` interior points of its
-        dense output and at its end, and retry it up to just past the first change, located
+        adaptive step for a sign change at its end and at interior points of its dense
+        output (:func:`switch_points`: where the method's stages leave gaps), and retry it up to just past the first change, located
         by bisection (default). ``False``: step across the kinks (the error estimate alone
         decides; cheaper, but a short excursion inside one step can pass unseen). Fixed-step
         methods never test. The counts are in ``stats["switch_evaluations"]`` and
