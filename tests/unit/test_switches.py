@@ -198,3 +198,82 @@ def test_the_scenario_parameter_turns_the_test_off():
     assert sc.simulate(on).stats["switches_located"] > 0
     res = sc.simulate(off)
     assert res.stats["switch_evaluations"] == 0 and res.status == "ok"
+
+
+@njit(cache=True)
+def _ts_switches(t, Ts, g):
+    g[0] = t - Ts
+
+
+@njit(cache=True)
+def _bump_rhs(t, x, p, dx):
+    v = p[1] ** 2 - (t - p[0]) ** 2
+    dx[0] = 1e3 * v if v > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _line_switches(t, p, g):
+    g[0] = t - p[0] - 0.4 * p[1]  # a surface inside the bump, where the steps are hard
+
+
+@dataclass(frozen=True)
+class Bump(Pulse):
+    def declare(self, context):
+        d = super().declare(context)
+        from dataclasses import replace
+
+        return replace(d, calls=(Call(_bump_rhs, ("t", "x", "p", "dx")),),
+                       switches=Switches(_line_switches, ("t", "p"), 1))
+
+
+@pytest.mark.parametrize("method", ["dopri5", "rodas5p"])
+def test_a_rejected_retry_does_not_return_to_the_full_step(method):
+    # the full attempt over the surface was accepted on a poor error estimate; its retry
+    # fails: the step after it must not go back to the full attempt's proposal, which
+    # crossed the surface again (measured: the one crossing located 12 times with dopri5
+    # and 19 with Rodas5P that way, against 4 and 2)
+    res = _run(ClosedLoop((Bump(),), feedback="state"), method)
+    assert res.status == "ok"
+    assert res.stats["switches_located"] <= 5, res.stats
+    exact = 1e3 * 4.0 * W**3 / 3.0
+    assert abs(res.final_state[0] - exact) <= 1e-4 * exact
+
+
+def test_ts_in_a_switch_kernel_needs_a_sampling_period():
+    @dataclass(frozen=True)
+    class TsPulse(Pulse):
+        def declare(self, context):
+            d = super().declare(context)
+            from dataclasses import replace
+
+            return replace(d, switches=Switches(_ts_switches, ("t", "Ts"), 1))
+
+    with pytest.raises(ParameterError, match="'Ts' in a loop without a sampling period"):
+        ClosedLoop((TsPulse(),), feedback="state")
+
+
+def test_scenario_files_and_sweeps_take_the_setting():
+    from pathlib import Path
+
+    from adaptctl.scenarios.from_file import load_scenario
+    from adaptctl.studies.sweep import sweep
+
+    toml = Path(__file__).resolve().parents[2] / "examples" / "pendulum.toml"
+    sc = load_scenario(toml)
+    off, _ = sc.build({"T": 0.5, "locate_switches": "0"})
+    assert off.locate_switches is False
+    assert sc.simulate(off).stats["switch_evaluations"] == 0
+    # a sweep over it runs each group with its own value
+    res = sweep("khalil-ex1-unknown", grid={"locate_switches": [0, 1]},
+                overrides={"T": 0.3}, progress=False)
+    steps = res.table.column("steps").to_pylist()
+    one = [get_steps(v) for v in (0, 1)]
+    assert steps == one
+
+
+def get_steps(v):
+    from adaptctl.scenarios import get
+
+    sc = get("khalil-ex1-unknown")
+    setup, _ = sc.build({"T": 0.3, "locate_switches": v})
+    return sc.simulate(setup, record="none").stats["steps"]

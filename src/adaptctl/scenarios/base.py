@@ -57,6 +57,7 @@ COMMON_LIMITS: dict[str, dict] = {
     "gamma": {"positive": True, "hi": 1e8},
     "delta": {"positive": True, "hi": 1e6},
     "Ts": {"lo": 0.0, "hi": 10.0},
+    "locate_switches": {"lo": 0, "hi": 1, "integer": True},
 }
 
 #: Smallest positive sampling period a scenario accepts (s).

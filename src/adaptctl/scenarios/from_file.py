@@ -261,6 +261,10 @@ def _load(path: Path) -> Scenario:
         settings["delta"] = (de, "[design]", "delta", 0.1, "projection margin")
     settings["rtol"] = (sim, "[simulation]", "rtol", 1e-6, "relative tolerance")
     settings["atol"] = (sim, "[simulation]", "atol", 1e-9, "absolute tolerance")
+    settings["locate_switches"] = (sim, "[simulation]", "locate_switches", 1,
+                                   "1: adaptive steps stop on the declared switching functions "
+                                   "(saturation levels, projection edges); 0: they step across "
+                                   "them (docs/integration.md)")
     settings["method"] = (sim, "[simulation]", "method", "rodas4", "integrator")
     numeric = {k: _num(tab, key, f"{path}: {sec}", dflt)
                for k, (tab, sec, key, dflt, _) in settings.items() if k != "method"}
@@ -378,7 +382,7 @@ def _load(path: Path) -> Scenario:
         else:
             S, S_phi = levels(tuple(sorted((k, x) for k, x in v.items()
                                            if k not in ("eps", "d", "d_freq", "method", "h",
-                                                        "dt_save", "T"))))
+                                                        "dt_save", "T", "locate_switches"))))
         ctrl = CertaintyEquivalenceController(model, K=tuple(K), P=P, S=S, S_phi=S_phi,
                                               z0=tuple(de.get("z0", ())))
         th0 = sim.get("theta_hat0", [0.5 * (a + c) for a, c in zip(lo, hi)])

@@ -407,7 +407,7 @@ def _switch_find(m, pi, t, hh, t_last, x, xn, K, P, scale, p, sig, dxs, g0, g, x
         else:
             th = pi[2 + j]
             _dense_at(th, x, K, P, scale, xk)
-            _switches(t + th * hh, xk, p, dxs, sig, g)
+            _switches(min(t + th * hh, t_last), xk, p, dxs, sig, g)
         nev += 1
         if not _sign_changed(g0, g):
             lo = th
@@ -417,7 +417,8 @@ def _switch_find(m, pi, t, hh, t_last, x, xn, K, P, scale, p, sig, dxs, g0, g, x
         while hi - lo > SWITCH_TOL:
             mid = 0.5 * (lo + hi)
             _dense_at(mid, x, K, P, scale, xk)
-            _switches(t + mid * hh, xk, p, dxs, sig, g)
+            # never past t_last: a step ending on a time event is evaluated at its left limit
+            _switches(min(t + mid * hh, t_last), xk, p, dxs, sig, g)
             nev += 1
             if _sign_changed(g0, g):
                 hi = mid
@@ -427,7 +428,7 @@ def _switch_find(m, pi, t, hh, t_last, x, xn, K, P, scale, p, sig, dxs, g0, g, x
             return True, hi, nev
         # at the step's start: the values just past it (g at hi) are the new reference
         _dense_at(hi, x, K, P, scale, xk)
-        _switches(t + hi * hh, xk, p, dxs, sig, g0)
+        _switches(min(t + hi * hh, t_last), xk, p, dxs, sig, g0)
         nev += 1
         lo = hi
         restarts += 1
@@ -516,8 +517,10 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
     # the switch test (see the header): m = pi[2] interior points pi[3:3 + m], -1 (or
     # NSW = 0): none
     msw = int(pi[2]) if (NSW > 0 and (kind == 1 or kind == 2)) else -1
-    g0 = np.empty(NSW)  # the switching functions at the step's start
-    g1 = np.empty(NSW)
+    # the switching functions at the step's start (zeros: an entry a kernel leaves unwritten
+    # never changes sign)
+    g0 = np.zeros(NSW)
+    g1 = np.zeros(NSW)
     nswev = 0
     nloc = 0
     locked = stats[16] != 0.0  # a located step's retry (carried over pauses)
@@ -538,9 +541,8 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
     if save_first:  # the initial point, recorded like every other save point
         _record(k, t, t, x, p, sig, dxs, X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1,
                 rc, acc, cnt)
-    if msw >= 0:
+    if msw >= 0:  # not counted: the count would depend on where a run paused
         _switches(t, x, p, dxs, sig, g0)
-        nswev += 1
     if kind == 0:
         while k < k1 and status == 0:
             t_start = t
@@ -775,6 +777,8 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
             else:
                 nrej += 1
                 rejected = True
+                if locked:  # the retry failed: the full attempt's proposal is no guide
+                    h_after = 0.0
                 # NaN error estimates shrink the step hard
                 fac = 0.9 * err ** (-1.0 / order) if math.isfinite(err) else 0.2
                 if fac < 0.2:
@@ -827,8 +831,10 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
     # the switch test (see the header): m = pi[2] interior points pi[3:3 + m], -1 (or
     # NSW = 0): none
     msw = int(pi[2]) if (NSW > 0 and (kind == 1 or kind == 2)) else -1
-    g0 = np.empty(NSW)  # the switching functions at the step's start
-    g1 = np.empty(NSW)
+    # the switching functions at the step's start (zeros: an entry a kernel leaves unwritten
+    # never changes sign)
+    g0 = np.zeros(NSW)
+    g1 = np.zeros(NSW)
     nswev = 0
     nloc = 0
     locked = stats[16] != 0.0  # a located step's retry (carried over pauses)
@@ -849,9 +855,8 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
     if save_first:  # the initial point, recorded like every other save point
         _record(k, t, t, x, p, sig, dxs, X, S, ix, isg, store, direct, rk, ra, rb, rt0, rt1,
                 rc, acc, cnt)
-    if msw >= 0:
+    if msw >= 0:  # not counted: the count would depend on where a run paused
         _switches(t, x, p, dxs, sig, g0)
-        nswev += 1
     if kind == 2 or kind == 3:
         # Rosenbrock (kind 2 adaptive, 3 fixed step): stages solve with W = I/(h gamma) - J,
         # J and df/dt by forward differences at the step's start, kept over rejections
@@ -1084,6 +1089,8 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                     break
                 nrej += 1
                 rejected = True
+                if locked:  # the retry failed: the full attempt's proposal is no guide
+                    h_after = 0.0
                 fac = 0.9 * err ** (-1.0 / order) if math.isfinite(err) else 0.2
                 if fac < 0.2:
                     fac = 0.2

@@ -475,8 +475,11 @@ class ClosedLoop:
                     hint="name the parameter holding Ts: ClosedLoop(..., period='sampler.Ts') "
                     "with a Sampler component (adaptctl.components.Sampler)")
             for name, d in decls.items():
-                for call in d.calls:
-                    if "Ts" in call.args:
+                argsets = [call.args for call in d.calls]
+                if d.switches is not None:  # a switch kernel takes item 6's arguments too
+                    argsets.append(d.switches.args)
+                for args in argsets:
+                    if "Ts" in args:
                         raise ParameterError(f"component {name!r}: argument 'Ts' in a loop "
                                              "without a sampling period",
                                              hint="ClosedLoop(..., period='sampler.Ts')")

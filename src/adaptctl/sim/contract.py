@@ -254,7 +254,8 @@ class Switches(KernelPickle):
     Parameters
     ----------
     kernel : numba dispatcher
-        A module-level ``@njit`` function ``kernel(*args, g)`` writing ``g[0:n]``; the sign
+        A module-level ``@njit`` function ``kernel(*args, g)`` writing all of ``g[0:n]``
+        (an entry left unwritten stays 0 and never changes sign); the sign
         of ``g[i]`` (``> 0`` or not) is what is tested, so a function that is 1 where it
         does not matter (e.g. a projection's update sign while the estimate is inside its
         set) costs no located crossings.

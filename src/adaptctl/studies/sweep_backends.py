@@ -14,6 +14,17 @@ import numpy as np
 from adaptctl.errors import ParameterError
 
 
+#: The ``simulate_batch`` settings a group's runs take from the group's own set-up: a sweep
+#: over ``rtol``, ``method`` or ``locate_switches`` (scenario parameters, not loop entries)
+#: builds one group per value, and each group runs with its value.
+SETUP_KEYS = ("method", "h", "rtol", "atol", "locate_switches", "dt_save")
+
+
+def group_kw(kw: dict, g) -> dict:
+    """``kw`` with the integrator settings of build group ``g``'s set-up."""
+    return {**kw, **{k: getattr(g.setup, k) for k in SETUP_KEYS}}
+
+
 def simulate_chunk(loop, t_final: float, P: np.ndarray, kw: dict, workers: int = 1) -> dict:
     """Run the rows of ``P`` on ``loop`` (summary only); plain arrays back (a task of
     :func:`sweep` in a worker process or a Dask worker, or in process)."""
@@ -32,7 +43,8 @@ def threads(groups, t_final, kw, workers, batch, tick):
         for s in range(0, len(g.runs), batch):
             runs = g.runs[s:s + batch]
             res = simulate_chunk(g.setup.loop, t_final, np.array(g.rows[s:s + batch]),
-                                  {**kw, "progress": lambda k, n: tick()}, workers)
+                                  {**group_kw(kw, g), "progress": lambda k, n: tick()},
+                                  workers)
             yield runs, res
             if res["interrupted"]:
                 raise KeyboardInterrupt
@@ -59,8 +71,9 @@ def processes(groups, t_final, kw, workers, chunk):
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
     try:
         loops = [g.setup.loop for g in groups]
+        kws = [group_kw(kw, g) for g in groups]
         yield from _futures(
-            lambda gi, P: pool.submit(simulate_chunk, loops[gi], t_final, P, kw, 1),
+            lambda gi, P: pool.submit(simulate_chunk, loops[gi], t_final, P, kws[gi], 1),
             as_completed, lambda fs: [f.cancel() for f in fs], groups, t_final, kw, chunk)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
@@ -83,8 +96,9 @@ def dask(groups, t_final, kw, address, chunk):
                                  "check the address, e.g. tcp://127.0.0.1:8786") from None
     try:
         loops = [client.scatter(g.setup.loop, broadcast=True) for g in groups]
+        kws = [group_kw(kw, g) for g in groups]
         yield from _futures(
-            lambda gi, P: client.submit(simulate_chunk, loops[gi], t_final, P, kw, 1,
+            lambda gi, P: client.submit(simulate_chunk, loops[gi], t_final, P, kws[gi], 1,
                                         pure=False),
             lambda fs: as_completed(fs), lambda fs: client.cancel(fs), groups, t_final, kw,
             chunk)
