@@ -42,9 +42,8 @@
 #   index saved, 7 status, 8 current t, 9 index of the next sampling instant, 10 Jacobians,
 #   11 previous error (PI control), 12 last step rejected, 13 index of the next time
 #   event (TimeEvents), 14 switching-function evaluations, 15 located switches, 16 a
-#   located step's retry in progress, 17 the step to resume with after it, 18-19 spare];
-#   9, 11, 12, 13, 16 and 17 carry the stepping state over pauses, so results do not
-#   depend on where a run paused.
+#   located step's retry in progress, 17-19 spare]; 9, 11, 12, 13 and 16 carry the
+#   stepping state over pauses, so results do not depend on where a run paused.
 #
 # Switching functions (the glue's NSW > 0 and pi[2] = m >= 0; contract item 14): every
 # accepted adaptive step is tested for a sign change of a switching function at m interior
@@ -53,8 +52,10 @@
 # bisection on the dense output and the step retried up to just past it (the Jacobian and
 # the first stage kept), so that no step integrates across a kink of the vector field and
 # no short excursion (a pulse of the regressor between two stages) is stepped over unseen.
-# The retry is not tested again; the step after it resumes at least the step the full
-# attempt would have proposed. With NSW = 0 (a constant) all of this folds away.
+# The retry is not tested again, and the step after it is the PI controller's (from the
+# full attempt's proposal, which crossed the kink, measured worse: on Example 2 one of 12
+# dopri5 step sequences off by 5.6e-5 against 1.3e-6). With NSW = 0 (a constant) all of
+# this folds away.
 #
 # Sampled data (the glue's TS_INDEX >= 0, Ts = p[TS_INDEX]): no step crosses a sampling
 # instant t_0 + k Ts (t_0 = tg[0]); steps stop exactly on it, the glue's _update runs the
@@ -345,12 +346,13 @@ def _horner(Q, x, th, xk):
 
 
 #: a located sign change this close to an accepted step's end or start (as a fraction of
-#: the step) is not retried: the step crosses the kink by less than 0.1 % of its length.
-#: One at the start is where the step began (a state resting on a switching surface: a
-#: projection's estimate on its set's edge while the update is ~1e-15, which a retry of a
-#: few ulps could not move off it; without this rule such a state took 15,000 retries of
-#: 6e-12 s each), so the test goes on from just past it
-SWITCH_EDGE = 1e-3
+#: the step) is not retried. One at the start is where the step began (a state resting on
+#: a switching surface: a projection's estimate on its set's edge while the update is
+#: ~1e-15, which a retry of a few ulps could not move off it; without this rule such a state
+#: took 15,000 retries of 6e-12 s each), so the test goes on from just past it. 1e-3 let
+#: Example 2's dopri5 steps cross kinks up to 0.1 % into a step and cost one of 12 step
+#: sequences 1.4e-4 in y (1e-6: within 1.6e-5; the bisection's resolution is 1e-7)
+SWITCH_EDGE = 1e-6
 
 #: the bisection on the dense output stops when the bracket is this fraction of the step:
 #: a retried step ends at most this far past the crossing (its error from the kink is then
@@ -457,12 +459,11 @@ def _interpolant(tg, k, k1, t_new, P, K, Q, scale):
 
 @njit(cache=True, error_model='numpy')
 def _finish(stats, nsteps, nfev, nrej, njev, h, t_fail, i_fail, k, status, t, ks, ke, errold,
-            rejected, nswev, nloc, locked, h_after):
+            rejected, nswev, nloc, locked):
     # the call's counts and the stepping state that carries over a pause (layout above)
     stats[14] += nswev
     stats[15] += nloc
     stats[16] = 1.0 if locked else 0.0
-    stats[17] = h_after
     stats[0] += nsteps
     stats[1] += nfev
     stats[2] += nrej
@@ -524,7 +525,6 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
     nswev = 0
     nloc = 0
     locked = stats[16] != 0.0  # a located step's retry (carried over pauses)
-    h_after = stats[17]  # the step to resume with after it
     # declared time events ke / erate (erate = 0: none), the next index kept in stats[13]
     erate = _event_rate(p)
     ke = int(stats[13])
@@ -662,11 +662,9 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                     t_fail = t + hh
                     i_fail = bad
                     break
-                retried = False
                 if msw >= 0:  # the switch test (see the header)
                     if locked:  # the located step's retry: not tested again
                         locked = False
-                        retried = True
                         _switches(t_cap, xn, p, dxs, sig, g0)
                         nswev += 1
                     else:
@@ -676,7 +674,6 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                         if (found and SWITCH_EDGE < th_sw < 1.0 - SWITCH_EDGE
                                 and th_sw * hh > 1e-12 * max(1.0, abs(t))):
                             # retried up to just past the change, f(t, x) kept
-                            h_after = hh * _pi_factor(err, errold, rejected, expo1, expo2)
                             h = th_sw * hh
                             locked = True
                             nloc += 1
@@ -767,8 +764,6 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                     h = h * fac if fac < 1.0 else h
                 else:
                     h = hh * fac
-                if retried and h < h_after:  # what the full attempt would have proposed
-                    h = h_after
                 if nsteps >= steps_left:
                     status = 4
                     t_fail = t
@@ -777,8 +772,6 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
             else:
                 nrej += 1
                 rejected = True
-                if locked:  # the retry failed: the full attempt's proposal is no guide
-                    h_after = 0.0
                 # NaN error estimates shrink the step hard
                 fac = 0.9 * err ** (-1.0 / order) if math.isfinite(err) else 0.2
                 if fac < 0.2:
@@ -790,7 +783,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                 elif nsteps + nrej >= call_steps:
                     status = 5
     _finish(stats, nsteps, nfev, nrej, njev, h, t_fail, i_fail, k, status, t, ks, ke, errold,
-            rejected, nswev, nloc, locked, h_after)
+            rejected, nswev, nloc, locked)
     return status
 
 
@@ -838,7 +831,6 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
     nswev = 0
     nloc = 0
     locked = stats[16] != 0.0  # a located step's retry (carried over pauses)
-    h_after = stats[17]  # the step to resume with after it
     # declared time events ke / erate (erate = 0: none), the next index kept in stats[13]
     erate = _event_rate(p)
     ke = int(stats[13])
@@ -972,11 +964,9 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                     t_fail = t + hh
                     i_fail = bad
                     break
-                retried = False
                 if msw >= 0 and kind == 2:  # the switch test (see the header)
                     if locked:  # the located step's retry: not tested again
                         locked = False
-                        retried = True
                         _switches(t_cap, xn, p, dxs, sig, g0)
                         nswev += 1
                     else:
@@ -986,7 +976,6 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                         if (found and SWITCH_EDGE < th_sw < 1.0 - SWITCH_EDGE
                                 and th_sw * hh > 1e-12 * max(1.0, abs(t))):
                             # retried up to just past the change, J and f(t, x) kept
-                            h_after = hh * _pi_factor(err, errold, rejected, expo1, expo2)
                             h = th_sw * hh
                             locked = True
                             nloc += 1
@@ -1074,8 +1063,6 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                         h = h * fac if fac < 1.0 else h
                     else:
                         h = hh * fac
-                    if retried and h < h_after:  # what the full attempt would have proposed
-                        h = h_after
                 if nsteps >= steps_left:
                     status = 4
                     t_fail = t
@@ -1089,8 +1076,6 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                     break
                 nrej += 1
                 rejected = True
-                if locked:  # the retry failed: the full attempt's proposal is no guide
-                    h_after = 0.0
                 fac = 0.9 * err ** (-1.0 / order) if math.isfinite(err) else 0.2
                 if fac < 0.2:
                     fac = 0.2
@@ -1101,7 +1086,7 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                 elif nsteps + nrej >= call_steps:
                     status = 5
     _finish(stats, nsteps, nfev, nrej, njev, h, t_fail, i_fail, k, status, t, ks, ke, errold,
-            rejected, nswev, nloc, locked, h_after)
+            rejected, nswev, nloc, locked)
     return status
 
 
