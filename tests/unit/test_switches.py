@@ -7,6 +7,7 @@ kink known in closed form, and a converged reference for Khalil's Example 1.
 from __future__ import annotations
 
 import importlib
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -277,3 +278,41 @@ def get_steps(v):
     sc = get("khalil-ex1-unknown")
     setup, _ = sc.build({"T": 0.3, "locate_switches": v})
     return sc.simulate(setup, record="none").stats["steps"]
+
+
+@njit(cache=True)
+def _unit_rhs(t, x, p, dx):
+    dx[0] = 1.0
+
+
+@njit(cache=True)
+def _fast_switches(t, p, g):
+    g[0] = math.sin(1e4 * t)  # a sign change every 0.31 ms that changes nothing
+
+
+@dataclass(frozen=True)
+class Chatter(Pulse):
+    def declare(self, context):
+        d = super().declare(context)
+        from dataclasses import replace
+
+        return replace(d, calls=(Call(_unit_rhs, ("t", "x", "p", "dx")),),
+                       switches=Switches(_fast_switches, ("t", "p"), 1))
+
+
+def test_a_run_of_retries_ends():
+    # switching functions that change sign at every step whatever the step (the rounding of
+    # a state resting on a surface, here a fast oscillation): the retries stop after
+    # SWITCH_ROW in a row, or the run would resolve every one of 6,400 changes
+    import re
+
+    from adaptctl.sim import codegen
+
+    SWITCH_ROW = int(re.search(r"^SWITCH_ROW = (\d+)", codegen.driver_source(), re.M).group(1))
+    res = simulate(ClosedLoop((Chatter(),), feedback="state"), 2.0, dt_save=0.5,
+                   method="rodas5p", rtol=1e-6, atol=1e-9, record="all")
+    assert res.status == "ok"
+    assert res.stats["switches_located"] >= SWITCH_ROW
+    # measured: 486 steps; 6363 with no end to the runs (every change located)
+    assert res.stats["steps"] < 1500, res.stats
+    np.testing.assert_allclose(res.final_state[0], 2.0, rtol=1e-12)

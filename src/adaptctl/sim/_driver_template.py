@@ -41,9 +41,10 @@
 #   2 rejected steps, 3 last step, 4 t at failure, 5 index of failing state, 6 last grid
 #   index saved, 7 status, 8 current t, 9 index of the next sampling instant, 10 Jacobians,
 #   11 previous error (PI control), 12 last step rejected, 13 index of the next time
-#   event (TimeEvents), 14 switching-function evaluations, 15 located switches, 16 a
-#   located step's retry in progress, 17-19 spare]; 9, 11, 12, 13 and 16 carry the
-#   stepping state over pauses, so results do not depend on where a run paused.
+#   event (TimeEvents), 14 switching-function evaluations, 15 located switches, 16 the
+#   switch test's state and 17 its run of retries (_switch_step), 18-19 spare]; 9, 11, 12,
+#   13, 16 and 17 carry the stepping state over pauses, so results do not depend on where a
+#   run paused.
 #
 # Switching functions (the glue's NSW > 0 and pi[2] = m >= 0; contract item 14): every
 # accepted adaptive step is tested for a sign change of a switching function at m interior
@@ -52,7 +53,9 @@
 # bisection on the dense output and the step retried up to just past it (the Jacobian and
 # the first stage kept), so that no step integrates across a kink of the vector field and
 # no short excursion (a pulse of the regressor between two stages) is stepped over unseen.
-# The retry is not tested again, and the step after it is the PI controller's (from the
+# The retry is not tested again, a run of SWITCH_ROW retries in a row ends with a step
+# accepted across its change (a state resting on a surface), and the step after a retry is
+# the PI controller's (from the
 # full attempt's proposal, which crossed the kink, measured worse: on Example 2 one of 12
 # dopri5 step sequences off by 5.6e-5 against 1.3e-6). With NSW = 0 (a constant) all of
 # this folds away.
@@ -437,6 +440,39 @@ def _switch_find(m, pi, t, hh, t_last, x, xn, K, P, scale, p, sig, dxs, g0, g, x
     return False, 1.0, nev
 
 
+#: a run of this many consecutive located retries ends with a step accepted across its
+#: change: a state resting on a switching surface (a projection's estimate on its set's
+#: bound while its update is ~1e-10) changes sign by rounding at every step, and retrying
+#: each time held the flexible joint at rtol 1e-8 to steps of 4e-9 s (3.4 million retries,
+#: then the stall stop). Example 1 locates at most 3 in a row
+SWITCH_ROW = 8
+
+
+@njit(cache=True, _nrt=False, error_model='numpy')
+def _switch_step(m, state, row, pi, t, hh, t_last, x, xn, K, P, scale, p, sig, dxs, g0, g1,
+                 xk):
+    # the switch test of an accepted adaptive step (see the header), for both adaptive
+    # branches. state: 0 test; 1 the located step's retry, not tested again. row: located
+    # retries in a row (SWITCH_ROW). Returns (the fraction of the step to retry to, or -1.0
+    # to accept it; the next state; the next row; evaluations); on acceptance g0 holds the
+    # switching functions at the step's end
+    if state != 0:
+        _switches(t_last, xn, p, dxs, sig, g0)
+        return -1.0, 0, row, 1
+    found, th, nev = _switch_find(m, pi, t, hh, t_last, x, xn, K, P, scale, p, sig, dxs, g0,
+                                  g1, xk)
+    if not found:  # g1 holds the end's values
+        for i in range(NSW):
+            g0[i] = g1[i]
+        return -1.0, 0, 0, nev
+    if (SWITCH_EDGE < th < 1.0 - SWITCH_EDGE and th * hh > 1e-12 * max(1.0, abs(t))
+            and row < SWITCH_ROW):
+        return th, 1, row + 1, nev
+    # at the very start or end, or the end of a run of retries: accepted as it is
+    _switches(t_last, xn, p, dxs, sig, g0)
+    return -1.0, 0, 0, nev + 1
+
+
 @njit(cache=True, error_model='numpy')
 def _interpolant(tg, k, k1, t_new, P, K, Q, scale):
     # with POLY_FROM save points or more inside the step ending at t_new, the interpolant's
@@ -459,11 +495,12 @@ def _interpolant(tg, k, k1, t_new, P, K, Q, scale):
 
 @njit(cache=True, error_model='numpy')
 def _finish(stats, nsteps, nfev, nrej, njev, h, t_fail, i_fail, k, status, t, ks, ke, errold,
-            rejected, nswev, nloc, locked):
+            rejected, nswev, nloc, swstate, swrow):
     # the call's counts and the stepping state that carries over a pause (layout above)
     stats[14] += nswev
     stats[15] += nloc
-    stats[16] = 1.0 if locked else 0.0
+    stats[16] = swstate
+    stats[17] = swrow
     stats[0] += nsteps
     stats[1] += nfev
     stats[2] += nrej
@@ -524,7 +561,8 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
     g1 = np.zeros(NSW)
     nswev = 0
     nloc = 0
-    locked = stats[16] != 0.0  # a located step's retry (carried over pauses)
+    swstate = int(stats[16])  # _switch_step's state and run of retries (carried over pauses)
+    swrow = int(stats[17])
     # declared time events ke / erate (erate = 0: none), the next index kept in stats[13]
     erate = _event_rate(p)
     ke = int(stats[13])
@@ -663,27 +701,14 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                     i_fail = bad
                     break
                 if msw >= 0:  # the switch test (see the header)
-                    if locked:  # the located step's retry: not tested again
-                        locked = False
-                        _switches(t_cap, xn, p, dxs, sig, g0)
-                        nswev += 1
-                    else:
-                        found, th_sw, nev = _switch_find(msw, pi, t, hh, t_cap, x, xn, K, P, hh,
-                                                         p, sig, dxs, g0, g1, xk)
-                        nswev += nev
-                        if (found and SWITCH_EDGE < th_sw < 1.0 - SWITCH_EDGE
-                                and th_sw * hh > 1e-12 * max(1.0, abs(t))):
-                            # retried up to just past the change, f(t, x) kept
-                            h = th_sw * hh
-                            locked = True
-                            nloc += 1
-                            continue
-                        if found:  # at the very end: accepted; g at the end for the next step
-                            _switches(t_cap, xn, p, dxs, sig, g0)
-                            nswev += 1
-                        else:
-                            for i in range(NSW):
-                                g0[i] = g1[i]
+                    th_sw, swstate, swrow, nev = _switch_step(msw, swstate, swrow, pi, t, hh,
+                                                              t_cap, x, xn, K, P, hh, p, sig,
+                                                              dxs, g0, g1, xk)
+                    nswev += nev
+                    if th_sw > 0.0:  # retried up to just past the change, f(t, x) kept
+                        h = th_sw * hh
+                        nloc += 1
+                        continue
                 t_new = t_end
                 sample_now = at_sample and hit
                 t_dense = t_new - _sample_tol(t_new, Ts) if sample_now else t_new
@@ -783,7 +808,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                 elif nsteps + nrej >= call_steps:
                     status = 5
     _finish(stats, nsteps, nfev, nrej, njev, h, t_fail, i_fail, k, status, t, ks, ke, errold,
-            rejected, nswev, nloc, locked)
+            rejected, nswev, nloc, swstate, swrow)
     return status
 
 
@@ -830,7 +855,8 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
     g1 = np.zeros(NSW)
     nswev = 0
     nloc = 0
-    locked = stats[16] != 0.0  # a located step's retry (carried over pauses)
+    swstate = int(stats[16])  # _switch_step's state and run of retries (carried over pauses)
+    swrow = int(stats[17])
     # declared time events ke / erate (erate = 0: none), the next index kept in stats[13]
     erate = _event_rate(p)
     ke = int(stats[13])
@@ -965,27 +991,14 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                     i_fail = bad
                     break
                 if msw >= 0 and kind == 2:  # the switch test (see the header)
-                    if locked:  # the located step's retry: not tested again
-                        locked = False
-                        _switches(t_cap, xn, p, dxs, sig, g0)
-                        nswev += 1
-                    else:
-                        found, th_sw, nev = _switch_find(msw, pi, t, hh, t_cap, x, xn, K, P, 1.0,
-                                                         p, sig, dxs, g0, g1, xk)
-                        nswev += nev
-                        if (found and SWITCH_EDGE < th_sw < 1.0 - SWITCH_EDGE
-                                and th_sw * hh > 1e-12 * max(1.0, abs(t))):
-                            # retried up to just past the change, J and f(t, x) kept
-                            h = th_sw * hh
-                            locked = True
-                            nloc += 1
-                            continue
-                        if found:  # at the very end: accepted; g at the end for the next step
-                            _switches(t_cap, xn, p, dxs, sig, g0)
-                            nswev += 1
-                        else:
-                            for i in range(NSW):
-                                g0[i] = g1[i]
+                    th_sw, swstate, swrow, nev = _switch_step(msw, swstate, swrow, pi, t, hh,
+                                                              t_cap, x, xn, K, P, 1.0, p, sig,
+                                                              dxs, g0, g1, xk)
+                    nswev += nev
+                    if th_sw > 0.0:  # retried up to just past the change, J and f(t, x) kept
+                        h = th_sw * hh
+                        nloc += 1
+                        continue
                 t_new = t_end
                 sample_now = at_sample and hit
                 t_dense = t_new - _sample_tol(t_new, Ts) if sample_now else t_new
@@ -1086,7 +1099,7 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                 elif nsteps + nrej >= call_steps:
                     status = 5
     _finish(stats, nsteps, nfev, nrej, njev, h, t_fail, i_fail, k, status, t, ks, ke, errold,
-            rejected, nswev, nloc, locked)
+            rejected, nswev, nloc, swstate, swrow)
     return status
 
 

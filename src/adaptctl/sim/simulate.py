@@ -79,7 +79,7 @@ def warm_up(mod, nx: int, np_: int, method: str = DEFAULT_METHOD) -> None:
 
 #: Length of the driver's ``stats`` array (layout in ``_driver_template.py``); entries 9
 #: (the next sampling instant), 11 and 12 (the PI controller's memory), 13 (the next time
-#: event) and 16 (a located step's retry) carry the stepping state across the driver's
+#: event), 16 and 17 (the switch test's state) carry the stepping state across the driver's
 #: pauses.
 STATS_SIZE = 20
 
