@@ -96,7 +96,7 @@ _COMMON = (
     Param("dt_save", 1e-3, "save interval of the trajectory [s]", "G", lo=1e-6, hi=1e6),
     *integrator_params(5e-7, 1e-7, "Rodas5P with the switch test: measured on "
                        "khalil-ex1-unknown over it and 12 draws of (a, c) from Omega, "
-                       "|theta_hat - ref| at most 2.4e-6 and |u - ref| 2.4e-6, and 1.4e-6 in "
+                       "|theta_hat - ref| at most 4.7e-6 and |u - ref| 2.4e-6, and 1.5e-6 in "
                        "theta_hat from 12 initial steps (Rodas4 at 1e-6 / 1e-7: 7.7e-6 and "
                        "4.0e-5 in twice the steps; without the switch test Rodas5P loses a "
                        "0.35 ms pulse of phi_a from some step sequences: 3.5e-4); RK4 at its "

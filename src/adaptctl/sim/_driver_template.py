@@ -444,7 +444,8 @@ def _switch_find(m, pi, t, hh, t_last, x, xn, K, P, scale, p, sig, dxs, g0, g, x
 #: change: a state resting on a switching surface (a projection's estimate on its set's
 #: bound while its update is ~1e-10) changes sign by rounding at every step, and retrying
 #: each time held the flexible joint at rtol 1e-8 to steps of 4e-9 s (3.4 million retries,
-#: then the stall stop). Example 1 locates at most 3 in a row
+#: then the stall stop). Examples 1 and 2 locate at most 4 in a row (Rodas5P, Rodas4 and
+#: dopri5 from 5 initial steps each)
 SWITCH_ROW = 8
 
 
