@@ -42,8 +42,11 @@ def _two_args(t, g):
 
 @dataclass(frozen=True)
 class Pulse(Component):
+    """x' = rhs(t, x, p) with parameters tc, w, and the given switching functions."""
+
     name: str = "pulse"
-    switches: bool = True
+    rhs: object = _pulse_rhs
+    switches: Switches | None = Switches(_pulse_switches, ("t", "p"), 1)
     kind = "plant"
 
     def declare(self, context):
@@ -51,8 +54,8 @@ class Pulse(Component):
             states=("x",), x0=(0.0,),
             params=(ParamGroup("", ("tc", "w"), (T_C, W)),),
             signals=(Signal("xv", source="x[0]"),),
-            calls=(Call(_pulse_rhs, ("t", "x", "p", "dx")),),
-            switches=Switches(_pulse_switches, ("t", "p"), 1) if self.switches else None)
+            calls=(Call(self.rhs, ("t", "x", "p", "dx")),),
+            switches=self.switches)
 
 
 def _run(loop, method="dopri5", **kw):
@@ -95,7 +98,7 @@ def test_a_pulse_inside_one_step_is_found_and_integrated(method):
 
 
 def test_a_loop_without_switches_runs_as_before():
-    plain = ClosedLoop((Pulse(switches=False),), feedback="state")
+    plain = ClosedLoop((Pulse(switches=None),), feedback="state")
     a, b = _run(plain), _run(plain, locate_switches=False)
     assert a.stats["switch_evaluations"] == 0
     np.testing.assert_array_equal(a.states, b.states)
@@ -170,21 +173,11 @@ def test_switch_declarations_are_checked():
     with pytest.raises(ParameterError, match="must be a Switches"):
         Declaration(switches=object())
 
-    @dataclass(frozen=True)
-    class Bad(Pulse):
-        reads: tuple = ("t", "p")
-        kernel: object = _pulse_switches
-
-        def declare(self, context):
-            d = super().declare(context)
-            from dataclasses import replace
-
-            return replace(d, switches=Switches(self.kernel, self.reads, 1))
-
     with pytest.raises(ParameterError, match="takes 2 arguments"):
-        ClosedLoop((Bad(kernel=_two_args),), feedback="state")
+        ClosedLoop((Pulse(switches=Switches(_two_args, ("t", "p"), 1)),), feedback="state")
     with pytest.raises(ParameterError, match="reads signal 'nothing'"):
-        ClosedLoop((Bad(reads=("t", "nothing")),), feedback="state")
+        ClosedLoop((Pulse(switches=Switches(_pulse_switches, ("t", "nothing"), 1)),),
+                   feedback="state")
     with pytest.raises(ParameterError, match="locate_switches must be True or False"):
         simulate(ClosedLoop((Pulse(),), feedback="state"), 1.0, locate_switches="yes")
 
@@ -217,14 +210,8 @@ def _line_switches(t, p, g):
     g[0] = t - p[0] - 0.4 * p[1]  # a surface inside the bump, where the steps are hard
 
 
-@dataclass(frozen=True)
-class Bump(Pulse):
-    def declare(self, context):
-        d = super().declare(context)
-        from dataclasses import replace
-
-        return replace(d, calls=(Call(_bump_rhs, ("t", "x", "p", "dx")),),
-                       switches=Switches(_line_switches, ("t", "p"), 1))
+#: a bump of height 1e3 w^2 with a switching surface inside it
+BUMP = Pulse(rhs=_bump_rhs, switches=Switches(_line_switches, ("t", "p"), 1))
 
 
 @pytest.mark.parametrize("method", ["dopri5", "rodas5p"])
@@ -233,7 +220,7 @@ def test_a_rejected_retry_does_not_return_to_the_full_step(method):
     # fails: the step after it must not go back to the full attempt's proposal, which
     # crossed the surface again (measured: the one crossing located 12 times with dopri5
     # and 19 with Rodas5P that way, against 4 and 2)
-    res = _run(ClosedLoop((Bump(),), feedback="state"), method)
+    res = _run(ClosedLoop((BUMP,), feedback="state"), method)
     assert res.status == "ok"
     assert res.stats["switches_located"] <= 5, res.stats
     exact = 1e3 * 4.0 * W**3 / 3.0
@@ -241,16 +228,8 @@ def test_a_rejected_retry_does_not_return_to_the_full_step(method):
 
 
 def test_ts_in_a_switch_kernel_needs_a_sampling_period():
-    @dataclass(frozen=True)
-    class TsPulse(Pulse):
-        def declare(self, context):
-            d = super().declare(context)
-            from dataclasses import replace
-
-            return replace(d, switches=Switches(_ts_switches, ("t", "Ts"), 1))
-
     with pytest.raises(ParameterError, match="'Ts' in a loop without a sampling period"):
-        ClosedLoop((TsPulse(),), feedback="state")
+        ClosedLoop((Pulse(switches=Switches(_ts_switches, ("t", "Ts"), 1)),), feedback="state")
 
 
 def test_scenario_files_and_sweeps_take_the_setting():
@@ -290,14 +269,8 @@ def _fast_switches(t, p, g):
     g[0] = math.sin(1e4 * t)  # a sign change every 0.31 ms that changes nothing
 
 
-@dataclass(frozen=True)
-class Chatter(Pulse):
-    def declare(self, context):
-        d = super().declare(context)
-        from dataclasses import replace
-
-        return replace(d, calls=(Call(_unit_rhs, ("t", "x", "p", "dx")),),
-                       switches=Switches(_fast_switches, ("t", "p"), 1))
+#: x' = 1 with a switching function that changes sign every 0.31 ms
+CHATTER = Pulse(rhs=_unit_rhs, switches=Switches(_fast_switches, ("t", "p"), 1))
 
 
 def test_a_run_of_retries_ends():
@@ -309,7 +282,7 @@ def test_a_run_of_retries_ends():
     from adaptctl.sim import codegen
 
     SWITCH_ROW = int(re.search(r"^SWITCH_ROW = (\d+)", codegen.driver_source(), re.M).group(1))
-    res = simulate(ClosedLoop((Chatter(),), feedback="state"), 2.0, dt_save=0.5,
+    res = simulate(ClosedLoop((CHATTER,), feedback="state"), 2.0, dt_save=0.5,
                    method="rodas5p", rtol=1e-6, atol=1e-9, record="all")
     assert res.status == "ok"
     assert res.stats["switches_located"] >= SWITCH_ROW

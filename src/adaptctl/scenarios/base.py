@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -327,14 +327,10 @@ class Scenario:
         loop_over = {k: v for k, v in values.items() if k not in self.param_names}
         setup = self.builder(scen, feedback)
         if "locate_switches" in values:
-            from dataclasses import replace
-
             setup = replace(setup, locate_switches=bool(values["locate_switches"]))
         if values.get("Ts", 0.0) > 0:
             setup = sampled_setup(setup, values["Ts"])
         if loop_over:
-            from dataclasses import replace
-
             setup = replace(setup, params=setup.loop.params(**loop_over))
         return setup, values
 
@@ -362,8 +358,6 @@ class Scenario:
 
 def sampled_setup(setup: Setup, Ts: float) -> Setup:
     """``setup`` with its loop sampled at period ``Ts`` (``loop.sampled(Ts)``)."""
-    from dataclasses import replace
-
     from adaptctl.sim.simulate import default_step
 
     Ts = float(Ts)

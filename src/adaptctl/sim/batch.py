@@ -44,6 +44,7 @@ from adaptctl.sim.simulate import (
     STATS_SIZE,
     _driver_args,
     _engine,
+    _flag,
     _positive,
     default_step,
     make_grid,
@@ -145,6 +146,8 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
     BatchResult
     """
     eng = _engine(loop)
+    # checked here for both paths (the slow one would refuse it inside every worker)
+    locate_switches = _flag("locate_switches", locate_switches)
     P = np.atleast_2d(eng.param_vector() if params is None else np.asarray(params, float))
     if P.ndim != 2 or P.shape[1] != len(eng.param_names):
         raise ParameterError(f"params must have shape (R, {len(eng.param_names)}), got "
@@ -240,10 +243,7 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
     if fast:  # the compiled loop over runs; every argument checked as run_compiled does
         tab = METHODS[method]
         batch_fn = mod._batch_ros if tab.family == "rosenbrock" else mod._batch_rk
-        if not isinstance(locate_switches, (bool, np.bool_)):
-            raise ParameterError("locate_switches must be True or False, got "
-                                 f"{locate_switches!r}")
-        drv = _driver_args(tab, switches=bool(locate_switches))
+        drv = _driver_args(tab, switches=locate_switches)
         rt, at = _positive("rtol", rtol), _positive("atol", atol)
         H0 = np.array([_positive("step h", default_step(eng, P[i]) if h is None else h)
                        for i in range(R)])

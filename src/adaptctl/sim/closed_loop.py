@@ -1081,18 +1081,23 @@ class ClosedLoop:
         """Compile each call alone to find the one whose kernel rejects its arguments."""
 
         nx, nsig = self.nx, max(self._L.nsig, 1)
+
+        def probe(ref, lines, signature, *extra):
+            # the first line of the error compiling ``lines`` alone raises (None: it compiles)
+            body = "\n".join(["@njit(cache=False, error_model='numpy')",
+                              f"def _probe({signature}):"] + lines)
+            mod = codegen.load_kernels(body, prefix="adaptctl_probe", imports={"kk": ref})
+            try:
+                mod._probe(0.0, np.zeros(nx), self._L.pvec.copy(), np.zeros(nx),
+                           np.zeros(nsig), *extra)
+            except Exception as e2:
+                return next((ln for ln in str(e2).strip().splitlines() if ln.strip()), "")
+            return None
+
         for comp, call in self._L.order + self._L.sample_order:
             ref = kernel_ref(call.kernel)
-            body = "\n".join(["@njit(cache=False, error_model='numpy')",
-                              "def _probe(t, x, p, dx, sig):"]
-                             + self._call_stmt(comp, call, "kk"))
-            probe = codegen.load_kernels(body, prefix="adaptctl_probe", imports={"kk": ref})
-            try:
-                probe._probe(0.0, np.zeros(nx), self._L.pvec.copy(), np.zeros(nx),
-                             np.zeros(nsig))
-            except Exception as e2:
-                msg = str(e2).strip().splitlines()
-                first = next((ln for ln in msg if ln.strip()), "")
+            first = probe(ref, self._call_stmt(comp, call, "kk"), "t, x, p, dx, sig")
+            if first is not None:
                 return ParameterError(
                     f"component {comp!r}: kernel {ref[0]}.{ref[1]} does not accept its declared "
                     f"arguments ({', '.join(call.args)}): {first}",
@@ -1101,15 +1106,9 @@ class ClosedLoop:
         for comp, sw, a, b in self._L.switches:
             ref = kernel_ref(sw.kernel)
             args = ", ".join([self._arg_expr(comp, arg) for arg in sw.args] + [f"g[{a}:{b}]"])
-            body = "\n".join(["@njit(cache=False, error_model='numpy')",
-                              "def _probe(t, x, p, dx, sig, g):", f"    kk({args})"])
-            probe = codegen.load_kernels(body, prefix="adaptctl_probe", imports={"kk": ref})
-            try:
-                probe._probe(0.0, np.zeros(nx), self._L.pvec.copy(), np.zeros(nx),
-                             np.zeros(nsig), np.zeros(self._L.nsw))
-            except Exception as e2:
-                msg = str(e2).strip().splitlines()
-                first = next((ln for ln in msg if ln.strip()), "")
+            first = probe(ref, [f"    kk({args})"], "t, x, p, dx, sig, g",
+                          np.zeros(self._L.nsw))
+            if first is not None:
                 return ParameterError(
                     f"component {comp!r}: switch kernel {ref[0]}.{ref[1]} does not accept its "
                     f"declared arguments ({', '.join(sw.args + ('g',))}): {first}",

@@ -212,6 +212,13 @@ def make_grid(t_final: float, dt_save: float, t0: float = 0.0, count_only: bool 
     return grid
 
 
+def _flag(name, v) -> bool:
+    """``v`` as a bool; anything but True / False (numpy's included) is refused."""
+    if not isinstance(v, (bool, np.bool_)):
+        raise ParameterError(f"{name} must be True or False, got {v!r}")
+    return bool(v)
+
+
 def _positive(name, v, allow_none=False, integer=False):
     if v is None and allow_none:
         return None
@@ -443,9 +450,7 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     S[:1] = np.nan
     acc = np.zeros(rk.size)
     cnt = np.zeros(rk.size)
-    if not isinstance(locate_switches, (bool, np.bool_)):
-        raise ParameterError(f"locate_switches must be True or False, got {locate_switches!r}")
-    drv = _driver_args(tab, fixed=fixed, switches=bool(locate_switches))
+    drv = _driver_args(tab, fixed=fixed, switches=_flag("locate_switches", locate_switches))
     segment = driver(mod, tab)
     if not segment.overloads:  # this family's first use in the process: compile/load it
         try:

@@ -682,10 +682,9 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
     state_names = list(base_setup.loop.state_names)
     est_cols = {k: state_names.index(f"theta_hat.{k}") for k in theta
                 if f"theta_hat.{k}" in state_names}
-    kw = {"dt_save": base_setup.dt_save, "method": base_setup.method, "h": base_setup.h,
-          "rtol": base_setup.rtol, "atol": base_setup.atol,
-          "locate_switches": base_setup.locate_switches,
-          "reductions": _reductions(base_setup.loop, T, sc, base_setup.theta_true, names)}
+    # the integrator settings come from each build group's own set-up
+    # (sweep_backends.group_kw): a swept rtol or method builds one group per value
+    kw = {"reductions": _reductions(base_setup.loop, T, sc, base_setup.theta_true, names)}
     if post is not None:
         kw["record"] = tuple(post.record)
 
