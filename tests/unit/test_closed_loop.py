@@ -71,6 +71,27 @@ def test_save_points_compute_every_signal_without_the_derivative_only_calls(feed
         assert np.array_equal(s_full, s_save) and not np.any(np.isnan(s_save))
 
 
+def test_glue_refuses_arrays_of_the_wrong_size():
+    """Every glue function tests its arrays' sizes first (past the test the compiler knows
+    them: the slices have constant sizes): a state, parameter, derivative, signal or
+    switching-function buffer of another size is an error, never a read past its end or a
+    silently truncated evaluation."""
+    eng = get("khalil-ex1-unknown").build({}, "output")[0].loop.engine
+    mod = eng.compile()
+    nx, p = eng.nx, eng.param_vector()
+    x = eng.initial_state()
+    good = dict(x=x, p=p, dx=np.zeros(nx), sig=np.zeros(mod.NSIG))
+    for fn in (mod._deriv, mod._signals, mod._eval):
+        fn(0.0, *good.values())  # the right sizes pass
+        for name, arr in good.items():
+            bad = dict(good, **{name: np.zeros(arr.size + 1)})
+            with pytest.raises(ValueError, match="wrong size"):
+                fn(0.0, *bad.values())
+    mod._switches(0.0, *good.values(), np.zeros(mod.NSW))
+    with pytest.raises(ValueError, match="wrong size"):
+        mod._switches(0.0, *good.values(), np.zeros(mod.NSW - 1))
+
+
 def test_new_parameter_values_reuse_the_compiled_module():
     sc = get("khalil-ex1-unknown")
     a, _ = sc.build({"eps": "0.01", "gamma": "10"})

@@ -951,7 +951,24 @@ class ClosedLoop:
             tail = [f"    {expr} = {nm}" for expr, nm in written]
             return (["", "", doc, "@njit(cache=True, _nrt=False, error_model='numpy')",
                      f"def {name}({signature}):"]
-                    + (head + zeros + body + tail or ["    pass"]))
+                    + (size_guard(signature) + head + zeros + body + tail or ["    pass"]))
+
+        def size_guard(signature: str) -> list[str]:
+            # The arrays' sizes, tested once at the top: past the test LLVM knows them, so
+            # every constant slice below has a constant size (numba clamps a slice to its
+            # array's runtime size) and the kernels' loops over those views are unrolled
+            # and branch-free. Measured on Example 1 (alternated, bit-identical results):
+            # _deriv 68 -> 45 ns, _signals 56 -> 41 ns, Rodas5P at 5e-7/1e-7 2.09 -> 1.76 ms
+            # and dopri5 at 1e-8 3.46 -> 2.76 ms a run. Every caller passes these sizes
+            # (the driver's buffers, the checked public path); a wrong one is an error,
+            # never a read past an array.
+            conds = ["x.shape[0] != NX", "p.shape[0] != NP", "dx.shape[0] != NX"]
+            if self._L.nsig:  # with no signals sig is never read (NSIG = 1 for its buffer)
+                conds.append("sig.shape[0] != NSIG")
+            if signature.endswith(", g"):
+                conds.append("g.shape[0] != NSW")
+            return [f"    if {' or '.join(conds)}:",
+                    "        raise ValueError('adaptctl glue: an array of the wrong size')"]
 
         def switch_calls(loc) -> list[str]:
             out = []
@@ -963,6 +980,7 @@ class ClosedLoop:
         every = range(len(self._L.order))
         L = [f"NSIG = {max(self._L.nsig, 1)}",
              f"NX = {len(self._L.state_names)}  # the state's size, a constant for the driver",
+             f"NP = {len(self._L.param_names)}  # the parameter vector's size",
              f"TS_INDEX = {self._L.ts_index}  # the sampling period p[TS_INDEX]; -1: none",
              f"NSW = {self._L.nsw}  # switching functions (contract item 14); 0: none", "",
              "# _nrt=False: the glue only takes views of x, p, dx and sig; without the runtime's",
