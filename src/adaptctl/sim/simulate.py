@@ -360,13 +360,17 @@ def state_bounds(eng, bounds) -> np.ndarray:
 
 
 def _record_plan(loop, record):
-    """``resolve_record``'s answer and the column arrays ``ix``, ``isg`` of ``record``,
-    remembered per loop for the usual forms of ``record`` (fresh copies returned)."""
+    """``resolve_record``'s answer, the column arrays ``ix``, ``isg`` of ``record`` and
+    whether they are every column in layout order (the driver's ``direct``), remembered per
+    loop for the usual forms of ``record`` (fresh copies returned)."""
     def plan():
         xs, ss, store, aliases = resolve_record(loop, record)
         ix = np.array([loop.column(s) for s in xs], dtype=np.int64)
         isg = np.array([loop.column(s) - loop.nx for s in ss], dtype=np.int64)
-        return xs, ss, store, aliases, ix, isg
+        # NSIG is at least 1 (its buffer): a loop without signals is never direct
+        direct = bool(store and np.array_equal(ix, np.arange(loop.nx))
+                      and np.array_equal(isg, np.arange(max(loop.nsig, 1))))
+        return xs, ss, store, aliases, ix, isg, direct
 
     # remembered only in the usual forms: None (keyed by what it means now), a string, or
     # labels; anything else is checked afresh and refused with resolve_record's message
@@ -378,8 +382,8 @@ def _record_plan(loop, record):
         key = ("labels", tuple(record))
     else:
         return plan()
-    xs, ss, store, aliases, ix, isg = loop._memo(("record", key), plan)
-    return list(xs), list(ss), store, dict(aliases), ix.copy(), isg.copy()
+    xs, ss, store, aliases, ix, isg, direct = loop._memo(("record", key), plan)
+    return list(xs), list(ss), store, dict(aliases), ix.copy(), isg.copy(), direct
 
 
 def _check_grid(t_final, dt_save, t_eval):
@@ -420,9 +424,12 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     if x.shape != (int(mod.NX),):  # the driver's loops run over the module's NX
         raise ParameterError(f"state must have shape ({int(mod.NX)},), got {x.shape}",
                              hint="build it with loop.initial_state(...)")
-    bnd = np.broadcast_to(np.asarray(bounds, dtype=float), (nx,)).copy()
+    if isinstance(bounds, np.ndarray) and bounds.shape == (nx,):
+        bnd = bounds.astype(float)  # a copy (simulate's state_bounds): no broadcast (~8 us)
+    else:
+        bnd = np.broadcast_to(np.asarray(bounds, dtype=float), (nx,)).copy()
     nsig = int(mod.NSIG)
-    xs_lab, ss_lab, store, aliases, ix, isg = _record_plan(loop, record)
+    xs_lab, ss_lab, store, aliases, ix, isg, direct = _record_plan(loop, record)
     rk, ra, rb, rt0, rt1, rc = compile_reductions(loop, reductions)
     # the memory the save grid and the trajectory need, checked before allocating either
     if t_eval is None:
@@ -463,9 +470,6 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
             raise loop._diagnose(exc) from None
     stats = np.zeros(STATS_SIZE)
     _check_period(mod, p, loop)
-
-    direct = bool(store and np.array_equal(ix, np.arange(nx))
-                  and np.array_equal(isg, np.arange(nsig)))
 
     def seg(t, xx, hh, k, k1, st, call_steps, first):
         # the argument types match warm_up's, so this never compiles inside the timed loop
