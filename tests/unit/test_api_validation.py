@@ -94,3 +94,13 @@ def test_simulate_refuses_bad_arguments(loop, kwargs, message):
 def test_simulate_refuses_a_bad_horizon(loop, t_final):
     with pytest.raises(AdaptctlError):
         simulate(loop, t_final)
+
+
+def test_a_remembered_save_grid_is_never_a_results_time_array(loop):
+    """Runs on the same (t_final, dt_save) share one save grid; each result's ``t`` is its
+    own copy, so writing into one result changes neither the grid nor a later run."""
+    r1 = simulate(loop, 1.0, dt_save=0.1)
+    r1.t[:] = -1.0
+    r2 = simulate(loop, 1.0, dt_save=0.1)
+    assert not np.shares_memory(r1.t, r2.t)
+    assert np.allclose(r2.t, np.arange(11) * 0.1, rtol=0, atol=1e-15)

@@ -780,18 +780,23 @@ class ClosedLoop:
     def fastest_rate(self, params=None) -> float:
         """Max over components of :meth:`Component.fastest_rate` for ``params``."""
         p = self.param_vector() if params is None else self.check_params(params)
-        rate = 0.0
-        for c in self.components:
-            if type(c).fastest_rate is Component.fastest_rate:
-                continue  # declares no time scale (the base method's 0)
-            a, b = self._L.p_ranges[c.name]
-            block = p[a:b]
-            # a component's rate is a function of its own block: a sweep over the plant's
-            # parameters reuses the observer's (its roots cost ~50 us a call)
-            r = self._memo(("rate", c.name, block.tobytes()),
-                           lambda c=c, block=block: float(c.fastest_rate(block.copy())))
-            rate = max(rate, r)
-        return rate
+
+        def compute():
+            rate = 0.0
+            for c in self.components:
+                if type(c).fastest_rate is Component.fastest_rate:
+                    continue  # declares no time scale (the base method's 0)
+                a, b = self._L.p_ranges[c.name]
+                block = p[a:b]
+                # a component's rate is a function of its own block: a sweep over the
+                # plant's parameters reuses the observer's (its roots cost ~50 us a call)
+                r = self._memo(("rate", c.name, block.tobytes()),
+                               lambda c=c, block=block: float(c.fastest_rate(block.copy())))
+                rate = max(rate, r)
+            return rate
+
+        # and the whole vector's, for the repeated runs of one parameter set
+        return self._memo(("fastest_rate", p.tobytes()), compute)
 
     #: entries kept by :meth:`_memo` before it starts afresh (keys hold parameter blocks)
     MEMO_SIZE = 256

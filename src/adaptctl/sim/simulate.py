@@ -386,11 +386,25 @@ def _record_plan(loop, record):
     return list(xs), list(ss), store, dict(aliases), ix.copy(), isg.copy(), direct
 
 
+#: uniform save grids by (t_final, dt_save), shared by the runs that use them: the driver
+#: only reads its grid and the result keeps a copy (5001 points: ~5 us a run otherwise)
+_GRIDS: dict = {}
+
+
 def _check_grid(t_final, dt_save, t_eval):
     if t_eval is None:
         if t_final is None:
             raise ParameterError("give t_final or t_eval")
-        return make_grid(t_final, dt_save)
+        key = (t_final, dt_save)
+        try:
+            return _GRIDS[key]
+        except (KeyError, TypeError):  # TypeError: unhashable, refused by make_grid
+            pass
+        grid = make_grid(t_final, dt_save)
+        if len(_GRIDS) >= 16:
+            _GRIDS.clear()
+        _GRIDS[key] = grid
+        return grid
     grid = np.asarray(t_eval, dtype=float)
     if (grid.ndim != 1 or grid.size < 2 or not np.all(np.isfinite(grid))
             or np.any(np.diff(grid) <= 0)):
