@@ -112,7 +112,7 @@ SETTINGS = {
                dict(rtol=1e-6, atol=1e-7), dict(rtol=1e-6, atol=1e-7, locate_switches=False),
                dict(rtol=1e-8, atol=1e-10)],
     "rodas5p": [dict(rtol=1e-5, atol=1e-8), dict(rtol=1e-6, atol=1e-8),
-                dict(rtol=1e-6, atol=2e-7), dict(rtol=5e-7, atol=1e-7), dict(rtol=5e-7, atol=1e-7, locate_switches=False),
+                dict(rtol=2e-6, atol=3e-7), dict(rtol=1e-6, atol=2e-7), dict(rtol=5e-7, atol=1e-7), dict(rtol=5e-7, atol=1e-7, locate_switches=False),
                 dict(rtol=1e-7, atol=1e-10), dict(rtol=1e-8, atol=1e-10)],
 }
 #: The rows marked "no-sw" run with ``locate_switches=False``: the steps cross the loop's
