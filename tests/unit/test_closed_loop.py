@@ -81,15 +81,41 @@ def test_glue_refuses_arrays_of_the_wrong_size():
     nx, p = eng.nx, eng.param_vector()
     x = eng.initial_state()
     good = dict(x=x, p=p, dx=np.zeros(nx), sig=np.zeros(mod.NSIG))
-    for fn in (mod._deriv, mod._signals, mod._eval):
-        fn(0.0, *good.values())  # the right sizes pass
+    for fn, more in ((mod._deriv, (False,)), (mod._signals, ()), (mod._eval, ())):
+        fn(0.0, *good.values(), *more)  # the right sizes pass
         for name, arr in good.items():
             bad = dict(good, **{name: np.zeros(arr.size + 1)})
             with pytest.raises(ValueError, match="wrong size"):
-                fn(0.0, *bad.values())
+                fn(0.0, *bad.values(), *more)
     mod._switches(0.0, *good.values(), np.zeros(mod.NSW))
     with pytest.raises(ValueError, match="wrong size"):
         mod._switches(0.0, *good.values(), np.zeros(mod.NSW - 1))
+
+
+def test_jacobian_columns_reuse_the_calls_that_read_no_state():
+    """``_deriv(..., jac=True)`` (a forward-difference Jacobian column) skips the calls that
+    read no state (Example 1: the reference's sine of t) and takes their values from where
+    the evaluation with ``jac=False`` at the same t left them: at a perturbed state it
+    equals a full evaluation bit for bit, and it does read them from the buffer."""
+    eng = get("khalil-ex1-unknown").build({}, "output")[0].loop.engine
+    free = [eng._L.order[i][1].kernel.__name__ for i in eng._state_free_calls()]
+    assert free == ["_sine_value"]
+    mod, nx, p = eng.compile(), eng.nx, eng.param_vector()
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        t = rng.uniform(0, 50)
+        x = rng.normal(scale=[1, 1, 1, 1, 2, 20, 1, 0.5], size=nx)
+        sig = np.zeros(mod.NSIG)
+        mod._deriv(t, x, p, np.zeros(nx), sig, False)
+        xj = x.copy()
+        xj[rng.integers(nx)] += 1e-3
+        col, full = np.zeros(nx), np.zeros(nx)
+        mod._deriv(t, xj, p, col, sig, True)
+        mod._deriv(t, xj, p, full, np.zeros(mod.NSIG), False)
+        assert np.array_equal(col, full)
+    sig[eng.column("r") - nx] += 1.0  # the reference as the column evaluation finds it
+    mod._deriv(t, xj, p, col, sig, True)
+    assert not np.array_equal(col, full)
 
 
 def test_new_parameter_values_reuse_the_compiled_module():

@@ -3,8 +3,10 @@
 # glue functions ``_eval(t, x, p, dx, sig)`` (every call; for dynamics() and the sample
 # instants), ``_signals`` (every signal, not the calls writing only dx; at save points:
 # Example 1's 65 -> 49 ns a point) and ``_deriv`` (only what dx depends on; used in the
-# stages) and the constants ``NSIG`` and ``NX`` (the state's size; the Rosenbrock branch and
-# its LU loop over it, and a constant trip count lets LLVM unroll the 8 x 8 factorisation
+# stages; with its last argument ``jac`` true, a Jacobian column at the time of the
+# evaluation just before it: the calls that read no state are not run again) and the
+# constants ``NSIG`` and ``NX`` (the state's size; the Rosenbrock branch and its LU loop
+# over it, and a constant trip count lets LLVM unroll the 8 x 8 factorisation
 # and the solves: Example 1's Rodas4 steps 2.95 -> 2.48 ms a run, alternated; the explicit
 # branch gained nothing from it). It is
 # the one loop that owns stepping, saving, reductions and stop conditions (cf. diffrax
@@ -593,7 +595,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                 nsub = 1
             hh = span / nsub
             for j in range(nsub):
-                _deriv(t, x, p, K[0], sig)
+                _deriv(t, x, p, K[0], sig, False)
                 for s in range(1, ns):
                     for i in range(nx):
                         xs[i] = x[i]
@@ -602,7 +604,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                         if A[s, r] != 0.0:
                             for i in range(nx):
                                 xs[i] += a * K[r, i]
-                    _deriv(t + C[s] * hh, xs, p, K[s], sig)
+                    _deriv(t + C[s] * hh, xs, p, K[s], sig, False)
                 for i in range(nx):
                     acc_ = 0.0
                     for s in range(ns):
@@ -664,7 +666,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
             event_now = at_event and hit
             t_cap = t_end - EVENT_LEFT / erate if event_now else t_end
             if not have_k0:
-                _deriv(t, x, p, K[0], sig)
+                _deriv(t, x, p, K[0], sig, False)
                 nfev += 1
                 have_k0 = True
             for s in range(1, ns):
@@ -679,7 +681,7 @@ def _segment_rk(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order,
                 # resumption after a pause f(t, x) is then recomputed bit for bit, so results
                 # do not depend on where a run paused
                 ts_ = t_end if s == ns - 1 else t + C[s] * hh
-                _deriv(ts_ if ts_ < t_cap else t_cap, xs, p, K[s], sig)
+                _deriv(ts_ if ts_ < t_cap else t_cap, xs, p, K[s], sig, False)
             nfev += ns - 1
             err = 0.0
             for i in range(nx):
@@ -914,7 +916,7 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                 # a column changes (from the base point's signals) was measured and dropped:
                 # Example 1's columns still run the controller and the projection law, which
                 # are most of an evaluation, and the Jacobian took 608 against 603 ns
-                _deriv(t, x, p, f0, sig)
+                _deriv(t, x, p, f0, sig, False)
                 for j in range(nx):
                     xj = x[j]
                     dj = SQRT_EPS * (abs(xj) if abs(xj) > 1.0 else 1.0)
@@ -922,12 +924,12 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                     # 1 / the increment actually represented: multiplications below, as in
                     # _lu_solve (divisions there and here cost 13 % of the steps, measured)
                     dj = 1.0 / (x[j] - xj)
-                    _deriv(t, x, p, rhs, sig)
+                    _deriv(t, x, p, rhs, sig, True)  # the same t: see the glue
                     x[j] = xj
                     for i in range(nx):
                         J[i, j] = (rhs[i] - f0[i]) * dj
                 dt_ = SQRT_EPS * (abs(t) if abs(t) > 1.0 else 1.0)
-                _deriv(t + dt_, x, p, rhs, sig)
+                _deriv(t + dt_, x, p, rhs, sig, False)
                 dt_ = 1.0 / dt_
                 for i in range(nx):
                     ft[i] = (rhs[i] - f0[i]) * dt_
@@ -954,7 +956,7 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
                                 for i in range(nx):
                                     xs[i] += a * K[r, i]
                         ts_ = t + C[s] * hh
-                        _deriv(ts_ if ts_ < t_cap else t_cap, xs, p, rhs, sig)
+                        _deriv(ts_ if ts_ < t_cap else t_cap, xs, p, rhs, sig, False)
                     for r in range(s):
                         g = G[s, r]
                         if g != 0.0:

@@ -921,11 +921,22 @@ class ClosedLoop:
                 return views[expr]
             return expr
 
-        def emit(indices) -> list[str]:
-            body, order = [], [self._L.order[i] for i in sorted(indices)]
+        def emit(indices, hoist=frozenset()) -> list[str]:
+            body, idx = [], sorted(indices)
+            order = [self._L.order[i] for i in idx]
             i = 0
             while i < len(order):
                 comp, call = order[i]
+                if idx[i] in hoist:  # a call reading no state: once per Jacobian (below)
+                    stmt, _, _ = self._call_parts(comp, call, by_ref[kernel_ref(call.kernel)],
+                                                  local)
+                    body += ["    if not jac:", f"        {stmt}"]
+                    if call.returns:
+                        slot = self._L.slots[call.returns].expr()
+                        body += [f"        {slot} = {local(slot)}  # for the columns",
+                                 "    else:", f"        {local(slot)} = {slot}"]
+                    i += 1
+                    continue
                 j = i + 1
                 while (call.guard is not None and j < len(order) and order[j][0] == comp
                        and order[j][1].guard == call.guard):
@@ -942,14 +953,16 @@ class ClosedLoop:
                             "        dx[_i] = 0.0")]
 
         def function(name: str, indices, doc: str, write_back: bool = True,
-                     first=(), last=None, signature="t, x, p, dx, sig") -> list[str]:
+                     first=(), last=None, signature="t, x, p, dx, sig",
+                     hoist=frozenset()) -> list[str]:
             # ``first``: lines run before the calls (scalar signals then come from sig);
-            # ``last()``: lines after them (formed once the locals are known)
+            # ``last()``: lines after them (formed once the locals are known); ``hoist``:
+            # calls run only when ``jac`` is false (see _deriv)
             views.clear()
             live.clear()
             live.update(self._L.slots[self._L.order[i][1].returns].expr() for i in indices
                         if self._L.order[i][1].returns)
-            body = list(first) + emit(indices) + (last(local) if last else [])
+            body = list(first) + emit(indices, hoist) + (last(local) if last else [])
             used = {ln.split(" = ")[0].strip() for ln in body if " = " in ln}
             written = [sc for sc in scalars.items() if sc[1] in used and write_back]
             head = [f"    {nm} = {expr}" for expr, nm in views.items()]
@@ -998,8 +1011,15 @@ class ClosedLoop:
                       "# every call: for dynamics(), _eval_at and the sample instants",
                       first=["    _signals(t, x, p, dx, sig)"])
         # the stages need dx only: no monitor, no recorded-only signal, no write-back
+        # jac: a column of the forward-difference Jacobian, at the time of an evaluation with
+        # jac false just before it: the calls that read no state (a reference's sine of t)
+        # are not run again, their scalars come back from sig where that evaluation left
+        # them. Measured on Example 1 (alternated, bit-identical results): Rodas5P at
+        # 5e-7/1e-7 1.58 -> 1.52 ms and at 2e-6/3e-7 1.36 -> 1.33 ms a run
         L += function("_deriv", self._L.needed, "# only what dx depends on: every stage of "
-                      "every step", write_back=False)
+                      "every step; jac: a Jacobian column (the calls reading no state "
+                      "skipped)", write_back=False, signature="t, x, p, dx, sig, jac",
+                      hoist=self._state_free_calls())
         L += function("_signals", self._L.sig_needed, "# every signal, not the calls writing "
                       "only dx: at save points (dx is scratch there)")
         # the switching functions into g (NSW entries), after the calls they read; only
@@ -1015,6 +1035,39 @@ class ClosedLoop:
         L += self._update_source(by_ref)
         L += self._event_source()
         return codegen.build_source(aliases, "\n".join(L))
+
+    def _state_free_calls(self) -> frozenset:
+        """Indices (into the call order) of the calls of ``_deriv`` that read no state:
+        unguarded, every argument the time, a parameter view, a number or a signal written
+        by such a call, and no derivative. In every column of a forward-difference Jacobian
+        (one time t, the state perturbed) their values are those of the base evaluation."""
+        L = self._L
+        free, written = set(), set()
+        for i in sorted(L.needed):
+            comp, call = L.order[i]
+            if call.guard is not None or call.sampled:
+                continue
+            d = L.decls[comp]
+            ok = True
+            for a in call.args:
+                if a in ("x", "dx", "empty") or a.startswith("dx:"):
+                    ok = False
+                elif a.startswith("out:"):
+                    ok = L.slots[a[4:]].buffer == "sig"
+                else:
+                    r = self._read_of(comp, a, d)
+                    if r is not None:
+                        sl = L.slots[r]
+                        ok = sl.buffer == "sig" and set(_indices(sl)) <= written
+                if not ok:
+                    break
+            if ok and call.returns and L.slots[call.returns].buffer != "sig":
+                ok = False
+            if ok:
+                free.add(i)
+                for o in _outputs(call):
+                    written.update(_indices(L.slots[o]))
+        return frozenset(free)
 
     def _event_source(self) -> list[str]:
         """``_event_rate(p)``: the rate of the declared time events (0: none active)."""
@@ -1206,6 +1259,11 @@ def _views(slots: dict, name: str) -> set[str]:
     return {name} | {s for s, sl in slots.items()
                      if sl.owner == base.owner and sl.buffer == "sig"
                      and base.start <= sl.start and sl.stop <= base.stop}
+
+
+def _indices(slot) -> range:
+    """The buffer indices of a slot."""
+    return range(slot.start, slot.start + 1 if slot.scalar else slot.stop)
 
 
 def _outputs(call: Call) -> list[str]:
