@@ -912,10 +912,11 @@ def _segment_ros(t, x, h, tg, k, k1, p, A, B, C, E, P, G, Dt, gamma, kind, order
             event_now = kind == 2 and at_event and hit
             t_cap = t_end - EVENT_LEFT / erate if event_now else t_end
             if not have_jac:
-                # forward differences, one full evaluation a column. Re-running only the calls
-                # a column changes (from the base point's signals) was measured and dropped:
-                # Example 1's columns still run the controller and the projection law, which
-                # are most of an evaluation, and the Jacobian took 608 against 603 ns
+                # forward differences, one evaluation a column, without the calls that read
+                # no state (jac true: they have the base evaluation's values at this t; the
+                # glue's _deriv). Re-running only the calls each column changes was measured
+                # and dropped: Example 1's columns still run the controller and the
+                # projection law, most of an evaluation (608 against 603 ns a Jacobian)
                 _deriv(t, x, p, f0, sig, False)
                 for j in range(nx):
                     xj = x[j]
