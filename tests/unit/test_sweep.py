@@ -221,3 +221,41 @@ def test_a_sliding_sweep_adds_the_chattering_of_each_run():
     # a larger switching gain chatters more (the paper's trade-off)
     tv = t.column("chattering.total_variation_per_s").to_pylist()
     assert tv[1] > tv[0]
+
+
+def test_ctrl_c_inside_a_part_write_writes_the_batch_once(tmp_path, monkeypatch):
+    """A Ctrl-C landing while a batch is being written and recorded (here: between the part's
+    file and the buffer's clearing, where a clean-clone CI run once put it) is held back to
+    the batch's end: the study stops as interrupted with every finished run written once.
+    Before, the final flush wrote the same batch into a second part."""
+    import os
+    import signal
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from adaptctl.studies.sweep import SweepInterrupted
+
+    real = pa.Table
+    calls = [0]
+
+    class Table:  # pa.Table with from_pylist counted: the 2nd call is flush()'s own
+        @staticmethod
+        def from_pylist(*a, **k):
+            out = real.from_pylist(*a, **k)
+            calls[0] += 1
+            if calls[0] == 2:
+                os.kill(os.getpid(), signal.SIGINT)
+            return out
+
+    monkeypatch.setattr(pa, "Table", Table)
+    out = tmp_path / "s"
+    with pytest.raises(SweepInterrupted) as info:
+        sweep(SC, random=["a=uniform(-1.9,1.9)"], n=40, overrides=FAST, out_dir=out,
+              batch_size=5, progress=False)
+    monkeypatch.setattr(pa, "Table", real)
+    assert calls[0] >= 2
+    runs = pq.read_table(out / "runs.parquet").column("run").to_pylist()
+    assert len(runs) == len(set(runs)) and 0 < len(runs) < 40
+    got = info.value.result.table.column("run").to_pylist()
+    assert sorted(got) == sorted(runs)

@@ -59,8 +59,11 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -701,16 +704,24 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
     last_flush = [time.monotonic()]
     batch = int(batch_size or 250)
 
-    def flush():
+    def flush(final=False) -> bool:
+        # one batch written and recorded as a whole: a Ctrl-C landing in here is held back
+        # to the end (landing between the part's write and the buffer's clearing, it had the
+        # final flush write the same runs into a second part: every run of the batch twice).
+        # True when a Ctrl-C was held back; raised as KeyboardInterrupt unless ``final``
         if not buffer:
-            return
-        buffer.sort(key=lambda row: row["run"])
-        if parts is not None:
-            _write_part(parts, part_index[0], buffer, schema)
-            part_index[0] += 1
-        new_tables.append(pa.Table.from_pylist(list(buffer), schema=schema))
-        buffer.clear()
-        last_flush[0] = time.monotonic()
+            return False
+        with _sigint_held() as held:
+            buffer.sort(key=lambda row: row["run"])
+            if parts is not None:
+                _write_part(parts, part_index[0], buffer, schema)
+                part_index[0] += 1
+            new_tables.append(pa.Table.from_pylist(list(buffer), schema=schema))
+            buffer.clear()
+            last_flush[0] = time.monotonic()
+        if held and not final:
+            raise KeyboardInterrupt
+        return bool(held)
 
     def add(row):
         buffer.append(row)
@@ -770,7 +781,8 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        flush()
+        if flush(final=True):
+            interrupted = True
         if bar is not None and own_bar:
             bar.close()
     wall = time.perf_counter() - w0
@@ -784,6 +796,23 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
     if interrupted:
         raise SweepInterrupted(result)
     return result
+
+
+@contextmanager
+def _sigint_held():
+    """Hold a Ctrl-C (SIGINT) back until the block ends; yields a list that is non-empty
+    if one came. Only where Python's own handler would raise KeyboardInterrupt: in the main
+    thread, with SIGINT not ignored (elsewhere the block runs as it is)."""
+    held: list = []
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield held
+        return
+    old = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    try:
+        yield held
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 class SweepInterrupted(KeyboardInterrupt):
