@@ -253,7 +253,7 @@ def test_ctrl_c_inside_a_part_write_writes_the_batch_once(tmp_path, monkeypatch)
     with pytest.raises(SweepInterrupted) as info:
         sweep(SC, random=["a=uniform(-1.9,1.9)"], n=40, overrides=FAST, out_dir=out,
               batch_size=5, progress=False)
-    monkeypatch.setattr(pa, "Table", real)
+    monkeypatch.setattr(pa, "Table", real)  # before reading the parts back
     assert calls[0] >= 2
     runs = pq.read_table(out / "runs.parquet").column("run").to_pylist()
     assert len(runs) == len(set(runs)) and 0 < len(runs) < 40

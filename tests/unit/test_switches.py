@@ -247,11 +247,11 @@ def test_scenario_files_and_sweeps_take_the_setting():
     res = sweep("khalil-ex1-unknown", grid={"locate_switches": [0, 1]},
                 overrides={"T": 0.3}, progress=False)
     steps = res.table.column("steps").to_pylist()
-    one = [get_steps(v) for v in (0, 1)]
+    one = [_steps(v) for v in (0, 1)]
     assert steps == one
 
 
-def get_steps(v):
+def _steps(v):
     from adaptctl.scenarios import get
 
     sc = get("khalil-ex1-unknown")

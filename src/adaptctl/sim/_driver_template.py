@@ -57,10 +57,9 @@
 # no short excursion (a pulse of the regressor between two stages) is stepped over unseen.
 # The retry is not tested again, a run of SWITCH_ROW retries in a row ends with a step
 # accepted across its change (a state resting on a surface), and the step after a retry is
-# the PI controller's (from the
-# full attempt's proposal, which crossed the kink, measured worse: on Example 2 one of 12
-# dopri5 step sequences off by 5.6e-5 against 1.3e-6). With NSW = 0 (a constant) all of
-# this folds away.
+# the PI controller's (raising it to the full attempt's proposal, which crossed the kink,
+# measured worse: on Example 2 one of 12 dopri5 step sequences off by 5.6e-5 against
+# 1.3e-6). With NSW = 0 (a constant) all of this folds away.
 #
 # Sampled data (the glue's TS_INDEX >= 0, Ts = p[TS_INDEX]): no step crosses a sampling
 # instant t_0 + k Ts (t_0 = tg[0]); steps stop exactly on it, the glue's _update runs the

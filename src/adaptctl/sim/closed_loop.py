@@ -413,7 +413,7 @@ class ClosedLoop:
                         "component writes", hint="signals written: " + ", ".join(sorted(slots)))
                 sl = slots[r]
                 if sl.buffer == "sig":
-                    reads.update(range(sl.start, sl.start + 1 if sl.scalar else sl.stop))
+                    reads.update(_indices(sl))
             found.append((name, sw, n, n + sw.n))
             n += sw.n
         every = range(len(deps))
@@ -567,12 +567,12 @@ class ClosedLoop:
                 dx.update(range(*x_ranges[name if a == "dx" else a[3:]]))
             elif a.startswith("out:"):
                 sl = slots[a[4:]]
-                ws.update(range(sl.start, sl.start + 1 if sl.scalar else sl.stop))
+                ws.update(_indices(sl))
             else:
                 r = self._read_of(name, a, d)
                 sl = slots[r] if r is not None else None
                 if sl is not None and sl.buffer == "sig":
-                    rs.update(range(sl.start, sl.start + 1 if sl.scalar else sl.stop))
+                    rs.update(_indices(sl))
         if call.returns:
             ws.add(slots[call.returns].start)
         return _Deps(frozenset(rs), frozenset(dx), frozenset(ws))
@@ -1045,7 +1045,7 @@ class ClosedLoop:
         free, written = set(), set()
         for i in sorted(L.needed):
             comp, call = L.order[i]
-            if call.guard is not None or call.sampled:
+            if call.guard is not None:  # (L.order holds no sample call)
                 continue
             d = L.decls[comp]
             ok = True

@@ -50,7 +50,8 @@ def threads(groups, t_final, kw, workers, batch, tick):
                 raise KeyboardInterrupt
 
 
-def _futures(submit, wait_next, cancel, groups, t_final, kw, chunk):
+def _futures(submit, wait_next, cancel, groups, chunk):
+    # submit(gi, P) carries the loop, horizon and settings of group gi
     pending = {}
     try:
         for gi, g in enumerate(groups):
@@ -74,7 +75,7 @@ def processes(groups, t_final, kw, workers, chunk):
         kws = [group_kw(kw, g) for g in groups]
         yield from _futures(
             lambda gi, P: pool.submit(simulate_chunk, loops[gi], t_final, P, kws[gi], 1),
-            as_completed, lambda fs: [f.cancel() for f in fs], groups, t_final, kw, chunk)
+            as_completed, lambda fs: [f.cancel() for f in fs], groups, chunk)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
@@ -100,8 +101,7 @@ def dask(groups, t_final, kw, address, chunk):
         yield from _futures(
             lambda gi, P: client.submit(simulate_chunk, loops[gi], t_final, P, kws[gi], 1,
                                         pure=False),
-            lambda fs: as_completed(fs), lambda fs: client.cancel(fs), groups, t_final, kw,
-            chunk)
+            lambda fs: as_completed(fs), lambda fs: client.cancel(fs), groups, chunk)
     finally:
         if own:
             client.close()
