@@ -409,8 +409,12 @@ class _RepairingCache:
                  f"({type(exc).__name__}: {exc}); continuing without it")
 
 
-def repairing(dispatcher):
+def repairing(dispatcher, epoch: str | None = None):
     """Install the repairing cache on a numba dispatcher (in place); return the dispatcher.
+
+    ``epoch``: a string added to every index key of the dispatcher's entries, for options
+    numba's key does not record (``_jit.CACHE_EPOCH``): an entry saved under another epoch
+    is a miss (numba's index keeps both; the old one is never read again).
 
     A dispatcher without a disk cache, or from a numba whose cache object looks different,
     is returned unchanged (numba's own behaviour then applies).
@@ -418,6 +422,13 @@ def repairing(dispatcher):
     inner = getattr(dispatcher, "_cache", None)
     if (inner is not None and not isinstance(inner, _RepairingCache)
             and hasattr(inner, "_cache_file") and hasattr(inner._cache_file, "_index_path")):
+        if epoch is not None and hasattr(inner, "_index_key"):
+            base_key = inner._index_key
+
+            def _index_key(sig, codegen):
+                return (*base_key(sig, codegen), epoch)
+
+            inner._index_key = _index_key  # numba's load and save both key through it
         dispatcher._cache = _RepairingCache(inner)
     return dispatcher
 

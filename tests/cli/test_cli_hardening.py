@@ -321,8 +321,11 @@ def test_interrupted_run_writes_partial_and_exits_130(tmp_path, capsys, monkeypa
 def test_sigint_to_a_real_run(tmp_path, capsys):
     # also: a second writer, in another process, is refused while the first runs
     out = tmp_path / "r"
+    # RK4 at Example 1's default step: about 5 s of simulation on 2 cores, long after the
+    # first progress line (Rodas5P would finish the 20000 s in under a second)
     p = subprocess.Popen([sys.executable, "-m", "adaptctl", "run", "khalil-ex1-unknown",
-                          "--set", "T=20000", "--set", "dt_save=0.1", "--out", str(out)],
+                          "--set", "T=20000", "--set", "dt_save=0.1", "--set", "method=rk4",
+                          "--out", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         seen = []

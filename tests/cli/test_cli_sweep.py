@@ -115,8 +115,11 @@ def _wait_for_parts(out, k, proc, timeout=60.0):
 
 
 def test_ctrl_c_then_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
+    # N runs last a few seconds after the first part is written (1400 runs/s on 2 cores),
+    # long enough for the signals to land mid-study
+    N = 5000
     out = tmp_path / "s"
-    args = BASE + OMEGA + ["-n", "2000", "--seed", "11", "--out", str(out), "--quiet"]
+    args = BASE + OMEGA + ["-n", str(N), "--seed", "11", "--out", str(out), "--quiet"]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     # 1. Ctrl-C: exit 130, the finished runs are written
     p = _start(args, env)
@@ -126,24 +129,24 @@ def test_ctrl_c_then_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
     assert p.returncode == 130, err
     assert "--resume" in err
     first = _runs(out)
-    assert len(first) == len(set(first)) and 0 < len(first) < 2000
+    assert len(first) == len(set(first)) and 0 < len(first) < N
     # 2. SIGKILL during the resumed study: the written parts are whole
     p = _start(args + ["--resume"], env)
     _wait_for_parts(out, len(list((out / "runs.parquet").glob("part-*.parquet"))) + 1, p)
     p.kill()
     p.wait(timeout=30)
     second = _runs(out)
-    assert len(second) == len(set(second)) and len(first) < len(second) < 2000
+    assert len(second) == len(set(second)) and len(first) < len(second) < N
     assert set(first) <= set(second)
     # 3. resume to the end: every run once, the same numbers as an uninterrupted study
     p = _start(args + ["--resume"], env)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 0, err
     t = pq.read_table(out / "runs.parquet").sort_by("run")
-    assert t.column("run").to_pylist() == list(range(2000))
+    assert t.column("run").to_pylist() == list(range(N))
     ref = sweep("khalil-ex1-unknown", random={"a": "uniform(-1.9,1.9)",
                                               "c": "uniform(1.1,2.9)"},
-                n=2000, seed=11, overrides={"T": "5", "dt_save": "0.01"}, progress=False)
+                n=N, seed=11, overrides={"T": "5", "dt_save": "0.01"}, progress=False)
     assert t.equals(ref.table)
     assert not [x for x in (out / "runs.parquet").iterdir() if x.name.startswith(".")]
 

@@ -37,10 +37,11 @@ def _run_in_cache(cache, barrier, queue):
         barrier.wait(timeout=600)  # both children write and compile the module together
     setup, _ = get_(SCENARIO).build({"T": "1"})
     res = simulate_(setup.loop, 1.0, dt_save=0.01)
-    mod = setup.loop.compile()
-    disp = [d for d in vars(mod).values()
-            if isinstance(d, CPUDispatcher) and d.__module__ == mod.__name__]
-    hits = sum(sum(d.stats.cache_hits.values()) for d in disp)
+    comp = setup.loop.compile()
+    disp = [d for d in vars(comp.module).values()
+            if isinstance(d, CPUDispatcher) and d.__module__ == comp.module.__name__]
+    hits = (sum(sum(d.stats.cache_hits.values()) for d in disp)
+            + sum(cb._cache_hits for cb in comp.callbacks))
     misses = sum(sum(d.stats.cache_misses.values()) for d in disp)
     queue.put((res.status, res.states, res.signals, setup.loop.key, hits, misses))
 
@@ -71,7 +72,9 @@ def test_two_processes_compiling_one_loop_into_a_fresh_cache_agree_with_a_serial
         assert status == "ok" and key == setup.loop.key
         assert np.array_equal(X, serial.states) and np.array_equal(S, serial.signals)
     kernels = cache / "kernels"
-    assert [p.name for p in kernels.glob("*.py")] == [f"adaptctl_cl_{setup.loop.key}.py"]
+    assert [p.name for p in kernels.glob("adaptctl_cl_*.py")] == [
+        f"adaptctl_cl_{setup.loop.key}.py"]
+    assert len(list(kernels.glob("adaptctl_lu_*.py"))) == 1  # the LU of the state's size
     name = setup.loop.compile().__name__
     assert (kernels / f"{name}.py").read_text() == codegen.generated_source(name)
     assert not [p.name for p in kernels.rglob("*") if ".tmp" in p.name]  # no temp file left

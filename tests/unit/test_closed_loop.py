@@ -44,20 +44,19 @@ def test_output_feedback_controller_ignores_plant_derivative():
     ("output", {"d": "0.5"}), ("state", {"d": "0.5"}), ("output", {}),  # guard off: zeroed
     ("output", {"d": "0.5", "Ts": "0.002"})])  # sampled: held states, sample calls
 def test_save_points_compute_every_signal_without_the_derivative_only_calls(feedback, over):
-    """``_signals`` (save points) leaves out the calls that write only a derivative (the
-    observer's and the law's right-hand sides) and keeps the rest, the disturbance included
-    (it returns a signal and adds into the plant's derivative, so the plant's right-hand
-    side stays too); every signal it writes equals a full evaluation's, bit for bit, and it
-    writes every signal (buffers start as NaN)."""
+    """The save points' calls (the plan's ``signals``) leave out the calls that write only a
+    derivative (the observer's and the law's right-hand sides) and keep the rest, the
+    disturbance included (it returns a signal and adds into the plant's derivative, so the
+    plant's right-hand side stays too); every signal they write equals a full evaluation's,
+    bit for bit, and they write every signal (buffers start as NaN)."""
     setup, _ = get("khalil-ex1-unknown").build(over, feedback)
     eng = setup.loop.engine
-    src = eng.source
-    body = src[src.index("def _signals("):src.index("def _update(")]
-    assert "_hgo_tracking_rhs(" not in body and "_proj_rhs(" not in body
-    assert "_add_disturbance(" in body and "_servo_rhs(" in body
-    # sampled, the controller runs at the samples (_update), not in the continuous glue
-    assert ("_ce_control(" in body) == ("Ts" not in over)
-    mod = eng.compile()
+    saved = {c.kernel.name for c in eng.plan.calls if "signals" in c.functions}
+    assert "_hgo_tracking_rhs" not in saved and "_proj_rhs" not in saved
+    assert "_add_disturbance" in saved and "_servo_rhs" in saved
+    # sampled, the controller runs at the samples, not in the continuous calls
+    assert ("_ce_control" in saved) == ("Ts" not in over)
+    comp = eng.compile()
     p = eng.param_vector()  # the build's values
     assert p[eng.param_index("disturbance.gain")] == float(over.get("d", 0.0))
     rng = np.random.default_rng(3)
@@ -65,56 +64,60 @@ def test_save_points_compute_every_signal_without_the_derivative_only_calls(feed
     for _ in range(50):
         x = rng.normal(scale=1.0, size=nx)
         t = rng.uniform(0, 50)
-        s_full, s_save = np.full(mod.NSIG, np.nan), np.full(mod.NSIG, np.nan)
-        mod._eval(t, x, p, np.zeros(nx), s_full)
-        mod._signals(t, x, p, np.zeros(nx), s_save)
+        s_full, s_save = np.full(comp.nsig, np.nan), np.full(comp.nsig, np.nan)
+        comp.eval_at(t, x, p, s_full)
+        comp.signals(t, x, p, s_save)
         assert np.array_equal(s_full, s_save) and not np.any(np.isnan(s_save))
 
 
-def test_glue_refuses_arrays_of_the_wrong_size():
-    """Every glue function tests its arrays' sizes first (past the test the compiler knows
-    them: the slices have constant sizes): a state, parameter, derivative, signal or
-    switching-function buffer of another size is an error, never a read past its end or a
-    silently truncated evaluation."""
+def test_compiled_glue_refuses_arrays_of_the_wrong_size():
+    """The glue reads and writes its buffers at the loop's constant sizes (the slices have
+    constant sizes): a state, parameter, derivative or signal buffer of another size (or
+    type) is refused before the call, never read or written past its end."""
     eng = get("khalil-ex1-unknown").build({}, "output")[0].loop.engine
-    mod = eng.compile()
+    comp = eng.compile()
     nx, p = eng.nx, eng.param_vector()
     x = eng.initial_state()
-    good = dict(x=x, p=p, dx=np.zeros(nx), sig=np.zeros(mod.NSIG))
-    for fn, more in ((mod._deriv, (False,)), (mod._signals, ()), (mod._eval, ())):
-        fn(0.0, *good.values(), *more)  # the right sizes pass
-        for name, arr in good.items():
-            bad = dict(good, **{name: np.zeros(arr.size + 1)})
-            with pytest.raises(ValueError, match="wrong size"):
-                fn(0.0, *bad.values(), *more)
-    mod._switches(0.0, *good.values(), np.zeros(mod.NSW))
-    with pytest.raises(ValueError, match="wrong size"):
-        mod._switches(0.0, *good.values(), np.zeros(mod.NSW - 1))
+    good = dict(x=x, p=p, dx=np.zeros(nx), sig=np.zeros(comp.nsig))
+    for fn, names in ((comp.deriv, ("x", "p", "dx", "sig")),
+                      (comp.signals, ("x", "p", "sig")), (comp.eval_at, ("x", "p", "sig")),
+                      (comp.switches, ("x", "p", "sig"))):
+        args = [good[n] for n in names]
+        fn(0.0, *args)  # the right sizes pass
+        for i, name in enumerate(names):
+            for bad in (np.zeros(args[i].size + 1), np.zeros(args[i].size - 1),
+                        np.zeros(args[i].size, dtype=np.float32), np.zeros(2 * args[i].size)[::2]):
+                with pytest.raises(ParameterError, match=f"{name} must be"):
+                    fn(0.0, *[bad if j == i else a for j, a in enumerate(args)])
+    from adaptctl.sim.simulate import run_compiled
+
+    with pytest.raises(ParameterError, match="params must have shape"):
+        run_compiled(comp, x, np.zeros(p.size + 1), 0.1, loop=eng)
 
 
 def test_jacobian_columns_reuse_the_calls_that_read_no_state():
-    """``_deriv(..., jac=True)`` (a forward-difference Jacobian column) skips the calls that
-    read no state (Example 1: the reference's sine of t) and takes their values from where
-    the evaluation with ``jac=False`` at the same t left them: at a perturbed state it
-    equals a full evaluation bit for bit, and it does read them from the buffer."""
+    """A forward-difference Jacobian column (the glue's ``JAC``) skips the calls that read no
+    state (Example 1: the reference's sine of t) and takes their values from where the
+    derivative evaluation at the same t left them: at a perturbed state it equals a full
+    evaluation bit for bit, and it does read them from the buffer."""
     eng = get("khalil-ex1-unknown").build({}, "output")[0].loop.engine
-    free = [eng._L.order[i][1].kernel.__name__ for i in eng._state_free_calls()]
+    free = [c.kernel.name for c in eng.plan.calls if c.state_free]
     assert free == ["_sine_value"]
-    mod, nx, p = eng.compile(), eng.nx, eng.param_vector()
+    comp, nx, p = eng.compile(), eng.nx, eng.param_vector()
     rng = np.random.default_rng(5)
     for _ in range(50):
         t = rng.uniform(0, 50)
         x = rng.normal(scale=[1, 1, 1, 1, 2, 20, 1, 0.5], size=nx)
-        sig = np.zeros(mod.NSIG)
-        mod._deriv(t, x, p, np.zeros(nx), sig, False)
+        sig = np.zeros(comp.nsig)
+        comp.deriv(t, x, p, np.zeros(nx), sig, False)
         xj = x.copy()
         xj[rng.integers(nx)] += 1e-3
         col, full = np.zeros(nx), np.zeros(nx)
-        mod._deriv(t, xj, p, col, sig, True)
-        mod._deriv(t, xj, p, full, np.zeros(mod.NSIG), False)
+        comp.deriv(t, xj, p, col, sig, True)
+        comp.deriv(t, xj, p, full, np.zeros(comp.nsig), False)
         assert np.array_equal(col, full)
     sig[eng.column("r") - nx] += 1.0  # the reference as the column evaluation finds it
-    mod._deriv(t, xj, p, col, sig, True)
+    comp.deriv(t, xj, p, col, sig, True)
     assert not np.array_equal(col, full)
 
 
@@ -130,11 +133,11 @@ def test_second_process_loads_kernels_from_disk_cache(tmp_path):
     code = (
         "from adaptctl.scenarios import get\n"
         "from adaptctl.sim import simulate\n"
+        "from adaptctl.sim import _driver\n"
         "s, _ = get('khalil-ex1-known-c').build({'T': '1'})\n"
         "simulate(s.loop, 1.0)\n"
-        "m = s.loop.compile()\n"
-        "d = m._segment_ros\n"
-        "print(sum(d.stats.cache_hits.values()), sum(d.stats.cache_misses.values()))\n"
+        "glue, lu = s.loop.compile().callbacks\n"
+        "print(glue._cache_hits, lu._cache_hits, len(_driver._segment.stats.cache_misses))\n"
     )
     env = {"ADAPTCTL_CACHE_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
     import os
@@ -143,8 +146,8 @@ def test_second_process_loads_kernels_from_disk_cache(tmp_path):
                            check=True).stdout.split()
     second = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
                             check=True).stdout.split()
-    assert first == ["0", "1"]  # compiled
-    assert second == ["1", "0"]  # loaded from disk
+    assert first[:2] == ["0", "0"]  # the loop's glue and LU compiled into the fresh cache
+    assert second == ["1", "1", "0"]  # loaded from disk, the driver too
 
 
 def test_state_feedback_needs_plant_derivatives():

@@ -146,14 +146,18 @@ def test_large_loops_record_the_contract_columns_by_default(monkeypatch):
 
 
 def test_a_run_calls_the_driver_with_the_types_it_was_warmed_up_with():
-    """compile() warms the driver up; a run must not compile a second specialisation."""
+    """The one driver has one signature for every method, loop and recording: no run
+    compiles a second specialisation (which would cost a whole compile of the driver)."""
+    from adaptctl.sim import _driver
+
     setup, _ = get("khalil-ex1-unknown").build({"T": "1"})
-    mod = setup.loop.compile()
-    for kw in ({}, {"method": "dopri5"}, {"record": "none", "reductions": (
-            Reduction("m", "max_abs", "u"),)}):
-        simulate(setup.loop, 1.0, **kw)
-    # each family's driver compiled once (rodas4 by compile(), dopri5 on its first use)
-    assert len(mod._segment_ros.signatures) == 1 and len(mod._segment_rk.signatures) == 1
+    sampled, _ = get("khalil-ex2").build({"T": "1", "Ts": "0.01"})
+    for loop in (setup.loop, sampled.loop):
+        for kw in ({}, {"method": "dopri5"}, {"method": "rk4"}, {"method": "rodas5p"},
+                   {"record": "none", "reductions": (Reduction("m", "max_abs", "u"),)},
+                   {"t_eval": np.linspace(0, 1, 11)[::2]}):
+            simulate(loop, 1.0, **kw)
+    assert len(_driver._segment.signatures) == 1
 
 
 @pytest.mark.parametrize("method", ["dopri5", "rodas4", "rk4"])

@@ -277,11 +277,8 @@ def test_a_run_of_retries_ends():
     # switching functions that change sign at every step whatever the step (the rounding of
     # a state resting on a surface, here a fast oscillation): the retries stop after
     # SWITCH_ROW in a row, or the run would resolve every one of 6,400 changes
-    import re
+    from adaptctl.sim._driver import SWITCH_ROW
 
-    from adaptctl.sim import codegen
-
-    SWITCH_ROW = int(re.search(r"^SWITCH_ROW = (\d+)", codegen.driver_source(), re.M).group(1))
     res = simulate(ClosedLoop((CHATTER,), feedback="state"), 2.0, dt_save=0.5,
                    method="rodas5p", rtol=1e-6, atol=1e-9, record="all")
     assert res.status == "ok"

@@ -17,8 +17,8 @@ Exports (python-control >= 0.10, ``pip install adaptctl[control]``):
   :class:`~adaptctl.components.LinearPlant` (with its true output derivatives for the
   explicit state-feedback mode).
 
-The update and output functions evaluate adaptctl's compiled vector field (the glue
-``_eval`` of :class:`~adaptctl.sim.ClosedLoop`), not a Python transcription: one call of
+The update and output functions evaluate adaptctl's compiled vector field (every call of
+the compiled glue of :class:`~adaptctl.sim.ClosedLoop`, ``CompiledLoop.eval_at``), not a Python transcription: one call of
 python-control's ``updfcn`` is one call of the compiled glue plus a few array copies.
 External inputs are :class:`~adaptctl.components.ExternalInput` parameters written before
 each evaluation. Parameters given to python-control (``params={"observer.eps": 0.02}``)
@@ -125,8 +125,8 @@ class _VectorField:
         x = np.array(x, dtype=float).ravel()
         if x.size != self.nx:
             raise ParameterError(f"state has {x.size} entries, the loop has {self.nx}")
-        dx, sig = np.empty(self.nx), np.zeros(self.nsig)
-        self.mod._eval(float(t), x, self._params(u, params), dx, sig)
+        sig = np.zeros(self.nsig)
+        dx = self.mod.eval_at(float(t), x, self._params(u, params), sig)
         return dx, sig
 
     def updfcn(self, t, x, u, params=None):

@@ -14,8 +14,8 @@ and start in microseconds; a process pool would pickle the loop and load the mod
 per worker (the loops pickle, see :mod:`adaptctl.sim.kernels`, for when that is needed).
 
 The fast path (every run summary-only, ``record`` empty): each thread takes blocks of runs
-and integrates a whole block in one compiled call (``_batch_rk`` / ``_batch_ros`` of the
-generated module, ``_driver_template.py``), so no run pays the Python round trip of
+and integrates a whole block in one compiled call (``_batch`` of the driver,
+``sim/_driver.py``), so no run pays the Python round trip of
 :func:`~adaptctl.sim.simulate.simulate` (its checks, its allocations and the dispatch of a
 call with 40 arguments: about 0.8 ms a run, measured on one thread). Blocks grow to about
 :data:`BLOCK_SECONDS` of work, and Ctrl-C is honoured between blocks. A run that needs more
@@ -37,17 +37,18 @@ import numpy as np
 
 from adaptctl.errors import ParameterError
 from adaptctl.sim.recording import Reduction, compile_reductions
+from adaptctl.sim import _driver as D
 from adaptctl.sim.simulate import (
     DEFAULT_CHUNK,
     MEMORY_BUDGET,
     STALL_STEPS,
     STATS_SIZE,
-    _driver_args,
     _engine,
     _flag,
     _positive,
     default_step,
     make_grid,
+    method_data,
     run_compiled,
     state_bounds,
     stop_message,
@@ -194,8 +195,7 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
         grid, traj = np.empty(0), {}
     bnd = state_bounds(eng, bounds)
     mod = eng.compile()
-    if method in METHODS:  # this family's driver compiled before the threads start
-        warm_up(mod, eng.nx, len(eng.param_names), method)
+    warm_up()  # the driver loaded before the threads start
     nworkers = max(1, min(R, workers or os.cpu_count() or 1))
     stop = threading.Event()
     status = np.array(["not run"] * R, dtype=object)
@@ -242,8 +242,7 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
     fast = not record and method in METHODS
     if fast:  # the compiled loop over runs; every argument checked as run_compiled does
         tab = METHODS[method]
-        batch_fn = mod._batch_ros if tab.family == "rosenbrock" else mod._batch_rk
-        drv = _driver_args(tab, switches=locate_switches)
+        method_ = method_data(tab, switches=locate_switches)
         rt, at = _positive("rtol", rtol), _positive("atol", atol)
         H0 = np.array([_positive("step h", default_step(eng, P[i]) if h is None else h)
                        for i in range(R)])
@@ -255,26 +254,29 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
         names = tuple(eng.state_names)
         cursor = [0]
 
+        tol = D.Tolerances(rt, at, math.inf, int(max_steps))
+        red = D.Reductions(rk_, ra_, rb_, rt0_, rt1_, rc_, np.zeros(rk_.size),
+                           np.zeros(rk_.size))
+
         def call(idx):
-            batch_fn(idx, Pc, X0c, H0, tg, *drv, rt, at, math.inf, bnd, rk_, ra_, rb_, rt0_,
-                     rt1_, rc_, ACC, CNT, FIN, STATS, int(max_steps), FAST_CALL_STEPS,
-                     CHUNK)
+            D._batch(idx, Pc, X0c, H0, tg, bnd, method_, mod.glue, tol, red, ACC, CNT, FIN,
+                     STATS, FAST_CALL_STEPS, CHUNK)
 
         call(np.zeros(0, dtype=np.int64))  # compiled (or loaded) before the threads start
 
         def finish(i, wall):
-            code = int(STATS[i, 7])
-            if code == 5:  # more attempts than the fast path allows: the checked path
+            code = int(STATS[i, D.STATUS])
+            if code == D.PAUSED:  # more attempts than the fast path allows: the checked path
                 one(i)
                 return
-            if code == 0:
+            if code == D.DONE:
                 status[i], messages[i] = "ok", f"completed t = {tg[-1]:g} s"
             else:
                 status[i], messages[i] = stop_message(
-                    code, STATS[i], names, bnd, max_steps, float(STATS[i, 8]), mod, FIN[i],
+                    code, STATS[i], names, bnd, max_steps, float(STATS[i, D.T_NOW]), mod, FIN[i],
                     Pc[i], rt, at)
             finals[i] = FIN[i]
-            steps[i] = int(STATS[i, 0])
+            steps[i] = int(STATS[i, D.STEPS])
             walls[i] = wall
             for j, r in enumerate(reductions):
                 reds[r.name][i] = r.value(ACC[i, j], CNT[i, j])

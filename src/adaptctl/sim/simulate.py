@@ -15,13 +15,14 @@ from collections.abc import Callable
 import numpy as np
 
 from adaptctl.errors import ParameterError
+from adaptctl.sim import _driver as D
+from adaptctl.sim._driver import STATS_SIZE
 from adaptctl.sim.recording import Reduction, compile_reductions, resolve_record
 from adaptctl.sim.result import SimulationResult
-from adaptctl.sim.tableaus import (ADAPTIVE_EXPLICIT, ADAPTIVE_ROSENBROCK, FIXED_EXPLICIT,
-                                   FIXED_ROSENBROCK, METHODS, pi_exponents)
+from adaptctl.sim.tableaus import METHODS, pi_exponents
 
-_STATUS = {0: "ok", 1: "nonfinite", 2: "bound", 3: "step_underflow", 4: "max_steps",
-           6: "bad_period"}
+_STATUS = {D.DONE: "ok", D.NONFINITE: "nonfinite", D.BOUND: "bound",
+           D.UNDERFLOW: "step_underflow", D.BUDGET: "max_steps", D.BAD_PERIOD: "bad_period"}
 
 #: RK4 step as a fraction of the fastest time constant, ``h = STEP_FACTOR / |lambda|_max``.
 #: RK4 is stable up to |h lambda| ~ 2.8 on the real axis; 0.1 keeps the fast observer
@@ -56,32 +57,27 @@ DEFAULT_CHUNK = 20000
 DEFAULT_METHOD = "rodas4"
 
 
-def driver(mod, tab):
-    """The compiled driver function of ``mod`` for ``tab``'s family (``_segment_ros`` for
-    Rosenbrock methods, ``_segment_rk`` for explicit Runge-Kutta methods)."""
-    return mod._segment_ros if tab.family == "rosenbrock" else mod._segment_rk
+#: whether this process has loaded the driver (``warm_up``)
+_WARM = []
 
 
-def warm_up(mod, nx: int, np_: int, method: str = DEFAULT_METHOD) -> None:
-    """Compile (or load from the disk cache) a generated module's driver for ``method``'s
-    family with the types a run uses, by one zero-length call: one cache load per process
-    and family instead of one per helper. The other family compiles on its first use."""
-    tab = METHODS[method]
-    a = _driver_args(tab)
-    driver(mod, tab)(0.0, np.zeros(nx), 1e-3, np.array([0.0, 1.0]), 0, 0, np.zeros(np_), *a,
-                     1e-6, 1e-9, np.inf, np.full(nx, np.inf),
-                     np.zeros((1, nx)), np.zeros((1, 1)), np.zeros(0, dtype=np.int64),
-                     np.zeros(0, dtype=np.int64), True, False, np.zeros(0, dtype=np.int64),
-                     np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0),
-                     np.zeros(0), np.zeros((0, 2)), np.zeros(0), np.zeros(0),
-                     np.zeros(STATS_SIZE), 1, 1, False)
+def warm_up() -> None:
+    """Load (or, once per installation, compile) the driver with the types every run uses,
+    by one zero-length call: one cache load per process, for every method and loop."""
+    if _WARM:
+        return
+    glue = D.Glue(0, 1, 1, 1, 0, -1, -1, np.zeros(0, dtype=np.int64), 0)
+    z = np.zeros(0, dtype=np.int64)
+    red = D.Reductions(z, z, z, np.zeros(0), np.zeros(0), np.zeros((0, 2)), np.zeros(0),
+                       np.zeros(0))
+    rec = D.Record(np.zeros((1, 1)), np.zeros((1, 1)), z, z, True, False)
+    # k = k1 = 0: nothing is integrated and the callbacks (address 0) are never called
+    D._segment(0.0, np.zeros(1), 1e-3, np.array([0.0, 1.0]), 0, 0, np.zeros(1),
+               np.full(1, np.inf), method_data(METHODS[DEFAULT_METHOD]),
+               glue, D.Tolerances(1e-6, 1e-9, np.inf, 1), rec, red, np.zeros(STATS_SIZE),
+               1, False)
+    _WARM.append(True)
 
-
-#: Length of the driver's ``stats`` array (layout in ``_driver_template.py``); entries 9
-#: (the next sampling instant), 11 and 12 (the PI controller's memory), 13 (the next time
-#: event), 16 and 17 (the switch test's state) carry the stepping state across the driver's
-#: pauses.
-STATS_SIZE = 20
 
 #: The switch test (``locate_switches``, contract item 14) evaluates the loop's switching
 #: functions at the end of every accepted adaptive step and at interior points chosen so
@@ -114,27 +110,27 @@ def switch_points(tab) -> np.ndarray:
     return np.array(pts, dtype=float)
 
 
-#: _driver_args' answers, by (id(tab), fixed); each entry holds its tableau (which keeps
-#: the id from being reused). The driver only reads these arrays.
-_DRIVER_ARGS: dict = {}
+#: method_data's answers, by (id(tab), fixed, switches); each entry holds its tableau
+#: (which keeps the id from being reused). The driver only reads these arrays.
+_METHODS: dict = {}
 
 
-def _driver_args(tab, fixed: bool = False, switches: bool = True) -> tuple:
-    """The method's coefficients as the driver takes them: ``A, B, C, E, P, G, Dt, gamma,
-    kind, order, pi`` (``fixed``: a Rosenbrock method at a fixed step, for order tests;
-    ``pi``: the two PI exponents and the switch test's interior points, -1 without
-    ``switches``). Remembered per tableau (tableaus are frozen)."""
-    hit = _DRIVER_ARGS.get((id(tab), fixed, switches))
+def method_data(tab, fixed: bool = False, switches: bool = True) -> D.Method:
+    """The method as the driver takes it (:class:`adaptctl.sim._driver.Method`; ``fixed``:
+    a Rosenbrock method at a fixed step, for order tests; ``pi``: the two PI exponents and
+    the switch test's interior points, ``m = -1`` without ``switches``). Remembered per
+    tableau (tableaus are frozen)."""
+    hit = _METHODS.get((id(tab), fixed, switches))
     if hit is not None and hit[0] is tab:
         return hit[1]
-    args = _driver_args_of(tab, fixed, switches)
-    if len(_DRIVER_ARGS) >= 64:  # tableaus built at run time: keep the memory bounded
-        _DRIVER_ARGS.clear()
-    _DRIVER_ARGS[(id(tab), fixed, switches)] = (tab, args)
-    return args
+    data = _method_data(tab, fixed, switches)
+    if len(_METHODS) >= 64:  # tableaus built at run time: keep the memory bounded
+        _METHODS.clear()
+    _METHODS[(id(tab), fixed, switches)] = (tab, data)
+    return data
 
 
-def _driver_args_of(tab, fixed: bool, switches: bool = True) -> tuple:
+def _method_data(tab, fixed: bool, switches: bool = True) -> D.Method:
     s = tab.stages
     z = np.zeros(s)
     P = tab.P if tab.P is not None else np.zeros((s, 1))
@@ -143,14 +139,21 @@ def _driver_args_of(tab, fixed: bool, switches: bool = True) -> tuple:
     # the PI exponents, then the switch test's interior points (m, then the m fractions)
     pi = np.array((*(pi_exponents(tab) if tab.adaptive else (0.2, 0.0)), m, *pts),
                   dtype=float)
+
+    def arr(a, ndim):  # the driver's one signature: C-contiguous, writeable float64
+        out = np.array(a, dtype=float, order="C", copy=True)
+        return out.reshape((1,) * (ndim - out.ndim) + out.shape) if out.ndim < ndim else out
+
     if tab.family == "rosenbrock":
-        kind = FIXED_ROSENBROCK if fixed else ADAPTIVE_ROSENBROCK
-        return (tab.A, tab.m, tab.c, tab.e, P, tab.G, tab.d, float(tab.gamma), kind,
-                float(tab.error_estimator_order + 1), pi)
-    kind = FIXED_EXPLICIT if (fixed or not tab.adaptive) else ADAPTIVE_EXPLICIT
+        kind = D.FIXED_ROSENBROCK if fixed else D.ADAPTIVE_ROSENBROCK
+        return D.Method(arr(tab.A, 2), arr(tab.m, 1), arr(tab.c, 1), arr(tab.e, 1),
+                        arr(P, 2), arr(tab.G, 2), arr(tab.d, 1), float(tab.gamma), kind,
+                        float(tab.error_estimator_order + 1), pi)
+    kind = D.FIXED_EXPLICIT if (fixed or not tab.adaptive) else D.ADAPTIVE_EXPLICIT
     E = tab.e if tab.e is not None else z
     order = float(tab.error_estimator_order + 1) if tab.adaptive else 1.0
-    return (tab.A, tab.b, tab.c, E, P, np.zeros((s, s)), z, 0.0, kind, order, pi)
+    return D.Method(arr(tab.A, 2), arr(tab.b, 1), arr(tab.c, 1), arr(E, 1), arr(P, 2),
+                    np.zeros((s, s)), z.copy(), 0.0, kind, order, pi)
 
 
 def _engine(loop):
@@ -405,7 +408,8 @@ def _check_grid(t_final, dt_save, t_eval):
             _GRIDS.clear()
         _GRIDS[key] = grid
         return grid
-    grid = np.asarray(t_eval, dtype=float)
+    # a contiguous, writeable copy: the driver's one compiled signature takes that
+    grid = np.array(t_eval, dtype=float, order="C", copy=True)
     if (grid.ndim != 1 or grid.size < 2 or not np.all(np.isfinite(grid))
             or np.any(np.diff(grid) <= 0)):
         raise ParameterError("t_eval must be a finite, strictly increasing array of >= 2 times")
@@ -433,16 +437,21 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     hmax = _positive("max_step", max_step, allow_none=True)
     hmax = math.inf if hmax is None else hmax
     p = np.ascontiguousarray(params, dtype=float)
+    if not p.flags.writeable:  # the driver's one compiled signature takes writeable arrays
+        p = p.copy()
     x = np.array(x0, dtype=float).copy()
     nx = x.size
-    if x.shape != (int(mod.NX),):  # the driver's loops run over the module's NX
-        raise ParameterError(f"state must have shape ({int(mod.NX)},), got {x.shape}",
+    if x.shape != (mod.nx,):
+        raise ParameterError(f"state must have shape ({mod.nx},), got {x.shape}",
                              hint="build it with loop.initial_state(...)")
+    if p.shape != (mod.glue.np,):  # the glue reads p at its constant size
+        raise ParameterError(f"params must have shape ({mod.glue.np},), got {p.shape}",
+                             hint="build it with loop.params(...)")
     if isinstance(bounds, np.ndarray) and bounds.shape == (nx,):
         bnd = bounds.astype(float)  # a copy (simulate's state_bounds): no broadcast (~8 us)
     else:
         bnd = np.broadcast_to(np.asarray(bounds, dtype=float), (nx,)).copy()
-    nsig = int(mod.NSIG)
+    nsig = mod.nsig
     xs_lab, ss_lab, store, aliases, ix, isg, direct = _record_plan(loop, record)
     rk, ra, rb, rt0, rt1, rc = compile_reductions(loop, reductions)
     # the memory the save grid and the trajectory need, checked before allocating either
@@ -471,30 +480,25 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     S[:1] = np.nan
     acc = np.zeros(rk.size)
     cnt = np.zeros(rk.size)
-    drv = _driver_args(tab, fixed=fixed, switches=_flag("locate_switches", locate_switches))
-    segment = driver(mod, tab)
-    if not segment.overloads:  # this family's first use in the process: compile/load it
-        try:
-            warm_up(mod, nx, p.size, method)
-        except Exception as exc:  # a sample call's type error surfaces with the driver
-            from numba.core.errors import NumbaError
-
-            if not isinstance(exc, NumbaError) or not hasattr(loop, "_diagnose"):
-                raise
-            raise loop._diagnose(exc) from None
+    method_ = method_data(tab, fixed=fixed,
+                          switches=_flag("locate_switches", locate_switches))
+    warm_up()
     stats = np.zeros(STATS_SIZE)
     _check_period(mod, p, loop)
+    glue = mod.glue
+    tol = D.Tolerances(rtol, atol, hmax, int(max_steps))
+    rec = D.Record(X, S, ix, isg, bool(store), bool(direct))
+    red = D.Reductions(rk, ra, rb, rt0, rt1, rc, acc, cnt)
 
     def seg(t, xx, hh, k, k1, st, call_steps, first):
         # the argument types match warm_up's, so this never compiles inside the timed loop
-        return segment(float(t), xx, float(hh), grid, int(k), int(k1), p, *drv, rtol,
-                            atol, hmax, bnd, X, S, ix, isg, bool(store), direct, rk, ra, rb, rt0,
-                            rt1, rc, acc, cnt, st, int(max_steps), int(call_steps), bool(first))
+        return D._segment(float(t), xx, float(hh), grid, int(k), int(k1), p, bnd, method_,
+                          glue, tol, rec, red, st, int(call_steps), bool(first))
 
     k = 0
     first = True  # the first call also records the initial point
     t = float(grid[0])
-    stats[6], stats[8] = k, t  # updated by every call to its end point; read on Ctrl-C
+    stats[D.K_SAVED], stats[D.T_NOW] = k, t  # every call's end point; read on Ctrl-C
     status = 0
     interrupted = False
     out_of_time = False
@@ -516,9 +520,9 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
             first = False
             dw = time.perf_counter() - w0
             wall += dw
-            k = int(stats[6])
-            t = float(stats[8])
-            hcur = stats[3] if adaptive else h0
+            k = int(stats[D.K_SAVED])
+            t = float(stats[D.T_NOW])
+            hcur = stats[D.LAST_STEP] if adaptive else h0
             # results do not depend on where a call stops; tune the stops to ~CALL_SECONDS
             if dw < 0.25 * CALL_SECONDS and call_steps < 10**8:
                 call_steps *= 2
@@ -526,26 +530,26 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
                 call_steps //= 2
             if progress is not None:
                 progress(float(t), float(grid[-1]))
-            if status == 5:
-                status = 0
-            if status != 0:
+            if status == D.PAUSED:
+                status = D.DONE
+            if status != D.DONE:
                 break
             if max_wall is not None and time.perf_counter() - w_start > max_wall and k < N - 1:
                 out_of_time = True
                 break
-            if stats[0] - mark_steps >= STALL_STEPS:
+            if stats[D.STEPS] - mark_steps >= STALL_STEPS:
                 if t - mark_t < STALL_FRACTION * span:
-                    stalled = (stats[0] - mark_steps, t - mark_t)
+                    stalled = (stats[D.STEPS] - mark_steps, t - mark_t)
                     break
-                mark_t, mark_steps = t, stats[0]
+                mark_t, mark_steps = t, stats[D.STEPS]
     except KeyboardInterrupt:
         interrupted = True
         # a Ctrl-C between a call's return and the lines reading its stats: x has advanced
         # with that call, so its end point comes from stats (always consistent with x)
-        k = int(stats[6])
-        t = float(stats[8])
-        if status == 5:  # Ctrl-C right after a paused call: the run itself was fine
-            status = 0
+        k = int(stats[D.K_SAVED])
+        t = float(stats[D.T_NOW])
+        if status == D.PAUSED:  # Ctrl-C right after a paused call: the run itself was fine
+            status = D.DONE
     names = tuple(xs_lab)
     if store:
         t_keep = grid[: k + 1].copy()
@@ -558,21 +562,23 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     if t_good > t_keep[-1] or not store:
         # keep the last state reached (between two save times, or the only row of a
         # summary-only run)
-        sig = np.empty(max(nsig, 1))
-        mod._eval_at(t_good, x, p, sig)
+        sig = np.empty(nsig)
+        mod.eval_at(t_good, x, p, sig)
         if store:
             t_keep = np.append(t_keep, t_good)
             Xk = np.vstack([Xk, x[ix][None, :]])
             Sk = np.vstack([Sk, sig[isg][None, :]])
         else:
             # summary only: one row, the final value of every state and signal
-            ss_lab = list(loop.signal_names)
-            isg_all = np.array([loop.column(s) - nx for s in ss_lab], dtype=np.int64)
+            ss_lab, isg_all = loop._memo(("all signals",), lambda: (
+                list(loop.signal_names),
+                np.array([loop.column(s) - nx for s in loop.signal_names], dtype=np.int64)))
+            ss_lab = list(ss_lab)
             names = tuple(loop.state_names)
             t_keep = np.array([t_good])
             Xk, Sk = x[None, :].copy(), sig[isg_all][None, :]
     state_names = tuple(loop.state_names)
-    if status != 0:
+    if status != D.DONE:
         st, msg = stop_message(status, stats, state_names, bnd, max_steps, t_good, mod, x, p,
                                rtol, atol)
     elif interrupted:
@@ -586,7 +592,7 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     elif out_of_time:
         st = "wall_time"
         msg = (f"wall-time budget of {max_wall:g} s spent at t = {t_good:.6g} after "
-               f"{int(stats[0])} steps; fastest state: "
+               f"{int(stats[D.STEPS])} steps; fastest state: "
                f"{_stiffest(mod, t_good, x, p, rtol, atol, state_names)}")
     else:
         st, msg = "ok", f"completed t = {grid[-1]:g} s"
@@ -595,40 +601,48 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
         t=t_keep, states=Xk, signals=Sk, state_names=names,
         signal_names=tuple(ss_lab),
         status=st, message=msg, wall_time=wall,
-        stats={"steps": int(stats[0]), "rhs_evaluations": int(stats[1]),
-               "rejected_steps": int(stats[2]), "method": method,
-               "jacobians": int(stats[10]), "h": h0 if not adaptive else float(stats[3]),
-               "switch_evaluations": int(stats[14]), "switches_located": int(stats[15])},
+        stats=stats_dict(stats, method, h0 if not adaptive else None),
         reductions=reds, final_state=full_x, all_state_names=state_names, aliases=aliases,
     )
 
 
+def stats_dict(stats, method: str, h_fixed: float | None) -> dict:
+    """The counts of ``SimulationResult.stats`` from the driver's ``stats`` slots."""
+    return {"steps": int(stats[D.STEPS]), "rhs_evaluations": int(stats[D.RHS_EVALUATIONS]),
+            "rejected_steps": int(stats[D.REJECTED]), "method": method,
+            "jacobians": int(stats[D.JACOBIANS]),
+            "h": h_fixed if h_fixed is not None else float(stats[D.LAST_STEP]),
+            "switch_evaluations": int(stats[D.SWITCH_EVALUATIONS]),
+            "switches_located": int(stats[D.SWITCHES_LOCATED])}
+
+
 def stop_message(status, stats, state_names, bnd, max_steps, t_good, mod, x, p, rtol,
                  atol) -> tuple[str, str]:
-    """``(status name, message)`` of a run the driver stopped with code ``status`` (1-4, 6;
-    layout of ``stats`` in ``_driver_template.py``), ``x`` its last state at ``t_good``."""
-    i_fail = int(stats[5])
+    """``(status name, message)`` of a run the driver stopped with code ``status``
+    (``adaptctl.sim._driver``'s status codes), ``x`` its last state at ``t_good``."""
+    i_fail = int(stats[D.I_FAIL])
     what = state_names[i_fail] if 0 <= i_fail < len(state_names) else "?"
-    if status == 1:
-        msg = (f"state {what} became non-finite at t = {stats[4]:.6g}; the trajectory up to "
+    t_fail = stats[D.T_FAIL]
+    if status == D.NONFINITE:
+        msg = (f"state {what} became non-finite at t = {t_fail:.6g}; the trajectory up to "
                f"t = {t_good:.6g} is kept")
-    elif status == 2:
-        msg = (f"state {what} left its bound |{what}| <= {bnd[i_fail]:g} at t = {stats[4]:.6g}; "
+    elif status == D.BOUND:
+        msg = (f"state {what} left its bound |{what}| <= {bnd[i_fail]:g} at t = {t_fail:.6g}; "
                f"the trajectory up to t = {t_good:.6g} is kept")
-    elif status == 6:
+    elif status == D.BAD_PERIOD:
         msg = "the sampling period is not a number > 0; nothing was integrated"
-    elif status == 3:
-        msg = (f"step size underflow at t = {stats[4]:.6g} (the problem may be too stiff; "
+    elif status == D.UNDERFLOW:
+        msg = (f"step size underflow at t = {t_fail:.6g} (the problem may be too stiff; "
                f"fastest state: {_stiffest(mod, t_good, x, p, rtol, atol, state_names)})")
     else:
-        msg = (f"step budget of {max_steps} steps exhausted at t = {stats[4]:.6g}; fastest "
+        msg = (f"step budget of {max_steps} steps exhausted at t = {t_fail:.6g}; fastest "
                f"state: {_stiffest(mod, t_good, x, p, rtol, atol, state_names)}")
     return _STATUS[status], msg
 
 
 def _check_period(mod, p, loop) -> None:
     """Refuse a sampled-data loop whose period ``p[TS_INDEX]`` is not a finite number > 0."""
-    i = int(getattr(mod, "TS_INDEX", -1))
+    i = mod.ts_index
     if i < 0:
         return
     Ts = float(p[i])
@@ -643,8 +657,8 @@ def _check_period(mod, p, loop) -> None:
 def _stiffest(mod, t, x, p, rtol, atol, names) -> str:
     """The state whose derivative is largest against its tolerance scale at ``(t, x)``."""
     try:
-        sig = np.empty(max(int(mod.NSIG), 1))
-        dx = mod._eval_at(t, x, p, sig)
+        sig = np.empty(mod.nsig)
+        dx = mod.eval_at(t, x, p, sig)
         score = np.abs(dx) / (atol + rtol * np.abs(x))
         score[~np.isfinite(score)] = np.inf
         i = int(np.argmax(score))

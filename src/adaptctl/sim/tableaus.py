@@ -1,6 +1,6 @@
 """Integration methods as data, integrated by one compiled driver.
 
-Two families, each a tableau of coefficients (the driver, ``_driver_template.py``, owns the
+Two families, each a tableau of coefficients (the driver, ``sim/_driver.py``, owns the
 stepping):
 
 * explicit Runge-Kutta methods (:class:`ButcherTableau`): classical RK4, fixed step, and the
@@ -47,6 +47,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from adaptctl.sim._driver import (  # the driver codes (Method.kind), re-exported
+    ADAPTIVE_EXPLICIT,
+    ADAPTIVE_ROSENBROCK,
+    FIXED_EXPLICIT,
+    FIXED_ROSENBROCK,
+)
+
 def pi_exponents(tab) -> tuple[float, float]:
     """The PI step-size controller's exponents ``(a, b)`` for ``tab``: a step is accepted
     with the factor ``0.9 err^-a errold^b`` (Hairer, Norsett, Wanner I, II.4; Hairer-Wanner
@@ -63,8 +70,6 @@ def pi_exponents(tab) -> tuple[float, float]:
     return 1.0 / k - 0.75 * 0.04, 0.04
 
 
-#: Driver codes (``kind`` argument of the compiled ``_segment_rk`` / ``_segment_ros``).
-FIXED_EXPLICIT, ADAPTIVE_EXPLICIT, ADAPTIVE_ROSENBROCK, FIXED_ROSENBROCK = 0, 1, 2, 3
 
 
 def _check_P(name, P, stages):
