@@ -18,7 +18,7 @@ def test_batch_equals_the_runs_one_by_one():
     loop = setup.loop
     P = _draws(loop, 12)
     reds = loop.summary_reductions(20.0)
-    b = simulate_batch(loop, 20.0, params=P, reductions=reds, workers=2)
+    b = simulate_batch(loop, 20.0, method="dopri5", params=P, reductions=reds, workers=2)
     assert np.all(b.ok) and b.final_states.shape == (12, loop.nx)
     for i in (0, 5, 11):
         one = simulate(loop, 20.0, dt_save=1e-2, method="dopri5", params=P[i], record="none",
@@ -39,7 +39,8 @@ def test_recorded_trajectories_equal_each_run_and_stop_where_the_run_stopped():
     P = _draws(loop, 3)
     P[1, loop.param_index("controller.S")] = 1e12  # no saturation: the peaking diverges
     P[1, loop.param_index("observer.eps")] = 1e-4
-    b = simulate_batch(loop, 5.0, params=P, dt_save=0.01, bounds=1e3, workers=2,
+    b = simulate_batch(loop, 5.0, method="dopri5", params=P, dt_save=0.01, bounds=1e3,
+                       workers=2,
                        record=("y", "theta_hat.c"))
     assert b.t.shape == (501,) and b.trajectories["y"].shape == (3, 501)
     assert list(b.ok) == [True, False, True]
@@ -89,7 +90,7 @@ def test_a_diverging_run_is_recorded_and_the_others_go_on():
     P = _draws(loop, 4)
     P[2, loop.param_index("controller.S")] = 1e12  # no saturation: the peaking reaches the plant
     P[2, loop.param_index("observer.eps")] = 1e-4
-    b = simulate_batch(loop, 5.0, params=P, bounds=1e3, workers=2)
+    b = simulate_batch(loop, 5.0, method="dopri5", params=P, bounds=1e3, workers=2)
     assert list(b.ok) == [True, True, False, True]
     assert b.status[2] == "bound" and "left its bound" in b.messages[2]
     assert np.all(np.isfinite(b.final_states[[0, 1, 3]]))
@@ -99,5 +100,5 @@ def test_initial_states_may_vary_instead_of_parameters():
     setup, _ = get("khalil-ex1-known-c").build({})
     loop = setup.loop
     X0 = np.array([loop.initial_state(**{"plant.y": y}) for y in (0.0, 0.5, 1.0)])
-    b = simulate_batch(loop, 2.0, x0=X0, workers=1)
+    b = simulate_batch(loop, 2.0, method="dopri5", x0=X0, workers=1)
     assert np.all(b.ok) and len(set(b.final_states[:, 0])) == 3

@@ -41,7 +41,7 @@ from adaptctl.design.polynomials import gain_for_polynomial, tracking_matrix
 from adaptctl.errors import ParameterError
 from adaptctl.loops.approximation import ApproximationLoop
 from adaptctl.models import pendulum as pm
-from adaptctl.scenarios.base import COMMON_LIMITS, Param, Scenario, Setup, integrator_params
+from adaptctl.scenarios.base import COMMON_LIMITS, Param, Scenario, Setup, integrator_params, solver_options
 
 CITATION_FP = ("Khalil, High-Gain Observers in Nonlinear Feedback Control, Lecture 4, slides "
                "48-52 (Farrell and Polycarpou 2006); reconstruction: adaptctl docs/equations.md "
@@ -159,9 +159,9 @@ def _observer(eps: float) -> HighGainObserver:
 
 
 def _setup(loop, v, design: dict, theta_true: dict) -> Setup:
-    return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], method=v["method"],
-                 h=v["h"] if v["h"] > 0 else None, theta_true=theta_true, design=design,
-                 rtol=v["rtol"], atol=v["atol"], record=loop.record_columns)
+    return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"],
+                 options=solver_options(v, v["h"] if v["h"] > 0 else None),
+                 theta_true=theta_true, design=design, record=loop.record_columns)
 
 
 def _eps_advice(d, eps: float, warn: bool = True) -> dict:

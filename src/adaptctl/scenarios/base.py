@@ -19,6 +19,7 @@ import numpy as np
 
 from adaptctl.errors import ParameterError
 from adaptctl.sim import SimulationResult, simulate
+from adaptctl.sim.options import SolverOptions
 
 TAGS = {"C": "certain (printed)", "V": "verified", "R": "reconstructed", "G": "guess",
         "F": "inferred from figure axes", "X": "source inconsistent, resolved", "P": "printed",
@@ -204,19 +205,41 @@ class Setup:
     loop: object  # a KhalilLoop or any assembly with an engine (adaptctl.sim.ClosedLoop)
     t_final: float
     dt_save: float
-    method: str
-    h: float | None
+    #: how to integrate it (the scenario's method, tolerances, step and switch test)
+    options: SolverOptions
     theta_true: dict[str, float]
     design: dict = field(default_factory=dict)
     params: object = None  # the loop's parameter array when --set gave loop names (e.g. observer.eps)
-    rtol: float = 1e-6
-    atol: float = 1e-9
-    #: adaptive steps stop on the loop's switching functions (``simulate``'s
-    #: ``locate_switches``; the scenario parameter of that name)
-    locate_switches: bool = True
     #: labels to record (``None``: the loop's default); the approximation scenarios leave out
     #: their hundreds of weights (``weight_norm`` summarizes them)
     record: tuple[str, ...] | None = None
+
+    @property
+    def method(self) -> str:
+        return self.options.method
+
+    @property
+    def h(self) -> float | None:
+        return self.options.h
+
+    @property
+    def rtol(self) -> float:
+        return self.options.rtol
+
+    @property
+    def atol(self) -> float:
+        return self.options.atol
+
+    @property
+    def locate_switches(self) -> bool:
+        return self.options.locate_switches
+
+
+def solver_options(v: Mapping, h: float | None = None) -> SolverOptions:
+    """The :class:`~adaptctl.sim.SolverOptions` of a scenario's resolved values (``method``,
+    ``rtol``, ``atol``, ``locate_switches``; the step ``h``, None for the default)."""
+    return SolverOptions(method=v["method"], rtol=v["rtol"], atol=v["atol"], h=h,
+                         locate_switches=bool(v.get("locate_switches", 1)))
 
 
 @dataclass(frozen=True)
@@ -326,8 +349,6 @@ class Scenario:
         scen = {k: v for k, v in values.items() if k in self.param_names and k != "Ts"}
         loop_over = {k: v for k, v in values.items() if k not in self.param_names}
         setup = self.builder(scen, feedback)
-        if "locate_switches" in values:
-            setup = replace(setup, locate_switches=bool(values["locate_switches"]))
         if values.get("Ts", 0.0) > 0:
             setup = sampled_setup(setup, values["Ts"])
         if loop_over:
@@ -347,13 +368,14 @@ class Scenario:
 
     @staticmethod
     def simulate(setup: Setup, progress=None, **kwargs) -> SimulationResult:
-        """Simulate a built set-up as the scenario prescribes (horizon, grid, method, step)."""
-        kw = {"rtol": setup.rtol, "atol": setup.atol,
-              "locate_switches": setup.locate_switches, **kwargs}
+        """Simulate a built set-up as the scenario prescribes (horizon, grid, solver
+        options); ``kwargs`` go to :func:`~adaptctl.sim.simulate` (a solver option given
+        there replaces the set-up's)."""
+        kw = dict(kwargs)
         if setup.record is not None and "record" not in kw:
             kw["record"] = setup.record
-        return simulate(setup.loop, setup.t_final, dt_save=setup.dt_save, method=setup.method,
-                        h=setup.h, params=setup.params, progress=progress, **kw)
+        return simulate(setup.loop, setup.t_final, options=setup.options,
+                        dt_save=setup.dt_save, params=setup.params, progress=progress, **kw)
 
 
 def sampled_setup(setup: Setup, Ts: float) -> Setup:

@@ -74,7 +74,7 @@ from adaptctl.components import (
 from adaptctl.design import Box, gain_for_polynomial, lyapunov_P, observer_gains, tracking_matrix
 from adaptctl.errors import AdaptctlError, DesignError, ParameterError
 from adaptctl.loops import KhalilLoop
-from adaptctl.scenarios.base import COMMON_LIMITS, METHOD_CHOICES, Param, Scenario, Setup
+from adaptctl.scenarios.base import COMMON_LIMITS, METHOD_CHOICES, Param, Scenario, Setup, solver_options
 from adaptctl.scenarios.file_schema import check_document, read_document
 
 def _need(tab: dict, key: str, where: str):
@@ -395,9 +395,8 @@ def _load(path: Path) -> Scenario:
         loop = KhalilLoop(plant, _reference(doc.get("reference", {}), path), obs, ctrl, law,
                           feedback=feedback, disturbance=dist)
         h = v["h"] if v["h"] > 0 else None
-        return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], method=v["method"], h=h,
-                     rtol=v["rtol"], atol=v["atol"],
-                     theta_true=dict(zip(theta_names, th.tolist())),
+        return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"],
+                     options=solver_options(v, h), theta_true=dict(zip(theta_names, th.tolist())),
                      design={"K": K.tolist(), "P": P.tolist(), "feedback": feedback,
                              "saturation": {"S": S, **{f"S{i + 1}": x for i, x in enumerate(S_phi)}}})
 

@@ -29,7 +29,7 @@ from pathlib import Path
 
 from adaptctl.components.noise import MeasurementNoise
 from adaptctl.errors import ParameterError
-from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params
+from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params, solver_options
 
 
 def affine_scenario(doc: dict, path: Path, reference) -> Scenario:
@@ -96,9 +96,9 @@ def affine_scenario(doc: dict, path: Path, reference) -> Scenario:
         info = {"rho": loop.rho, "Gamma": loop.Gamma.tolist(), "Theta": loop.Theta.tolist(),
                 "inverse": loop.inverse_mode, "lie_f_h": [str(e) for e in model.lie_f],
                 "lg_lf_h": [str(e) for e in model.lie_g_lie_f]}
-        return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], method=v["method"],
-                     h=v["h"] if v["h"] > 0 else None, theta_true={}, design=info,
-                     rtol=v["rtol"], atol=v["atol"])
+        return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"],
+                     options=solver_options(v, v["h"] if v["h"] > 0 else None),
+                     theta_true={}, design=info)
 
     from adaptctl.scenarios.sliding_flexjoint import metrics
 

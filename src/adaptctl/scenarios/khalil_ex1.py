@@ -55,7 +55,7 @@ from adaptctl.design import (
 )
 from adaptctl.errors import DesignError
 from adaptctl.models.servo import servo_model, servo_plant
-from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params
+from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params, solver_options
 from adaptctl.loops import KhalilLoop
 from adaptctl.sim.simulate import default_step
 
@@ -234,8 +234,7 @@ def _build(values: dict, feedback: str, known_c: bool) -> Setup:
         "step": h if h is not None else default_step(loop),
         "feedback": feedback,
     }
-    return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], method=v["method"], h=h,
-                 rtol=v["rtol"], atol=v["atol"],
+    return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], options=solver_options(v, h),
                  theta_true=theta_true, design=info)
 
 

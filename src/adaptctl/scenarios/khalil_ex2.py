@@ -39,7 +39,7 @@ from adaptctl.components import (
 from adaptctl.design import Box, lyapunov_P, observer_gains, observer_poles, tracking_matrix
 from adaptctl.errors import DesignError
 from adaptctl.models.khalil_ex2 import ex2_model, ex2_plant
-from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params
+from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params, solver_options
 from adaptctl.loops import KhalilLoop
 from adaptctl.sim.simulate import default_step
 
@@ -147,8 +147,7 @@ def _build(values: dict, feedback: str) -> Setup:
             "observer_poles": [[z.real, z.imag] for z in observer_poles(obs.alpha, obs.eps)],
             "step": h if h is not None else default_step(loop), "feedback": feedback,
             "disturbance_bound": abs(v["d"])}
-    return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], method=v["method"], h=h,
-                 rtol=v["rtol"], atol=v["atol"],
+    return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], options=solver_options(v, h),
                  theta_true={"theta": v["theta"]}, design=info)
 
 

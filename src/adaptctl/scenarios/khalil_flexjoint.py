@@ -47,7 +47,7 @@ from adaptctl.design import Box, gain_for_polynomial, lyapunov_P, observer_gains
 from adaptctl.design import observer_poles
 from adaptctl.errors import DesignError
 from adaptctl.models.flexible_joint import THETA_NAMES, flexjoint_model, flexjoint_plant, theta_of
-from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params
+from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params, solver_options
 from adaptctl.loops import KhalilLoop
 from adaptctl.sim.simulate import default_step
 
@@ -190,8 +190,7 @@ def _build(values: dict, feedback: str) -> Setup:
             "observer_poles": [[z.real, z.imag] for z in observer_poles(obs.alpha, obs.eps)],
             "step": h if h is not None else default_step(loop), "feedback": feedback,
             "disturbance_bound": abs(v["d"])}
-    return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], method=v["method"], h=h,
-                 rtol=v["rtol"], atol=v["atol"],
+    return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], options=solver_options(v, h),
                  theta_true=dict(zip(THETA_NAMES, th.tolist())), design=info)
 
 

@@ -38,7 +38,7 @@ from adaptctl.components.noise import MeasurementNoise
 from adaptctl.components.sliding_observer import MODES
 from adaptctl.loops.sliding import SlidingDesign, SlidingLoop
 from adaptctl.models.flexjoint_sliding import NOMINAL, PARAM_NAMES, TRUE, flexjoint_affine
-from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params
+from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params, solver_options
 
 CITATION = ("adaptive gain smooth sliding observer-controller for SISO nonlinear affine "
             "systems, application to a single-arm flexible-joint robot (conference paper), "
@@ -142,9 +142,8 @@ def _build(values: dict, feedback: str) -> Setup:
             "true_params": loop.engine.component("plant").params,
             "nominal_params": dict(NOMINAL)}
     info["step"] = h
-    return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], method=v["method"],
-                 h=h, theta_true={}, design=info,
-                 rtol=v["rtol"], atol=v["atol"])
+    return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], options=solver_options(v, h),
+                 theta_true={}, design=info)
 
 
 def metrics(res, setup, values) -> dict:

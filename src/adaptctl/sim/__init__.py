@@ -8,6 +8,7 @@ from adaptctl.sim.batch import BatchResult, simulate_batch
 from adaptctl.sim.closed_loop import ClosedLoop
 from adaptctl.sim.contract import (Call, Component, Declaration, ParamGroup, Signal, Switches,
                                    TimeEvents)
+from adaptctl.sim.options import SolverOptions
 from adaptctl.sim.recording import Reduction
 from adaptctl.sim.result import SimulationResult
 from adaptctl.sim.simulate import default_step, make_grid, simulate
@@ -15,4 +16,4 @@ from adaptctl.sim.tableaus import DOPRI5, RK4, ButcherTableau
 
 __all__ = ["DOPRI5", "RK4", "BatchResult", "ButcherTableau", "Call", "ClosedLoop", "Component", "Declaration",
            "ParamGroup", "Reduction", "Signal", "Switches", "TimeEvents", "SimulationResult", "default_step", "make_grid",
-           "simulate", "simulate_batch"]
+           "SolverOptions", "simulate", "simulate_batch"]

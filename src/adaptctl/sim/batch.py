@@ -38,14 +38,13 @@ import numpy as np
 from adaptctl.errors import ParameterError
 from adaptctl.sim.recording import Reduction, compile_reductions
 from adaptctl.sim import _driver as D
+from adaptctl.sim.options import SolverOptions
 from adaptctl.sim.simulate import (
     DEFAULT_CHUNK,
     MEMORY_BUDGET,
     STALL_STEPS,
     STATS_SIZE,
     _engine,
-    _flag,
-    _positive,
     default_step,
     make_grid,
     method_data,
@@ -110,12 +109,13 @@ class BatchResult:
         return self.status == "ok"
 
 
-def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float = 1e-2,
-                   method: str = "dopri5", h: float | None = None, rtol: float = 1e-6,
-                   atol: float = 1e-9, reductions: tuple[Reduction, ...] = (),
-                   bounds: float = 1e8, max_steps: int = 10**8, workers: int | None = None,
-                   progress=None, record: tuple[str, ...] = (),
-                   locate_switches: bool = True) -> BatchResult:
+def simulate_batch(loop, t_final: float, *, options: SolverOptions | None = None, params=None,
+                   x0=None, dt_save: float = 1e-2, method: str | None = None,
+                   h: float | None = None, rtol: float | None = None,
+                   atol: float | None = None, reductions: tuple[Reduction, ...] = (),
+                   bounds: float = 1e8, max_steps: int | None = None,
+                   workers: int | None = None, progress=None, record: tuple[str, ...] = (),
+                   locate_switches: bool | None = None) -> BatchResult:
     """Run ``loop`` once per row of ``params`` (and ``x0``), in parallel.
 
     Parameters
@@ -129,8 +129,9 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
         Initial states (default the loop's).
     dt_save : float
         The grid the reductions are evaluated on.
-    method, h, rtol, atol, bounds, max_steps, locate_switches
-        As in :func:`adaptctl.sim.simulate`; the default RK4 step follows each run's
+    options, method, h, rtol, atol, bounds, max_steps, locate_switches
+        As in :func:`adaptctl.sim.simulate` (the same defaults,
+        :class:`adaptctl.sim.SolverOptions`); the default RK4 step follows each run's
         parameters.
     reductions : sequence of Reduction
     workers : int, optional
@@ -146,9 +147,10 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
     -------
     BatchResult
     """
-    eng = _engine(loop)
     # checked here for both paths (the slow one would refuse it inside every worker)
-    locate_switches = _flag("locate_switches", locate_switches)
+    opts = SolverOptions.of(options, method=method, h=h, rtol=rtol, atol=atol,
+                            max_steps=max_steps, locate_switches=locate_switches)
+    eng = _engine(loop)
     P = np.atleast_2d(eng.param_vector() if params is None else np.asarray(params, float))
     if P.ndim != 2 or P.shape[1] != len(eng.param_names):
         raise ParameterError(f"params must have shape (R, {len(eng.param_names)}), got "
@@ -215,13 +217,9 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
         if stop.is_set():
             return
         p = np.ascontiguousarray(P[i])
-        hh = default_step(eng, p) if h is None else h
-        res = run_compiled(mod, X0[i], p, t_final, dt_save=dt_save, method=method, h=hh,
-                           rtol=rtol, atol=atol, bounds=bnd,
-                           max_steps=max_steps, loop=eng, chunk=CHUNK,
-                           record=list(record) if record else "none",
-                           reductions=reductions, progress=halt,
-                           locate_switches=locate_switches)
+        res = run_compiled(mod, X0[i], p, t_final, options=opts, dt_save=dt_save, bounds=bnd,
+                           loop=eng, chunk=CHUNK, record=list(record) if record else "none",
+                           reductions=reductions, progress=halt)
         status[i] = res.status
         messages[i] = res.message
         finals[i] = res.final_state
@@ -239,12 +237,11 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
             if progress is not None:
                 progress(done[0], R)
 
-    fast = not record and method in METHODS
+    fast = not record
     if fast:  # the compiled loop over runs; every argument checked as run_compiled does
-        tab = METHODS[method]
-        method_ = method_data(tab, switches=locate_switches)
-        rt, at = _positive("rtol", rtol), _positive("atol", atol)
-        H0 = np.array([_positive("step h", default_step(eng, P[i]) if h is None else h)
+        method_ = method_data(METHODS[opts.method], switches=opts.locate_switches)
+        rt, at, max_steps = opts.rtol, opts.atol, opts.max_steps
+        H0 = np.array([default_step(eng, P[i]) if opts.h is None else opts.h
                        for i in range(R)])
         rk_, ra_, rb_, rt0_, rt1_, rc_ = compile_reductions(eng, reductions)
         tg = make_grid(t_final, dt_save)
@@ -320,5 +317,5 @@ def simulate_batch(loop, t_final: float, *, params=None, x0=None, dt_save: float
                        final_states=finals, state_names=eng.state_names,
                        wall_time=time.perf_counter() - w0, interrupted=interrupted,
                        stats={"steps": steps, "wall": walls, "workers": nworkers,
-                              "method": method},
+                              "method": opts.method},
                        trajectories=traj, t=grid)

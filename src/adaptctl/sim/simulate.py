@@ -17,6 +17,9 @@ import numpy as np
 from adaptctl.errors import ParameterError
 from adaptctl.sim import _driver as D
 from adaptctl.sim._driver import STATS_SIZE
+from adaptctl.sim.options import DEFAULT_METHOD as _DEFAULT_METHOD
+from adaptctl.sim.options import SolverOptions
+from adaptctl.sim.options import _number as _positive
 from adaptctl.sim.recording import Reduction, compile_reductions, resolve_record
 from adaptctl.sim.result import SimulationResult
 from adaptctl.sim.tableaus import METHODS, pi_exponents
@@ -52,9 +55,8 @@ CALL_SECONDS = 0.1
 #: Save points per compiled call (simulate's ``chunk``).
 DEFAULT_CHUNK = 20000
 
-#: The method a run uses when none is given: stiff-aware, its cost flat in eps
-#: (docs/integration.md).
-DEFAULT_METHOD = "rodas4"
+#: The method a run uses when none is given (``SolverOptions``' default).
+DEFAULT_METHOD = _DEFAULT_METHOD
 
 
 #: whether this process has loaded the driver (``warm_up``)
@@ -215,47 +217,29 @@ def make_grid(t_final: float, dt_save: float, t0: float = 0.0, count_only: bool 
     return grid
 
 
-def _flag(name, v) -> bool:
-    """``v`` as a bool; anything but True / False (numpy's included) is refused."""
-    if not isinstance(v, (bool, np.bool_)):
-        raise ParameterError(f"{name} must be True or False, got {v!r}")
-    return bool(v)
-
-
-def _positive(name, v, allow_none=False, integer=False):
-    if v is None and allow_none:
-        return None
-    ok = isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
-    if ok:
-        ok = _finite(v) and v > 0 and (not integer or float(v).is_integer())
-    if not ok:
-        raise ParameterError(f"{name} must be a finite number > 0"
-                             + (" (an integer)" if integer else "") + f", got {v!r}")
-    return int(v) if integer else float(v)
-
-
 def simulate(
     loop,
     t_final: float | None = None,
     *,
+    options: SolverOptions | None = None,
     dt_save: float = 1e-3,
     t_eval: np.ndarray | None = None,
-    method: str = DEFAULT_METHOD,
+    method: str | None = None,
     h: float | None = None,
-    rtol: float = 1e-6,
-    atol: float = 1e-9,
+    rtol: float | None = None,
+    atol: float | None = None,
     max_step: float | None = None,
     params: np.ndarray | None = None,
     x0: np.ndarray | None = None,
     bounds: float | np.ndarray = 1e8,
-    max_steps: int = 10**9,
+    max_steps: int | None = None,
     max_wall: float | None = None,
     chunk: int = DEFAULT_CHUNK,
     record=None,
     reductions: tuple[Reduction, ...] = (),
     max_memory: float = MEMORY_BUDGET,
     progress: Callable[[float, float], None] | None = None,
-    locate_switches: bool = True,
+    locate_switches: bool | None = None,
 ) -> SimulationResult:
     """Simulate ``loop`` and return the trajectory on a save grid.
 
@@ -265,6 +249,11 @@ def simulate(
         Or an assembly with an ``engine`` attribute (e.g. :class:`adaptctl.loops.KhalilLoop`).
     t_final : float
         Horizon (> 0). Ignored if ``t_eval`` is given.
+    options : SolverOptions, optional
+        The integrator's settings (:class:`adaptctl.sim.SolverOptions`, whose defaults
+        are the defaults here); each of ``method``, ``h``, ``rtol``, ``atol``,
+        ``max_step``, ``max_steps`` and ``locate_switches`` given as a keyword replaces
+        its field.
     dt_save : float
         Save interval of the uniform grid ``0, dt_save, ..., t_final``.
     t_eval : ndarray, shape (N,), optional
@@ -279,9 +268,9 @@ def simulate(
         declared time scale; it steps exactly onto every save time). The adaptive methods
         fill the save times from their dense output (docs/integration.md).
     h : float, optional
-        RK4 step, or the initial step of dopri5 (default :func:`default_step`).
+        RK4 step, or the adaptive methods' first step (default :func:`default_step`).
     rtol, atol : float
-        Tolerances of the adaptive methods (> 0).
+        Tolerances of the adaptive methods (> 0; default 1e-6 and 1e-9).
     max_step : float, optional
         Largest step of the adaptive methods (default unlimited).
     params : ndarray, shape (np,), optional
@@ -295,7 +284,8 @@ def simulate(
         continuous loop has as signals, e.g. the unsaturated ``psi``, which peaks): they
         stop the run only when not finite or past their component's declared bound.
     max_steps : int
-        Step budget; the run stops with status ``"max_steps"`` when it is spent.
+        Step budget (default 10**9); the run stops with status ``"max_steps"`` when it is
+        spent.
     max_wall : float, optional
         Wall-time budget in seconds; the run stops with status ``"wall_time"`` naming the
         state that forced the smallest steps. Independently, a run whose step has collapsed
@@ -332,17 +322,17 @@ def simulate(
         Its ``status`` is ``"ok"`` or says why the run stopped; the trajectory up to the
         stop is kept.
     """
+    opts = SolverOptions.of(options, method=method, h=h, rtol=rtol, atol=atol,
+                            max_step=max_step, max_steps=max_steps,
+                            locate_switches=locate_switches)
     eng = _engine(loop)
     p = eng.param_vector() if params is None else eng.check_params(params)
     x = eng.initial_state() if x0 is None else eng.check_state(x0)
-    h0 = default_step(eng, p) if h is None else h
     bnd = state_bounds(eng, bounds)
-    return run_compiled(eng.compile(), x, p, t_final, dt_save=dt_save, t_eval=t_eval,
-                        method=method, h=h0, rtol=rtol, atol=atol, max_step=max_step,
-                        bounds=bnd,
-                        max_steps=max_steps, max_wall=max_wall, chunk=chunk, progress=progress,
-                        loop=eng, record=record, reductions=reductions, max_memory=max_memory,
-                        locate_switches=locate_switches)
+    return run_compiled(eng.compile(), x, p, t_final, options=opts, dt_save=dt_save,
+                        t_eval=t_eval, bounds=bnd, max_wall=max_wall, chunk=chunk,
+                        progress=progress, loop=eng, record=record, reductions=reductions,
+                        max_memory=max_memory)
 
 
 def state_bounds(eng, bounds) -> np.ndarray:
@@ -416,29 +406,24 @@ def _check_grid(t_final, dt_save, t_eval):
     return grid
 
 
-def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=None,
-                 method=DEFAULT_METHOD, h=1e-3, rtol=1e-6, atol=1e-9, bounds=1e8,
-                 max_steps=10**9,
-                 max_wall=None, chunk=DEFAULT_CHUNK, progress=None, record=None, reductions=(),
-                 max_memory=MEMORY_BUDGET, fixed=False, max_step=None, locate_switches=True):
-    """Integrate ``loop``'s generated module ``mod`` (``loop.compile()``, already warmed up)
-    on a save grid; see :func:`simulate`."""
-    if not isinstance(method, str) or method not in METHODS:
-        raise ParameterError(f"unknown method {method!r}", hint="choose one of: " +
-                             ", ".join(METHODS))
+def run_compiled(mod, x0, params, t_final=None, *, loop, options: SolverOptions | None = None,
+                 dt_save=1e-3, t_eval=None, bounds=1e8, max_wall=None, chunk=DEFAULT_CHUNK,
+                 progress=None, record=None, reductions=(), max_memory=MEMORY_BUDGET,
+                 fixed=False, **settings):
+    """Integrate the compiled loop ``mod`` (``loop.compile()``) on a save grid; see
+    :func:`simulate` (``settings``: fields of ``options`` to replace; ``fixed``: a
+    Rosenbrock method at a fixed step, for order tests)."""
+    opts = SolverOptions.of(options, **settings)
+    method, rtol, atol, max_steps = opts.method, opts.rtol, opts.atol, opts.max_steps
     tab = METHODS[method]
     adaptive = bool(tab.adaptive and not fixed)
-    h0 = _positive("step h", h)
-    rtol = _positive("rtol", rtol)
-    atol = _positive("atol", atol)
     chunk = _positive("chunk", chunk, integer=True)
-    max_steps = _positive("max_steps", max_steps, integer=True)
     max_wall = _positive("max_wall", max_wall, allow_none=True)
-    hmax = _positive("max_step", max_step, allow_none=True)
-    hmax = math.inf if hmax is None else hmax
+    hmax = math.inf if opts.max_step is None else opts.max_step
     p = np.ascontiguousarray(params, dtype=float)
     if not p.flags.writeable:  # the driver's one compiled signature takes writeable arrays
         p = p.copy()
+    h0 = opts.h if opts.h is not None else default_step(loop, p)
     x = np.array(x0, dtype=float).copy()
     nx = x.size
     if x.shape != (mod.nx,):
@@ -480,8 +465,7 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, dt_save=1e-3, t_eval=No
     S[:1] = np.nan
     acc = np.zeros(rk.size)
     cnt = np.zeros(rk.size)
-    method_ = method_data(tab, fixed=fixed,
-                          switches=_flag("locate_switches", locate_switches))
+    method_ = method_data(tab, fixed=fixed, switches=opts.locate_switches)
     warm_up()
     stats = np.zeros(STATS_SIZE)
     _check_period(mod, p, loop)

@@ -153,9 +153,8 @@ def _run_point(scenario, base_values: Mapping, eps: float, d: float, feedback: s
         if has_d:
             over[names["d"]] = d
         p = setup.loop.params(setup.params, **over)
-        res = simulate(setup.loop, setup.t_final, dt_save=setup.dt_save, method=setup.method,
-                       h=setup.h, rtol=setup.rtol, atol=setup.atol, params=p,
-                       locate_switches=setup.locate_switches)
+        res = simulate(setup.loop, setup.t_final, options=setup.options,
+                       dt_save=setup.dt_save, params=p)
     else:
         res, _, _ = scenario.run(_point_values(scenario, base_values, eps, d), feedback=feedback)
     if res.status == "interrupted":

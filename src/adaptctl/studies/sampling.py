@@ -41,6 +41,7 @@ import numpy as np
 from adaptctl import __version__
 from adaptctl.errors import ParameterError
 from adaptctl.sim import simulate
+from adaptctl.sim.options import SolverOptions
 
 SAMPLING_COLUMNS = ("eps", "Ts", "Ts_over_eps", "rms_e", "max_abs_e", "rms_e_cont",
                     "max_abs_e_cont", "rms_ratio", "sup_dev_y", "status", "wall_s")
@@ -90,11 +91,9 @@ REFERENCE = {"method": "dopri5", "rtol": 1e-9, "atol": 1e-12}
 def _run(setup, over: dict, T: float, last: float, reference: bool = False):
     loop = setup.loop
     p = loop.params(setup.params, **over)
-    how = dict(REFERENCE) if reference else {"method": setup.method, "h": setup.h,
-                                              "rtol": setup.rtol, "atol": setup.atol,
-                                              "locate_switches": setup.locate_switches}
-    res = simulate(loop, setup.t_final, dt_save=setup.dt_save, params=p, record=["y"],
-                   reductions=loop.summary_reductions(T, last), **how)
+    opts = SolverOptions(**REFERENCE) if reference else setup.options
+    res = simulate(loop, setup.t_final, options=opts, dt_save=setup.dt_save, params=p,
+                   record=["y"], reductions=loop.summary_reductions(T, last))
     if res.status == "interrupted":
         raise KeyboardInterrupt(res.message)
     return res

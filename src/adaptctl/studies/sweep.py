@@ -494,9 +494,8 @@ def _keep_trajectories(sc, definition, base, base_setup, swept, runs, table, whe
 
 def _simulate_recorded(g, p):
     """The run of group ``g`` with parameter array ``p``, recorded (a study's run again)."""
-    return simulate(g.setup.loop, g.setup.t_final, dt_save=g.setup.dt_save,
-                    method=g.setup.method, h=g.setup.h, rtol=g.setup.rtol, atol=g.setup.atol,
-                    params=p, locate_switches=g.setup.locate_switches)
+    return simulate(g.setup.loop, g.setup.t_final, options=g.setup.options,
+                    dt_save=g.setup.dt_save, params=p)
 
 
 def rerun(out_dir, runs: Sequence[int]) -> dict:

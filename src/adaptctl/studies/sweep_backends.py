@@ -14,15 +14,12 @@ import numpy as np
 from adaptctl.errors import ParameterError
 
 
-#: The ``simulate_batch`` settings a group's runs take from the group's own set-up: a sweep
-#: over ``rtol``, ``method`` or ``locate_switches`` (scenario parameters, not loop entries)
-#: builds one group per value, and each group runs with its value.
-SETUP_KEYS = ("method", "h", "rtol", "atol", "locate_switches", "dt_save")
-
-
 def group_kw(kw: dict, g) -> dict:
-    """``kw`` with the integrator settings of build group ``g``'s set-up."""
-    return {**kw, **{k: getattr(g.setup, k) for k in SETUP_KEYS}}
+    """``kw`` with the integrator settings of build group ``g``'s set-up: its solver options
+    (a sweep over ``rtol``, ``method`` or ``locate_switches``, scenario parameters, not loop
+    entries, builds one group per value, and each group runs with its value) and save
+    interval."""
+    return {**kw, "options": g.setup.options, "dt_save": g.setup.dt_save}
 
 
 def simulate_chunk(loop, t_final: float, P: np.ndarray, kw: dict, workers: int = 1) -> dict:
