@@ -377,7 +377,7 @@ class _RepairingCache:
     def load_overload(self, sig, target_context):
         try:
             with self._locked(exclusive=False):
-                return self._inner.load_overload(sig, target_context)
+                return self._load(sig, target_context)
         except Exception as exc:  # noqa: BLE001 - any failure to load is a damaged entry
             entry = self._inner._cache_file._index_path[: -len(".nbi")]
             try:
@@ -395,6 +395,25 @@ class _RepairingCache:
             note(f"kernel cache entry {entry} was damaged ({type(exc).__name__}: {exc}); "
                  f"deleted, recompiling")
             return None
+
+    def _load(self, sig, target_context):
+        # numba's Cache.load_overload first refreshes the target context: it imports and
+        # installs every registry of implementations, 0.36 s of every process (most of a
+        # warm `adaptctl run`, whose kernels all come from the cache). Rebuilding a cached
+        # result needs none of it (it unpickles types and object code and links them), and
+        # numba refreshes before every compile itself (compiler.compile_extra) and on a
+        # lookup that misses (BaseContext.get_function), so the refresh is skipped here but
+        # for its first step, which cached code does need: the runtime (NRT), whose symbols
+        # the object code links against. Where numba's private step is not there, its
+        # public path is taken.
+        inner = self._inner
+        load = getattr(inner, "_load_overload", None)
+        if load is None or getattr(target_context, "target_name", "cpu") != "cpu":
+            return inner.load_overload(sig, target_context)
+        from numba.core.runtime import rtsys
+
+        rtsys.initialize(target_context)  # once per process (numba's own guard)
+        return load(sig, target_context)
 
     def save_overload(self, sig, data):
         try:

@@ -376,3 +376,33 @@ def test_damaged_generated_module_entry_is_rebuilt(tmp_path, warm_cache, damage)
     again = _cli_run(cache, tmp_path / "out2")
     assert again.returncode == 0 and "was damaged" not in again.stderr
     assert (tmp_path / "out2" / "trajectory.csv").read_bytes() == reference
+
+
+LOAD_THEN_COMPILE = '''
+import sys
+from adaptctl.scenarios import get
+s = get("khalil-ex1-unknown")
+setup, _ = s.build({"T": "2"})
+r = s.simulate(setup)  # glue, LU and driver from the disk cache
+registries = "numba.np.arraymath" in sys.modules
+setup2, _ = get("khalil-ex2").build({"T": "1"})  # then a compile in the same process
+r2 = get("khalil-ex2").simulate(setup2)
+print(r.status, r2.status, registries)
+'''
+
+
+def test_loading_cached_code_skips_numbas_registries_and_a_compile_still_works(tmp_path):
+    """Rebuilding cached machine code needs none of numba's implementation registries
+    (loading them was 0.36 s of every process): a warm run does not load them, and a loop
+    compiled afterwards in the same process (numba then refreshes itself) runs as well."""
+    env = {**os.environ, "ADAPTCTL_CACHE_DIR": str(tmp_path / "cache")}
+    run = lambda: subprocess.run([sys.executable, "-c", LOAD_THEN_COMPILE], env=env,  # noqa: E731
+                                 capture_output=True, text=True, check=True).stdout.split()
+    assert run()[:2] == ["ok", "ok"]  # the first process compiles both loops' glue
+    # Example 2's glue is deleted, so that the second process compiles it after the loads
+    from adaptctl.scenarios import get as get_
+
+    ex2 = get_("khalil-ex2").build({"T": "1"})[0].loop.engine.key
+    for p in (tmp_path / "cache" / "kernels").rglob(f"*{ex2}*"):
+        p.unlink()
+    assert run() == ["ok", "ok", "False"]

@@ -32,8 +32,11 @@ class Counter:
         return dict(self.result)
 
 
-def _entries(d):
-    return sorted(d.glob("*.json"))
+def _entries(d, kind=None):
+    """The entries in ``d`` (of one ``kind``: a scenario's build also stores its Lyapunov
+    solution, ``lyapunov/P``)."""
+    return sorted(p for p in d.glob("*.json")
+                  if kind is None or json.loads(p.read_text()).get("kind") == kind)
 
 
 def test_stored_then_loaded_unchanged(cache):
@@ -119,7 +122,7 @@ def test_scenario_file_levels_from_cache_equal_a_fresh_design(cache, monkeypatch
     setup, _ = sc.build({}, "output")                    # computed through the cache
     sat = setup.design["saturation"]
     assert [sat["S"], sat["S1"], sat["S2"], sat["S3"]] == [fresh[n] for n in names]
-    assert len(_entries(cache)) == 1
+    assert len(_entries(cache, "scenario-file/levels")) == 1
 
     # a new process: the levels come from the file, the design code is never called
     design_cache.clear_memory()
@@ -133,7 +136,7 @@ def test_scenario_file_levels_from_cache_equal_a_fresh_design(cache, monkeypatch
     assert again.design["saturation"] == sat             # neither T nor eps is a design input
 
     # damaged: ignored, recomputed to the same numbers, rewritten
-    (path,) = _entries(cache)
+    (path,) = _entries(cache, "scenario-file/levels")
     path.write_text(path.read_text()[:40])
     design_cache.clear_memory()
     third, _ = load_scenario(EXAMPLE).build({}, "output")

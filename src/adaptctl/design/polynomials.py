@@ -161,12 +161,12 @@ def observer_error_matrix(alpha: Sequence[float], eps: float) -> np.ndarray:
 def observer_poles(alpha: Sequence[float], eps: float) -> np.ndarray:
     """Poles of the high-gain observer's error dynamics: ``roots(alpha) / eps``.
 
-    Computed as eigenvalues of :func:`observer_error_matrix` (``scipy.linalg.eigvals``),
-    so the identity with ``roots(alpha)/eps`` is a property the tests check.
+    Computed as eigenvalues of :func:`observer_error_matrix` (``numpy.linalg.eigvals``,
+    LAPACK's geev as scipy's: importing ``scipy.linalg`` for it cost 0.13 s of every
+    ``adaptctl run``, whose summary lists the poles), so the identity with
+    ``roots(alpha)/eps`` is a property the tests check.
     """
-    import scipy.linalg  # deferred: not needed by `adaptctl list` or `params`
-
-    return scipy.linalg.eigvals(observer_error_matrix(alpha, eps))
+    return np.linalg.eigvals(observer_error_matrix(alpha, eps))
 
 
 def fastest_pole(alpha: Sequence[float], eps: float) -> float:
