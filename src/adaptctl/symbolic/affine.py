@@ -409,7 +409,7 @@ class AffineModel:
 # numba's runtime (no allocation): the iterate, the residual and the Jacobian live in the
 # caller's scratch vector ``work`` (shape (3n + n^2,)), and the linear solve is Gaussian
 # elimination with partial pivoting in place (n is small).
-_NEWTON = '''@njit(cache=True, error_model='numpy')
+_NEWTON = '''@njit(cache=True, error_model='numpy', forceinline=True)
 def psi(zh, y, p, work, out):
     n = {n}
     x = work[0:n]

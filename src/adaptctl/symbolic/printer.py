@@ -102,7 +102,9 @@ def kernel_source(name: str, args: Sequence[tuple[str, Sequence[sp.Symbol]]],
     """
     sig = [a for a, _ in args] + ([out] if out else [])
     rename = {}
-    lines = ["@njit(cache=True, error_model='numpy')", f"def {name}({', '.join(sig)}):"]
+    # forceinline: inlined by LLVM into the loop's glue, as the package's kernels (_jit.py)
+    lines = ["@njit(cache=True, error_model='numpy', forceinline=True)",
+             f"def {name}({', '.join(sig)}):"]
     for arg, syms in args:
         if syms is None or isinstance(syms, sp.Symbol):
             if syms is not None:
