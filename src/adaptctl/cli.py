@@ -71,6 +71,54 @@ SCENARIO_HELP = ("a scenario name (see `adaptctl list`) or a scenario file FILE.
 SET_HELP = ("override a scenario parameter (repeatable); `adaptctl params SCENARIO` lists "
             "the names, defaults and allowed ranges")
 QUIET_HELP = "no progress output on stderr (results and errors are still printed)"
+COMPONENT_HELP = ("replace a slot of the scenario's loop with your own component (repeatable): "
+                  "SLOT=MODULE:NAME, NAME a Component instance or class in the importable "
+                  "module MODULE (the current directory included), e.g. "
+                  "observer=myobservers:EXTENDED; it must fill the slot's role "
+                  "(docs/architecture.md, Roles). This runs MODULE's code, as importing it "
+                  "would")
+
+
+def _components(items) -> dict:
+    """``--component SLOT=MODULE:NAME`` -> {slot: component} (see COMPONENT_HELP)."""
+    import importlib
+
+    from adaptctl.sim.contract import Component
+
+    out = {}
+    for it in items or []:
+        slot, _, ref = it.partition("=")
+        mod, _, name = ref.partition(":")
+        if not (slot.isidentifier() and mod and name and all(
+                p.isidentifier() for p in mod.split(".")) and name.isidentifier()):
+            raise ParameterError(f"--component expects SLOT=MODULE:NAME, got {it!r}",
+                                 hint="e.g. --component observer=myobservers:EXTENDED")
+        here = os.getcwd()
+        added = here not in sys.path
+        if added:
+            sys.path.insert(0, here)
+        try:
+            module = importlib.import_module(mod)
+        except ImportError as exc:
+            raise ParameterError(f"--component {it}: cannot import {mod} ({exc})",
+                                 hint="the module must be importable from the current "
+                                 "directory or the Python path") from None
+        finally:
+            if added:
+                sys.path.remove(here)
+        obj = getattr(module, name, None)
+        if isinstance(obj, type) and issubclass(obj, Component):
+            try:
+                obj = obj()
+            except TypeError as exc:
+                raise ParameterError(f"--component {it}: {name} needs arguments ({exc})",
+                                     hint="name an instance made in the module instead") from None
+        if not isinstance(obj, Component):
+            raise ParameterError(f"--component {it}: {mod}.{name} is "
+                                 f"{'missing' if obj is None else type(obj).__name__}, not a "
+                                 "Component", hint="name a Component instance or class")
+        out[slot] = obj
+    return out
 
 
 # ---------------------------------------------------------------------------------------
@@ -183,7 +231,8 @@ def _cmd_run(args) -> int:
             print(f"{sc.name} ({args.feedback} feedback): {sc.summary}", file=sys.stderr)
         with reporting_to(None if args.quiet else
                           lambda msg: print(f"  {msg}", file=sys.stderr, flush=True)):
-            setup, values = sc.build(values, args.feedback)  # design errors surface here
+            # design errors (and a component that does not fill its role) surface here
+            setup, values = sc.build(values, args.feedback, **_components(args.component))
         if not args.quiet:
             print("  compiling / loading kernels, then simulating ...", file=sys.stderr)
         progress = _Progress(args.quiet)
@@ -486,6 +535,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="write trajectory.csv and summary.json here "
                    "(created if missing; checked before the run starts)")
     p.add_argument("--plot", action="store_true", help="also write DIR/figure.png (needs --out)")
+    p.add_argument("--component", action="append", default=[], metavar="SLOT=MODULE:NAME",
+                   help=COMPONENT_HELP)
     p.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     p.set_defaults(func=_cmd_run)
     p = _subparser(sub, "design", "compute and print a scenario's design: K, P, the sets, "
@@ -552,6 +603,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--by", default="rms_error_last_10s", metavar="METRIC",
                    help="the metric column that ranks the worst runs (default "
                    "rms_error_last_10s)")
+    p.add_argument("--component", action="append", default=[], metavar="SLOT=MODULE:NAME",
+                   help=COMPONENT_HELP)
     p.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     p.set_defaults(func=_cmd_sweep)
     p = _subparser(sub, "report", "write DIR/report.html: one self-contained page for a "

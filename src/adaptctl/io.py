@@ -345,11 +345,30 @@ APPROXIMATION_COLUMNS = ("approx_error", "weight_norm", "F_hat", "G_hat", "v1")
 
 
 def trajectory_table(result: SimulationResult) -> tuple[list[str], np.ndarray]:
-    """The contract columns and their data, shape (N, ncols)."""
+    """The contract columns and their data, shape (N, ncols).
+
+    ``theta_hat.<name>`` and ``e_hat.<i>`` are the columns' contract names; their data are
+    the result's views (the law's estimates, the observer's estimate of the tracking
+    error), whatever the components name their own states.
+    """
     import numpy as np
 
     cols = trajectory_columns(result)
-    data = np.column_stack([result.t] + [result.signal(c) for c in cols[1:]])
+    est = result.estimates
+    e_hat = result.e_hat
+
+    def column(c):
+        if c.startswith("theta_hat.") and c[len("theta_hat."):] in est:
+            return est[c[len("theta_hat."):]]
+        if c.startswith("e_hat.") and c[len("e_hat."):].isdigit():
+            return e_hat[:, int(c[len("e_hat."):]) - 1]
+        if c == "y":
+            return result.signal(result.views.get("output", "y"))
+        if c == "yr":
+            return result.signal(result.views.get("reference", "yr"))
+        return result.signal(c)
+
+    data = np.column_stack([result.t] + [column(c) for c in cols[1:]])
     return cols, data
 
 

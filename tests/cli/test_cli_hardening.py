@@ -326,7 +326,9 @@ def test_sigint_to_a_real_run(tmp_path, capsys):
     p = subprocess.Popen([sys.executable, "-m", "adaptctl", "run", "khalil-ex1-unknown",
                           "--set", "T=20000", "--set", "dt_save=0.1", "--set", "method=rk4",
                           "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         # SIGINT's default back (a background CI job inherits it ignored)
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         seen = []
         for line in p.stderr:  # the first progress line: the simulation is running

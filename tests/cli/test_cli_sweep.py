@@ -97,9 +97,17 @@ def test_diverging_runs_give_exit_1_and_are_in_the_table(tmp_path, capsys):
     assert "stopped early" in capsys.readouterr().err
 
 
+def _interruptible():
+    # a job started in the background by a shell (CI harnesses do) runs with SIGINT ignored,
+    # and its children inherit that; a user's Ctrl-C reaches a foreground process, so the
+    # child under test gets SIGINT's default back before Python starts
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(args, env):
     return subprocess.Popen([sys.executable, "-m", "adaptctl", *args], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_interruptible)
 
 
 def _wait_for_parts(out, k, proc, timeout=60.0):

@@ -62,8 +62,12 @@ def test_constructors_refuse_bad_input_with_adaptctl_errors(make):
 
 
 def test_khalil_loop_refuses_components_of_the_wrong_kind(loop):
-    with pytest.raises(AdaptctlError, match="observer must be a HighGainObserver"):
+    # the observer slot is checked by its role: a component writing e_hat from y_meas
+    with pytest.raises(AdaptctlError, match="the observer must be a component"):
         KhalilLoop(loop.plant, loop.reference, None, loop.controller, loop.adaptation)
+    with pytest.raises(AdaptctlError, match="must be a component of kind 'observer'"):
+        KhalilLoop(loop.plant, loop.reference, loop.adaptation, loop.controller,
+                   loop.adaptation)
 
 
 @pytest.mark.parametrize("kwargs, message", [

@@ -250,9 +250,15 @@ def test_ctrl_c_inside_a_part_write_writes_the_batch_once(tmp_path, monkeypatch)
 
     monkeypatch.setattr(pa, "Table", Table)
     out = tmp_path / "s"
-    with pytest.raises(SweepInterrupted) as info:
-        sweep(SC, random=["a=uniform(-1.9,1.9)"], n=40, overrides=FAST, out_dir=out,
-              batch_size=5, progress=False)
+    # Python's own SIGINT handler, as in a foreground process: a job a shell started in the
+    # background (a CI harness) inherits SIGINT ignored, and the Ctrl-C would never land
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(SweepInterrupted) as info:
+            sweep(SC, random=["a=uniform(-1.9,1.9)"], n=40, overrides=FAST, out_dir=out,
+                  batch_size=5, progress=False)
+    finally:
+        signal.signal(signal.SIGINT, old)
     monkeypatch.setattr(pa, "Table", real)  # before reading the parts back
     assert calls[0] >= 2
     runs = pq.read_table(out / "runs.parquet").column("run").to_pylist()

@@ -108,6 +108,14 @@ class HighGainObserver(Component):
     def param_names(self) -> tuple[str, ...]:
         return ("eps",) + tuple(f"alpha_{i + 1}" for i in range(self.n))
 
+    def discretized(self, Ts: float):
+        """This observer's discrete-time form for a sampled-data loop: the bilinear
+        discretisation of slide 21 (:class:`~adaptctl.components.DiscreteHighGainObserver`;
+        an assembly calls it when it samples the observer, ``docs/sampled_data.md``)."""
+        from adaptctl.components.sampled import DiscreteHighGainObserver
+
+        return DiscreteHighGainObserver.from_continuous(self)
+
     def declare(self, context: Mapping) -> Declaration:
         return Declaration(
             states=self.states, x0=self.x0,

@@ -4,10 +4,11 @@
                     ^                     |  ^                  (u = z_1 for m > 0)
     reference --YR--+---------------------+  +-- theta_hat -- law (Proj, phi^s)
 
-The assembly checks what the lecture's design needs (observer order = model order ``n``,
-the law's names = the model's unknowns, a reference with ``y_r^(n)``, ``g0 + theta'g != 0``
-on ``Omega_delta``, a plant with ``output_derivatives`` for state feedback) and hands the
-components to the generic :class:`adaptctl.sim.ClosedLoop`, adding a
+The assembly checks what the lecture's design needs (an observer writing ``e_hat`` of the
+model's order ``n`` from the measurement, the law's names = the model's unknowns, a
+reference with ``y_r^(n)``, ``g0 + theta'g != 0`` on ``Omega_delta``, a plant with
+``output_derivatives`` for state feedback) and hands the components to the generic
+:class:`adaptctl.sim.ClosedLoop`, adding a
 :class:`~adaptctl.components.monitor.TrackingError` when the plant gives its true output
 derivatives, so that the true error ``e.i`` is recorded (and read by the controller in the
 explicit state-feedback mode only).
@@ -19,9 +20,18 @@ State layout (from the component order)::
 Parameters are named ``plant.<name>``, ``reference.cmd.<name>``, ``observer.eps``,
 ``controller.S``, ``law.gamma.<theta>``, ``disturbance.gain``, ... (``loop.param_names``).
 
-Sampled data (``Ts > 0``; ``docs/sampled_data.md``): the observer becomes the bilinear
-discretisation of slide 21 (:class:`~adaptctl.components.DiscreteHighGainObserver`) and the
-controller is evaluated at the instants ``t_0 + k Ts`` and held
+The observer slot takes any component that fills :data:`OBSERVER` (checked by its
+declaration, never its class: :mod:`adaptctl.loops.roles`): an extended high-gain observer
+with one more state, a clipped one, one of the user's own. The result's views (estimates,
+the observer's ``e_hat``) are declared through the roles, so ``trajectory.csv``, the
+figures and the sweeps read them whatever the components name their states.
+
+Sampled data (``Ts > 0``; ``docs/sampled_data.md``): the observer becomes its own
+discrete-time form where it has one (``observer.discretized(Ts)``: for the high-gain
+observer the bilinear discretisation of slide 21,
+:class:`~adaptctl.components.DiscreteHighGainObserver`; an observer without one stays
+continuous and reads ``y_meas`` between the samples) and the controller is evaluated at the
+instants ``t_0 + k Ts`` and held
 (:class:`~adaptctl.components.SampledController`); the adaptive law keeps integrating
 ``Proj(theta_hat, phi^s)`` in continuous time with the held ``phi^s``, so ``theta_hat``
 stays in ``Omega_delta`` exactly as in slide 13. The period is the loop parameter
@@ -38,20 +48,27 @@ from adaptctl.components.controller import CertaintyEquivalenceController
 from adaptctl.components.disturbance import Disturbance
 from adaptctl.components.monitor import TrackingError
 from adaptctl.components.noise import MeasurementNoise
-from adaptctl.components.observer import HighGainObserver
 from adaptctl.components.plant import Plant
-from adaptctl.components.sampled import (
-    DiscreteHighGainObserver,
-    SampledController,
-    Sampler,
-    check_period,
-)
+from adaptctl.components.sampled import SampledController, Sampler, check_period
 from adaptctl.errors import ParameterError
+from adaptctl.loops import roles
 from adaptctl.loops._pickle import AssemblyPickle
 from adaptctl.sim.closed_loop import ClosedLoop
 from adaptctl.sim.recording import SETTLING_BAND, Reduction, tracking_reductions
 
 Feedback = Literal["output", "state"]
+
+
+def observer_role(n: int) -> roles.Role:
+    """The observer slot of Khalil's loop for a model of order ``n`` (slide 21)."""
+    return roles.Role("observer", "observer", {"e_hat": n}, reads_one_of=("y_meas",),
+                      what="the estimate of e = y - y_r and its first n - 1 derivatives, "
+                      "from the measurement y_meas (y plus the measurement noise, zero by "
+                      "default; an observer with a `measurement` field is given it)")
+
+
+#: The observer slot, for the docs: :func:`observer_role` with the model's order.
+OBSERVER = observer_role(2)
 
 
 @dataclass(frozen=True)
@@ -62,9 +79,12 @@ class KhalilLoop(AssemblyPickle):
     ----------
     plant : Plant
     reference : LinearReferenceModel, SinusoidReference or MultiSineReference
-    observer : HighGainObserver
-        Used in output feedback; in state feedback it still runs (so that its estimate
-        can be compared) but the controller does not see it.
+    observer : Component
+        Any component filling the observer role (:func:`observer_role`: kind
+        ``"observer"``, writing ``e_hat`` of ``n`` entries from ``y_meas``), e.g. a
+        :class:`~adaptctl.components.HighGainObserver`. Used in output feedback; in state
+        feedback it still runs (so that its estimate can be compared) but the controller
+        does not see it.
     controller : CertaintyEquivalenceController
     adaptation : ProjectionLaw
     feedback : {"output", "state"}
@@ -90,7 +110,7 @@ class KhalilLoop(AssemblyPickle):
 
     plant: Plant
     reference: object
-    observer: HighGainObserver
+    observer: object
     controller: CertaintyEquivalenceController
     adaptation: ProjectionLaw
     feedback: Feedback = "output"
@@ -107,7 +127,6 @@ class KhalilLoop(AssemblyPickle):
 
     def __post_init__(self):
         for what, obj, cls in (("plant", self.plant, Plant),
-                               ("observer", self.observer, HighGainObserver),
                                ("controller", self.controller, CertaintyEquivalenceController),
                                ("adaptation", self.adaptation, ProjectionLaw)):
             if not isinstance(obj, cls):
@@ -120,8 +139,6 @@ class KhalilLoop(AssemblyPickle):
         n, q = model.n, model.p
         if self.feedback not in ("output", "state"):
             raise ParameterError(f"feedback must be 'output' or 'state', got {self.feedback!r}")
-        if self.observer.n != n:
-            raise ParameterError(f"observer has order {self.observer.n}, the model needs {n}")
         if self.adaptation.p != q:
             raise ParameterError(f"adaptive law has {self.adaptation.p} parameters, the model "
                                  f"has {q}")
@@ -143,21 +160,24 @@ class KhalilLoop(AssemblyPickle):
             raise ParameterError(f"noise must be a MeasurementNoise, got "
                                  f"{type(self.noise).__name__}")
         model.check_gain(self.adaptation.omega_delta)
-        from dataclasses import replace
-
         object.__setattr__(self, "Ts", check_period(self.Ts))
         if not isinstance(self.discrete_observer, bool):
             raise ParameterError(f"discrete_observer must be True or False, got "
                                  f"{self.discrete_observer!r}")
         noise = self.noise if self.noise is not None else MeasurementNoise()
-        observer = replace(self.observer, measurement="y_meas")
+        context = {"n": n, "m": model.m}
+        observer = roles.measuring(self.observer, "y_meas")
+        odecl = roles.check(observer, observer_role(n), context, "KhalilLoop")
+        obs_labels = roles.labels(odecl, "e_hat")
         controller = self.controller
         sampler = None
         if self.Ts > 0:
             sampler = Sampler(self.Ts)
             controller = SampledController(self.controller)
-            if self.discrete_observer:
-                observer = DiscreteHighGainObserver.from_continuous(observer)
+            if self.discrete_observer and hasattr(observer, "discretized"):
+                observer = observer.discretized(self.Ts)
+                odecl = roles.check(observer, observer_role(n), context, "KhalilLoop")
+                obs_labels = roles.labels(odecl, "e_hat")
         comps = [self.plant, self.reference, noise, observer, controller, self.adaptation]
         if self.plant.output_derivatives is not None:
             comps.append(TrackingError(n))
@@ -165,19 +185,22 @@ class KhalilLoop(AssemblyPickle):
             comps.append(self.disturbance)
         if sampler is not None:
             comps.append(sampler)
-        eng = ClosedLoop(tuple(comps), feedback=self.feedback,
-                         context={"n": n, "m": model.m}, record=self._record(),
+        law_labels = roles.labels(self.adaptation.declare(context), "theta_hat")
+        views = roles.views(estimates=dict(zip(model.theta_names, law_labels)),
+                            observer=obs_labels)
+        eng = ClosedLoop(tuple(comps), feedback=self.feedback, context=context,
+                         record=self._record(obs_labels), views=views,
                          period=sampler.period if sampler is not None else None)
         object.__setattr__(self, "_cache_engine", eng)
 
-    def _record(self) -> tuple[str, ...]:
+    def _record(self, observer_labels=()) -> tuple[str, ...]:
         n = self.controller.model.n
-        rec = list(self.RECORD)
+        rec = list(self.RECORD) + [lab for lab in observer_labels if lab not in self.RECORD]
         if self.plant.output_derivatives is not None:  # the true error e.1 .. e.n
             rec += [f"e.{i + 1}" for i in range(n)]
         if self.disturbance is None:
             rec.remove("d")
-        if self.Ts > 0 and self.discrete_observer:
+        if self.Ts > 0 and self.discrete_observer and hasattr(self.observer, "discretized"):
             rec.append("e1_sample")
         return tuple(rec)
 

@@ -338,22 +338,53 @@ class Scenario:
                 values[p.name] = p.check(values[p.name])
         return values
 
-    def build(self, overrides=None, feedback: str = "output") -> tuple[Setup, dict]:
+    def build(self, overrides=None, feedback: str = "output",
+              **components) -> tuple[Setup, dict]:
         """Resolve, build the loop, and apply loop-parameter overrides (``observer.eps=...``).
 
         Dotted names set entries of the loop's flat parameter array directly
         (``loop.params(**names)``), after the scenario's own design: they change no derived
         quantity (an override of ``controller.S`` is the level used, whatever the design).
+
+        ``components`` replace slots of the scenario's loop, by the assembly's slot names
+        (``observer=MyObserver(...)``, ``adaptation=...``): any component that fills the
+        slot's role (:mod:`adaptctl.loops.roles`). The new components keep their own
+        parameter values; a scenario parameter given in ``overrides`` that is an entry of
+        the loop (``loop_names``: ``eps -> observer.eps``) is set in the new component where
+        it has that parameter, and refused where it has not.
+
+        Examples
+        --------
+        >>> setup, _ = get("khalil-ex1-unknown").build({"T": "20"},   # doctest: +SKIP
+        ...                                            observer=MyObserver(alpha=(3, 3, 1)))
         """
         values = self.resolve(overrides)
         scen = {k: v for k, v in values.items() if k in self.param_names and k != "Ts"}
         loop_over = {k: v for k, v in values.items() if k not in self.param_names}
         setup = self.builder(scen, feedback)
+        if components:
+            setup, loop_over = _with_components(self, setup, components, values,
+                                                set(overrides or {}), loop_over)
         if values.get("Ts", 0.0) > 0:
             setup = sampled_setup(setup, values["Ts"])
         if loop_over:
             setup = replace(setup, params=setup.loop.params(**loop_over))
         return setup, values
+
+    def with_components(self, **components) -> Scenario:
+        """This scenario with slots of its loop replaced (see :meth:`build`), for the tools
+        that build it themselves (``sweep``, ``study``). Its name says what was replaced."""
+        if not components:
+            return self
+        base = self.builder
+        label = ",".join(f"{k}={type(v).__name__}" for k, v in sorted(components.items()))
+        scenario = self
+
+        def builder(values, feedback):
+            setup = base(values, feedback)
+            return _with_components(scenario, setup, components, values, set(), {})[0]
+
+        return replace(self, name=f"{self.name}[{label}]", builder=builder)
 
     def design_report(self, overrides=None):
         """The :class:`~adaptctl.analysis.DesignReport` for these parameters."""
@@ -378,6 +409,38 @@ class Scenario:
                         dt_save=setup.dt_save, params=setup.params, progress=progress, **kw)
 
 
+def _with_components(sc: Scenario, setup: Setup, components: Mapping, values: Mapping,
+                     given: set, loop_over: dict) -> tuple[Setup, dict]:
+    """``setup`` with slots of its loop replaced, and the scenario's loop parameters carried
+    over to the new components (see :meth:`Scenario.build`)."""
+    import dataclasses
+
+    loop = setup.loop
+    slots = ({f.name for f in dataclasses.fields(loop) if not f.name.startswith("_")}
+             if dataclasses.is_dataclass(loop) else set())
+    unknown = sorted(set(components) - slots)
+    if unknown:
+        raise ParameterError(f"scenario {sc.name}: its loop ({type(loop).__name__}) has no slot "
+                             f"{unknown[0]!r}", hint="slots: " + ", ".join(sorted(slots)))
+    new = dataclasses.replace(loop, **components)
+    over = dict(loop_over)
+    names = new.engine.param_names
+    for k, ln in dict(sc.loop_names or {}).items():
+        if k not in given or k == "Ts":  # the new components keep their own values
+            continue
+        if ln in names:
+            over.setdefault(ln, values[k])
+        elif ln in loop.engine.param_names:
+            raise ParameterError(
+                f"scenario {sc.name}: {k} sets {ln}, which the replaced "
+                f"{ln.split('.')[0]} ({type(components.get(ln.split('.')[0], None)).__name__}) "
+                "does not have", hint=f"set the new component's own parameters with "
+                f"--set {ln.split('.')[0]}.<name>=... (adaptctl params --loop)")
+    design = dict(setup.design)
+    design["components"] = {k: type(v).__name__ for k, v in components.items()}
+    return replace(setup, loop=new, design=design), over
+
+
 def sampled_setup(setup: Setup, Ts: float) -> Setup:
     """``setup`` with its loop sampled at period ``Ts`` (``loop.sampled(Ts)``)."""
     from adaptctl.sim.simulate import default_step
@@ -398,6 +461,9 @@ def sampled_setup(setup: Setup, Ts: float) -> Setup:
         "Ts": Ts, "observer": "bilinear (Tustin) discretisation of the high-gain observer",
         "controller": "certainty equivalence at t_k = k Ts, zero-order hold",
         "law": "Proj(theta_hat, phi_s) in continuous time with the held phi_s"}
+    if not hasattr(obs, "discrete_poles"):  # an observer without a discrete-time form
+        design["sampling"]["observer"] = (f"continuous ({type(obs).__name__} has no "
+                                          "discrete-time form)")
     if hasattr(obs, "discrete_poles"):
         design["sampling"]["Ts_over_eps"] = Ts / obs.eps
         design["sampling"]["observer_discrete_poles"] = [

@@ -146,6 +146,11 @@ class ClosedLoop:
         ``"sampler.Ts"``); required when a component has sample calls. It lives in the
         parameter array like any other, so runs at other periods share one compiled module;
         a run with ``Ts <= 0`` is refused before it starts.
+    views : mapping, optional
+        The result's named views, as an assembly declares them through its roles
+        (:func:`adaptctl.loops.roles.views`: ``estimates``, ``observer``, ``output``,
+        ``reference``). Default: by the package's naming (states ``theta_hat.<name>``, the
+        signal ``e_hat``, ``y`` and ``yr``); see :attr:`result_views`.
 
     Examples
     --------
@@ -160,6 +165,7 @@ class ClosedLoop:
     context: Mapping = field(default_factory=dict)
     record: tuple[str, ...] | None = None
     period: str | None = None
+    views: Mapping | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "components", tuple(self.components))
@@ -180,7 +186,8 @@ class ClosedLoop:
     # -- pickling: the components (kernels by reference) and the settings; plan rebuilt --
     def __getstate__(self):
         return {"components": self.components, "feedback": self.feedback,
-                "context": dict(self.context), "record": self.record, "period": self.period}
+                "context": dict(self.context), "record": self.record, "period": self.period,
+                "views": self.views}
 
     def __setstate__(self, state):
         for k, v in state.items():
@@ -334,6 +341,34 @@ class ClosedLoop:
     @property
     def bounds(self) -> np.ndarray:
         return self._cache_arrays[2].copy()
+
+    @property
+    def result_views(self) -> dict:
+        """The named views of this loop's results (``SimulationResult.views``): the views
+        given, else by the package's naming (estimates: states ``theta_hat.<name>``;
+        observer: the labels of the signal ``e_hat``, else states ``e_hat.<i>``; ``y`` and
+        ``yr``)."""
+        def derive():
+            names = self.plan.state_names
+            est = {s[len("theta_hat."):]: s for s in names if s.startswith("theta_hat.")}
+            if "e_hat" in self.plan.slots:
+                obs = self.plan.slots["e_hat"].labels
+            else:
+                obs = tuple(s for s in names if s.startswith("e_hat."))
+            out = {"estimates": est, "observer": tuple(obs), "output": "y",
+                   "reference": "yr"}
+            given = dict(self.views or {})
+            for k, v in given.items():
+                out[k] = dict(v) if k == "estimates" else (tuple(v) if k == "observer" else v)
+            for k in ("estimates",):
+                for name, lab in out[k].items():
+                    self.column(lab)  # a view names a label of this loop
+            for lab in out["observer"]:
+                self.column(lab)
+            return out
+
+        return {k: (dict(v) if isinstance(v, dict) else v)
+                for k, v in self._memo(("views",), derive).items()}
 
     #: Loops with at most this many states and buffered signals record all of them by
     #: default (a few MB at most, and the rows are written in place, the fastest path).

@@ -37,9 +37,12 @@ class SimulationResult:
         Names of ``final_state``'s entries.
     aliases : dict
         Labels recorded under another label (same value), e.g. ``u -> z.1`` for ``m > 0``.
-
-    Naming conventions the views rely on: estimates are states ``theta_hat.<name>``,
-    observer estimates ``e_hat.<i>``, the output ``y`` and the reference ``yr``.
+    views : dict
+        The loop's named views (``ClosedLoop.result_views``, declared by an assembly through
+        its roles): ``estimates`` (parameter name -> label), ``observer`` (the labels of the
+        observer's estimate ``e_hat``), ``output`` and ``reference``. Without views (a
+        result made by hand) they follow the package's naming: estimates are states
+        ``theta_hat.<name>``, observer estimates ``e_hat.<i>``, ``y`` and ``yr``.
     """
 
     t: np.ndarray
@@ -56,11 +59,15 @@ class SimulationResult:
     final_state: np.ndarray | None = None
     all_state_names: tuple[str, ...] = ()
     aliases: dict = field(default_factory=dict)
+    views: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if not self.theta_names:
-            th = tuple(s[len("theta_hat."):] for s in self.state_names
-                       if s.startswith("theta_hat."))
+            if self.views.get("estimates"):
+                th = tuple(self.views["estimates"])
+            else:
+                th = tuple(s[len("theta_hat."):] for s in self.state_names
+                           if s.startswith("theta_hat."))
             object.__setattr__(self, "theta_names", th)
 
     @property
@@ -91,18 +98,27 @@ class SimulationResult:
 
     @property
     def estimates(self) -> dict[str, np.ndarray]:
-        """``theta_hat`` trajectories keyed by parameter name."""
-        return {n: self.state(f"theta_hat.{n}") for n in self.theta_names}
+        """The parameter estimates' trajectories keyed by parameter name (the loop's
+        ``estimates`` view: the law's ``theta_hat`` entries)."""
+        labels = self.views.get("estimates") or {}
+        return {n: self.signal(labels.get(n, f"theta_hat.{n}")) for n in self.theta_names}
 
     @property
     def e_hat(self) -> np.ndarray:
-        """Observer estimates ``e_hat.1..n``, shape (N, n)."""
-        cols = [i for i, s in enumerate(self.state_names) if s.startswith("e_hat.")]
-        return self.states[:, cols]
+        """The observer's estimate of the tracking error ``e_hat.1..n`` (the loop's
+        ``observer`` view), shape (N, n)."""
+        labels = self.views.get("observer")
+        if labels is None:
+            cols = [i for i, s in enumerate(self.state_names) if s.startswith("e_hat.")]
+            return self.states[:, cols]
+        if not labels:
+            return np.empty((self.t.size, 0))
+        return np.column_stack([self.signal(lab) for lab in labels])
 
     def tracking_error(self) -> np.ndarray:
-        """``e = y - y_r``, shape (N,)."""
-        return self.signal("y") - self.signal("yr")
+        """``e = y - y_r`` (the loop's ``output`` and ``reference`` views), shape (N,)."""
+        return (self.signal(self.views.get("output", "y"))
+                - self.signal(self.views.get("reference", "yr")))
 
     def window(self, t0: float, t1: float = np.inf) -> np.ndarray:
         """Boolean mask of samples with ``t0 <= t <= t1``."""

@@ -587,6 +587,7 @@ def run_compiled(mod, x0, params, t_final=None, *, loop, options: SolverOptions 
         status=st, message=msg, wall_time=wall,
         stats=stats_dict(stats, method, h0 if not adaptive else None),
         reductions=reds, final_state=full_x, all_state_names=state_names, aliases=aliases,
+        views=loop.result_views if hasattr(loop, "result_views") else {},
     )
 
 

@@ -492,6 +492,13 @@ def _keep_trajectories(sc, definition, base, base_setup, swept, runs, table, whe
          f"{where}")
 
 
+def _estimate_labels(loop) -> dict:
+    """Parameter name -> the label of its estimate (the loop's ``estimates`` view)."""
+    eng = getattr(loop, "engine", loop)
+    views = getattr(eng, "result_views", None)
+    return dict(views["estimates"]) if views else {}
+
+
 def _simulate_recorded(g, p):
     """The run of group ``g`` with parameter array ``p``, recorded (a study's run again)."""
     return simulate(g.setup.loop, g.setup.t_final, options=g.setup.options,
@@ -587,9 +594,10 @@ def _reductions(loop, T, sc=None, theta_true=None, names=()):
         return reds
     loop_names = dict(getattr(sc, "loop_names", {}) or {})
     pnames, labels = set(loop.param_names), set(loop.labels)
+    est_label = _estimate_labels(loop)
     extra = []
     for k, v in dict(theta_true or {}).items():
-        est = f"theta_hat.{k}"
+        est = est_label.get(k, f"theta_hat.{k}")
         if est not in labels:
             continue
         ln = loop_names.get(k)
@@ -682,8 +690,10 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
         ln = dict(sc.loop_names or {}).get(k)
         truth_name[k] = k if k in names else loop_of.get(ln)
     state_names = list(base_setup.loop.state_names)
-    est_cols = {k: state_names.index(f"theta_hat.{k}") for k in theta
-                if f"theta_hat.{k}" in state_names}
+    # the estimates' states by the loop's views (the law's role), whatever their names
+    est_label = _estimate_labels(base_setup.loop)
+    est_cols = {k: state_names.index(est_label[k]) for k in theta
+                if est_label.get(k) in state_names}
     # the integrator settings come from each build group's own set-up
     # (sweep_backends.group_kw): a swept rtol or method builds one group per value
     kw = {"reductions": _reductions(base_setup.loop, T, sc, base_setup.theta_true, names)}
@@ -838,8 +848,16 @@ def main(args) -> int:
         if not args.quiet:
             print(f"note: {text}", file=sys.stderr)
 
+    from adaptctl.cli import _components
+
+    scenario = args.scenario
+    comps = _components(getattr(args, "component", None))
+    if comps:
+        from adaptctl.scenarios import get
+
+        scenario = get(args.scenario).with_components(**comps)
     try:
-        res = sweep(args.scenario, grid=args.grid, random=args.random, n=args.n,
+        res = sweep(scenario, grid=args.grid, random=args.random, n=args.n,
                     seed=args.seed, feedback=args.feedback,
                     overrides=parse_assignments(args.set), out_dir=args.out,
                     resume=args.resume, workers=args.workers, dask=args.dask,
