@@ -44,7 +44,9 @@ from adaptctl.components.normal_form_plant import NormalFormPlant
 from adaptctl.components.observer import HighGainObserver
 from adaptctl.components.plant import Plant
 from adaptctl.errors import ParameterError
+from adaptctl.loops import roles
 from adaptctl.loops._pickle import AssemblyPickle
+from adaptctl.loops.khalil import observer_role
 from adaptctl.sim.closed_loop import ClosedLoop
 from adaptctl.sim.recording import SETTLING_BAND, Reduction, tracking_reductions
 
@@ -59,8 +61,11 @@ class ApproximationLoop(AssemblyPickle):
         A :class:`Plant` (needed for ``m > 0``) must have ``output_derivatives`` and comes
         with a ``monitor`` that knows the true ``F`` and ``G``.
     reference : a reference component giving ``YR`` up to ``y_r^(n)``
-    observer : HighGainObserver
-        Runs in both modes; the controller reads it in output feedback only.
+    observer : Component
+        Any component filling Khalil's observer role (``e_hat`` of n entries from
+        ``y_meas``; :func:`adaptctl.loops.khalil.observer_role`), e.g. a
+        :class:`HighGainObserver`. Runs in both modes; the controller reads it in output
+        feedback only.
     approximator : ApproximatorComponent
         On ``x_hat`` (input dimension n), or on ``xz_hat`` (n + m) when ``m > 0``.
     controller : ApproximationController
@@ -75,7 +80,7 @@ class ApproximationLoop(AssemblyPickle):
 
     plant: NormalFormPlant | Plant
     reference: object
-    observer: HighGainObserver
+    observer: object
     approximator: ApproximatorComponent
     controller: ApproximationController
     law: ApproximationLaw
@@ -89,7 +94,6 @@ class ApproximationLoop(AssemblyPickle):
 
     def __post_init__(self):
         for what, obj, cls in (("plant", self.plant, (NormalFormPlant, Plant)),
-                               ("observer", self.observer, HighGainObserver),
                                ("approximator", self.approximator, ApproximatorComponent),
                                ("controller", self.controller, ApproximationController),
                                ("law", self.law, ApproximationLaw)):
@@ -126,9 +130,9 @@ class ApproximationLoop(AssemblyPickle):
                                   "params=...)")
         if self.feedback not in ("output", "state"):
             raise ParameterError(f"feedback must be 'output' or 'state', got {self.feedback!r}")
-        if self.observer.n != n or self.controller.n != n:
-            raise ParameterError(f"the plant has order {n}; the observer has {self.observer.n} "
-                                 f"and the controller {self.controller.n}")
+        if self.controller.n != n:
+            raise ParameterError(f"the plant has order {n}; the controller has "
+                                 f"{self.controller.n}")
         dim = self.approximator.approximator.dim
         if dim != n + m:
             what = "the n states x_hat" if m == 0 else "[x_hat, z] (n + m entries)"
@@ -147,7 +151,9 @@ class ApproximationLoop(AssemblyPickle):
         from dataclasses import replace
 
         noise = self.noise if self.noise is not None else MeasurementNoise()
-        observer = replace(self.observer, measurement="y_meas")
+        # the observer slot by its role (loops/roles.py), as in Khalil's loop
+        observer = roles.measuring(self.observer, "y_meas")
+        roles.check(observer, observer_role(n), {"n": n, "m": m}, "ApproximationLoop")
         comps = (self.plant, self.reference, noise, observer, self.approximator,
                  self.controller, self.law, TrackingError(n), monitor)
         eng = ClosedLoop(comps, feedback=self.feedback, context={"n": n, "m": m},
