@@ -16,3 +16,173 @@ matplotlib.use("Agg")  # figures in tests never need a screen
 # machine (.ci/run failed that way on test_projection_never_increases_V).
 settings.register_profile("adaptctl", deadline=None)
 settings.load_profile("adaptctl")
+
+
+# The slow tier: tests that take more than about a second each on 2 cores (a subprocess, a
+# new loop's compile, a long or many runs, a sweep, a Dask cluster, a browser), measured
+# with `pytest --durations=0`. `python3 -m pytest -m "not slow"` runs the rest, the fast
+# tier, in under a minute; the full suite runs all. A new test that is slow goes here (or
+# gets @pytest.mark.slow); tests/unit/test_test_tiers.py checks every name exists.
+SLOW_TESTS = {
+    "tests/cli/test_cli.py": (
+        "test_run_writes_contract_files",
+    ),
+    "tests/cli/test_cli_approximation.py": (
+        "test_run_writes_approx_error_weight_norm_and_the_designed_bound",
+    ),
+    "tests/cli/test_cli_design_study.py": (
+        "test_design_prints_and_writes_the_report",
+        "test_python_example_runs",
+        "test_scenario_file_runs_and_designs",
+        "test_study_writes_rows_and_resumes",
+    ),
+    "tests/cli/test_cli_report.py": (
+        "test_the_report_of_a_run_shows_the_scenarios_figure_and_design",
+        "test_the_report_of_a_sweep_shows_definition_metrics_worst_runs_and_failures",
+        "test_two_swept_parameters_are_drawn_as_a_plane",
+    ),
+    "tests/cli/test_cli_sampling.py": (
+        "test_sampled_data_example_runs",
+        "test_sampling_study_writes_rows_and_a_figure",
+    ),
+    "tests/cli/test_cli_sliding_study.py": (
+        "test_sliding_study_writes_rows_and_the_relay_chatters_more",
+    ),
+    "tests/cli/test_cli_sweep.py": (
+        "test_ctrl_c_then_sigkill_then_resume_loses_and_duplicates_nothing",
+        "test_the_monte_carlo_example_runs",
+    ),
+    "tests/cli/test_first_minutes.py": (
+        "test_design_report_shows_the_zero_dynamics_method_not_a_placeholder",
+        "test_run_header_states_the_feedback_mode",
+    ),
+    "tests/cli/test_study_hardening.py": (
+        "test_on_a_dask_cluster_the_rows_are_the_same",
+        "test_the_report_of_a_study_simulates_its_worst_runs_again",
+    ),
+    "tests/integration/test_default_accuracy.py": (
+        "test_default_run_matches_a_converged_reference",
+    ),
+    "tests/property/test_projection.py": (
+        "test_estimates_stay_in_omega_delta",
+    ),
+    "tests/reproduction/test_approximation_control.py": (
+        "test_weights_stay_in_their_projection_set",
+        "test_farrell_polycarpou_keeps_g0_plus_g_hat_away_from_zero",
+        "test_output_feedback_recovers_state_feedback_as_eps_decreases",
+        "test_ultimate_bound_is_met_with_the_designed_mu_and_gamma",
+    ),
+    "tests/reproduction/test_flexjoint.py": (
+        "test_single_sinusoid_reference_is_reported_not_exciting",
+    ),
+    "tests/reproduction/test_khalil_ex1.py": (
+        "test_dopri5_matches_independent_python_solution",
+    ),
+    "tests/reproduction/test_sliding_flexjoint.py": (
+        "test_cli_run_writes_the_contract_columns_and_the_figure",
+    ),
+    "tests/security/test_fuzz.py": (
+        "test_bad_argument_lists_exit_2_without_a_traceback",
+        "test_mutated_scenario_files_never_escape_or_execute",
+    ),
+    "tests/unit/test_analysis.py": (
+        "test_ex2_zero_dynamics_bound_and_saturation_levels",
+        "test_ex1_saturation_maxima_and_the_printed_levels",
+        "test_ex2_design_constants",
+        "test_ex2_regressor_along_the_reference_is_the_closed_form",
+        "test_unstable_zero_dynamics_are_reported",
+        "test_zero_dynamics_bound_against_a_linear_case",
+    ),
+    "tests/unit/test_approx_components.py": (
+        "test_projected_weights_never_leave_omega_delta",
+    ),
+    "tests/unit/test_approx_dynamic_extension.py": (
+        "test_designed_bound_is_met",
+    ),
+    "tests/unit/test_approximators.py": (
+        "test_kernel_allocates_nothing_and_writes_exactly_N",
+    ),
+    "tests/unit/test_cache.py": (
+        "test_damaged_generated_module_entry_is_rebuilt",
+        "test_damaged_package_kernel_entries_are_rebuilt",
+        "test_loading_cached_code_skips_numbas_registries_and_a_compile_still_works",
+        "test_read_only_install_and_home_run",
+    ),
+    "tests/unit/test_cache_concurrency.py": (
+        "test_two_processes_compiling_one_loop_into_a_fresh_cache_agree_with_a_serial_run",
+    ),
+    "tests/unit/test_closed_loop.py": (
+        "test_second_process_loads_kernels_from_disk_cache",
+    ),
+    "tests/unit/test_design_cache.py": (
+        "test_scenario_file_levels_from_cache_equal_a_fresh_design",
+    ),
+    "tests/unit/test_dynamic_extension.py": (
+        "test_two_input_integrators",
+    ),
+    "tests/unit/test_interop_control.py": (
+        "test_controller_alone_with_python_control_plant",
+        "test_tf_plant_step_response_matches_control",
+        "test_tf_reference_model_matches_lsim",
+    ),
+    "tests/unit/test_method_registry.py": (
+        "test_fixed_step_order",
+    ),
+    "tests/unit/test_named_recording.py": (
+        "test_a_collapsed_step_stops_with_a_message_instead_of_running_for_hours",
+    ),
+    "tests/unit/test_open_engine.py": (
+        "test_controller_with_its_own_state_matches_its_transcription",
+        "test_extended_observer_with_one_more_state_matches_its_transcription",
+        "test_kernel_type_error_is_traced_to_the_component",
+        "test_sigma_modified_law_reading_the_error_matches_its_transcription",
+        "test_the_documented_own_observer_example_runs",
+    ),
+    "tests/unit/test_reference_set.py": (
+        "test_bounds_hold_far_beyond_any_horizon",
+        "test_closed_form_trajectory_equals_the_integrated_one",
+    ),
+    "tests/unit/test_roles.py": (
+        "test_an_extended_observer_runs_in_the_scenario_and_its_views_follow",
+        "test_the_command_line_takes_the_observer",
+    ),
+    "tests/unit/test_sampled.py": (
+        "test_dynamic_extension_holds_v_and_integrates_it",
+        "test_sample_calls_run_in_data_order_with_fresh_signals",
+        "test_u_is_held_between_samples_and_changes_only_at_k_Ts",
+    ),
+    "tests/unit/test_sliding.py": (
+        "test_a_second_plant_relative_degree_n_with_a_triangular_inverse",
+        "test_an_affine_scenario_file_builds_the_same_loop_as_the_built_in_scenario",
+        "test_newton_inverse_in_the_loop_equals_the_symbolic_loop",
+        "test_newton_inverse_kernel_equals_the_symbolic_one",
+    ),
+    "tests/unit/test_spawn.py": (
+        "test_pickled_loop_simulates_identically_in_a_spawned_process",
+    ),
+    "tests/unit/test_sweep.py": (
+        "test_a_1000_run_sweep_agrees_with_every_run_done_one_by_one",
+        "test_a_sliding_sweep_adds_the_chattering_of_each_run",
+        "test_dask_local_cluster_gives_the_same_table",
+        "test_process_pool_gives_the_same_table",
+    ),
+    "tests/unit/test_switches.py": (
+        "test_a_loop_without_switches_runs_as_before",
+        "test_a_pulse_inside_one_step_is_found_and_integrated",
+        "test_a_rejected_retry_does_not_return_to_the_full_step",
+        "test_a_run_of_retries_ends",
+        "test_scenario_files_and_sweeps_take_the_setting",
+    ),
+    "tests/unit/test_time_events.py": (
+        "test_steps_stop_on_the_declared_jumps",
+    ),
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    import pytest
+
+    for item in items:
+        path = item.nodeid.split("::")[0]
+        if item.originalname in SLOW_TESTS.get(path, ()):
+            item.add_marker(pytest.mark.slow)

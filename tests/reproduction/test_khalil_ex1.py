@@ -113,12 +113,16 @@ def test_default_rk4_is_figure_accurate_and_converges(python_reference):
     """RK4's order drops at the saturation/projection kinks, but it converges.
 
     At the default step (0.1 eps / max|root|) the error must stay below the 1e-3 that a
-    figure can show; a tenth of the step must do better than 1e-5.
+    figure can show; a tenth of the step must do better than 1e-5. (Before, the runs took
+    the default method, Rodas4, with h as its first step: the name said RK4, the test did
+    not; measured now: 3.7e-4 at the default step, 2.1e-7 at 1e-4.)
     """
     grid, ref = python_reference
     setup, _ = get("khalil-ex1-unknown").build({"T": "10"})
-    err = [np.max(np.abs(simulate(setup.loop, t_eval=grid, h=h).states[:, 0] - ref[:, 0]))
-           for h in (None, 1e-4)]
+    runs = [simulate(setup.loop, t_eval=grid, method="rk4", h=h) for h in (None, 1e-4)]
+    assert [r.stats["method"] for r in runs] == ["rk4", "rk4"]
+    assert runs[0].stats["h"] == pytest.approx(1e-3)  # 0.1 eps / max|roots(alpha)|
+    err = [np.max(np.abs(r.states[:, 0] - ref[:, 0])) for r in runs]
     assert err[0] < 1e-3
     assert err[1] < 1e-5
 @pytest.mark.parametrize("override,match", [({"eps": "0"}, "epsilon"),
