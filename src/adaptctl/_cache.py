@@ -51,8 +51,31 @@ per source directory, whether the in-tree ``__pycache__`` is writable; when it i
 points numba (``numba.config.CACHE_DIR``, read by numba's ``UserProvidedCacheLocator`` when
 the decorator runs) at ``numba/`` inside the checked cache directory, for the duration of
 that one decoration only, so that the user's own ``@njit(cache=True)`` functions in the same
-process are not moved. The in-tree ``__pycache__`` is not put through the owner checks: it
-sits beside the package's source, which is trusted by the threat model above.
+process are not moved. The directories above the in-tree ``__pycache__`` are not checked
+(the package's source is trusted by the threat model above), but the ``__pycache__`` itself
+and every file numba reads from it are, as below: Python and numba create it with
+``0777 & ~umask``, i.e. writable by everyone under ``umask 000``.
+
+What numba reads
+----------------
+The checks above cover the directories adaptctl chooses; numba then creates and reads
+directories and files below them (``kernels/__pycache__``, the subdirectories of
+``numba/``). Every one of them is checked before numba reads from it
+(:class:`_RepairingCache`, installed on every dispatcher and C callback):
+
+- each directory level from the entry's directory up to the source file's directory, a
+  checked :func:`private_dir` or numba's own ``CACHE_DIR`` (:func:`check_cache_dir`): one
+  of ours that others may write is made 0700, anything else (another owner, a link) is
+  moved aside and deleted before anything in it is read, with a one-line note;
+- each index and data file, just before numba opens it (:func:`check_file`): a regular
+  file owned by the user (or root) that no one else may write, or it is not read: the
+  entry is deleted and compiled again, with a one-line note;
+- new directories are created 0700 and new files 0600 (``O_EXCL | O_NOFOLLOW``) whatever
+  the umask, and ``kernels/__pycache__`` is created by adaptctl before numba would;
+- a generated module (``kernels/adaptctl_*.py``) is compiled from the source adaptctl
+  generated, after checking the file's owner and mode: Python's import system, which would
+  read a ``.pyc`` from ``__pycache__``, is not used for it; anything else in its place (a
+  directory, a link, another user's file) is removed and the module written again.
 
 Damaged entries
 ---------------
@@ -97,9 +120,11 @@ from __future__ import annotations
 import glob
 import inspect
 import os
+import shutil
 import stat
 import sys
 import tempfile
+import uuid
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -111,6 +136,11 @@ except ImportError:  # pragma: no cover - Windows: no flock, numba's behaviour a
 _MEMO: dict[tuple, Path] = {}
 _NUMBA_DIRS: dict[tuple, str | None] = {}
 _NOTED: set[str] = set()
+#: directories handed out by :func:`private_dir` (and their roots): checked there, so the
+#: walk of :func:`_check_cache_dir` stops at them
+_ROOTS: set[str] = set()
+#: cache directories checked (and tightened) in this process -> why unusable, or None
+_CHECKED: dict[str, str | None] = {}
 
 
 def note(message: str) -> None:
@@ -266,9 +296,11 @@ def _choose(name: str) -> Path:
         else:
             if refused:
                 note(f"not using cache directory {refused[0]}; using {root / name}")
+            _ROOTS.update((os.path.abspath(root), os.path.abspath(root / name)))
             return root / name
     d = Path(tempfile.mkdtemp(prefix="adaptctl-")) / name  # mkdtemp: mode 0700, ours
     d.mkdir(mode=0o700)
+    _ROOTS.update((os.path.abspath(d.parent), os.path.abspath(d)))
     why = refused[0] if refused else "no usable cache directory"
     note(f"not using cache directory {why}; kernels are cached in {d} for this process only")
     return d
@@ -326,6 +358,240 @@ def numba_cache_dir(fn):
         config.CACHE_DIR = old
 
 
+# ------------------------------------------------------------------ what numba reads
+
+
+class Untrusted(Exception):
+    """A cache file that adaptctl did not make, or that others could have changed: not read.
+
+    Not an :class:`OSError`, so that numba's ``IndexDataCacheFile.load`` (which treats an
+    ``OSError`` as a missing data file) lets it through to :class:`_RepairingCache`.
+    """
+
+    def __init__(self, path: str, reason: str):
+        super().__init__(f"{path} {reason}")
+        self.path, self.reason = path, reason
+
+
+def file_reason(path: str | os.PathLike) -> str | None:
+    """Why the cache file ``path`` must not be read, or None (also None when it is absent).
+
+    A file is read only if it is a regular file (not a link, not a directory), owned by the
+    current user (or root) and writable by no one else.
+    """
+    uid = _uid()
+    if uid is None:
+        return None
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return None
+    except OSError as e:
+        return f"cannot be inspected ({e.strerror})"
+    if stat.S_ISLNK(st.st_mode):
+        return "is a symbolic link"
+    if not stat.S_ISREG(st.st_mode):
+        return "is a directory" if stat.S_ISDIR(st.st_mode) else "is not a regular file"
+    if st.st_uid not in (uid, 0):
+        return f"is owned by uid {st.st_uid}, not by you (uid {uid})"
+    if st.st_mode & 0o022:
+        return f"is writable by group or others (mode {stat.S_IMODE(st.st_mode):04o})"
+    return None
+
+
+def check_file(path: str | os.PathLike) -> None:
+    """Raise :class:`Untrusted` unless ``path`` passes :func:`file_reason`."""
+    why = file_reason(path)
+    if why is not None:
+        raise Untrusted(os.fspath(path), why)
+
+
+def discard(path: str | os.PathLike) -> bool:
+    """Remove ``path`` (a file, a link or a whole directory tree) without following links.
+
+    A directory is first renamed aside (``.NAME.untrusted-<pid>-<hex>``), so that its name
+    is free at once even when its contents cannot all be deleted (files of another user).
+    Returns whether the name is free now.
+    """
+    p = os.fspath(path)
+    try:
+        st = os.lstat(p)
+    except FileNotFoundError:
+        return True
+    except OSError:
+        return False
+    try:
+        if not stat.S_ISDIR(st.st_mode):
+            os.unlink(p)
+            return True
+        aside = os.path.join(os.path.dirname(p), f".{os.path.basename(p)}.untrusted-"
+                                                 f"{os.getpid()}-{uuid.uuid4().hex[:8]}")
+        os.rename(p, aside)
+    except FileNotFoundError:
+        return True
+    except OSError:
+        return False
+    shutil.rmtree(aside, ignore_errors=True)
+    return True
+
+
+def _level_reason(st: os.stat_result, uid: int) -> str | None:
+    if stat.S_ISLNK(st.st_mode):
+        return "is a symbolic link"
+    if not stat.S_ISDIR(st.st_mode):
+        return "is not a directory"
+    if st.st_uid not in (uid, 0):
+        return f"is owned by uid {st.st_uid}, not by you (uid {uid})"
+    if st.st_mode & 0o022:
+        return f"is writable by group or others (mode {stat.S_IMODE(st.st_mode):04o})"
+    return None
+
+
+def _stops(locator) -> set[str]:
+    """Directories where the walk up from a cache directory ends: trusted or checked there.
+
+    The directory of the function's source file (numba's in-tree ``__pycache__`` sits in
+    it; the source is trusted, see the threat model), numba's ``CACHE_DIR`` when the user
+    set it, and the directories :func:`private_dir` handed out (checked when chosen).
+    """
+    from numba.core import config
+
+    out = set(_ROOTS)
+    py = getattr(locator, "_py_file", None)
+    if py:
+        out.add(os.path.dirname(os.path.abspath(py)))
+    if config.CACHE_DIR:
+        out.add(os.path.abspath(config.CACHE_DIR))
+    return out
+
+
+def check_cache_dir(path: str | os.PathLike, stops=()) -> str | None:
+    """Make the cache directory ``path`` safe to read, or say why it cannot be used.
+
+    Every level from ``path`` up to (not including) the first directory in ``stops`` (or
+    ``/``) is checked: a directory owned by the user (or root) and writable by no one else
+    passes; one owned by the user but writable by group or others (numba and Python create
+    their directories with ``0777 & ~umask``: under ``umask 000``, ``0777``) is tightened
+    to 0700 (a note says so when it holds anything, whose files are then each checked by
+    :func:`check_file` before they are read); anything else (another owner, a link, a
+    file) is moved aside and deleted (:func:`discard`), with a note, and is re-created
+    0700 when an entry is saved. A level that can be neither tightened nor moved makes the
+    directory unusable: the reason is returned (the caller compiles without the cache).
+    A missing level is fine: :func:`make_private_dirs` creates it. Remembered per process.
+    """
+    uid = _uid()
+    p = os.path.abspath(os.fspath(path))
+    if uid is None:
+        return None
+    if p in _CHECKED:
+        return _CHECKED[p]
+    stops = {os.path.abspath(os.fspath(s)) for s in stops}
+    levels = []
+    cur = p
+    while cur not in stops:
+        levels.append(cur)
+        parent = os.path.dirname(cur)
+        if parent == cur:
+            break
+        cur = parent
+    verdict = None
+    for i, level in enumerate(reversed(levels)):  # from the top: a parent fixed first
+        leaf = i == len(levels) - 1
+        try:
+            st = os.lstat(level)
+        except FileNotFoundError:
+            break  # nothing below exists either
+        except OSError as e:
+            verdict = f"{level} cannot be inspected ({e.strerror})"
+            break
+        why = _level_reason(st, uid)
+        if (why is not None and not leaf and stat.S_ISDIR(st.st_mode)
+                and st.st_mode & stat.S_ISVTX and st.st_uid in (uid, 0)):
+            why = None  # a sticky directory above (like /tmp): others cannot move ours
+        if why is None:
+            continue
+        if stat.S_ISDIR(st.st_mode) and st.st_uid == uid:
+            try:
+                os.chmod(level, 0o700)
+            except OSError as e:
+                verdict = f"{level} {why} and cannot be made private ({e.strerror})"
+                break
+            try:
+                held = bool(os.listdir(level))
+            except OSError:
+                held = True
+            if held:
+                note(f"kernel cache directory {level} {why}; made private (0700); only its "
+                     f"files owned by you and writable by no one else are read")
+            continue
+        if discard(level):
+            note(f"kernel cache directory {level} {why}; nothing in it was read; moved "
+                 f"aside and deleted, recompiling")
+            break  # it and everything below it are gone: re-created 0700 on save
+        verdict = f"{level} {why} and cannot be moved aside"
+        break
+    _CHECKED[p] = verdict
+    return verdict
+
+
+def make_private_dirs(path: str | os.PathLike) -> None:
+    """Create ``path`` and its missing parents, each mode 0700 whatever the umask."""
+    p = os.path.abspath(os.fspath(path))
+    missing = []
+    while not os.path.lexists(p):
+        missing.append(p)
+        parent = os.path.dirname(p)
+        if parent == p:
+            break
+        p = parent
+    for d in reversed(missing):
+        try:
+            os.mkdir(d, 0o700)
+        except FileExistsError:
+            continue  # another process made it (with this same rule)
+        os.chmod(d, 0o700)  # just made by us: undo whatever the umask removed
+
+
+@contextmanager
+def _open_private(filepath: str):
+    """numba's ``_open_for_write``, with the temporary created new (``O_EXCL``), not
+    through a link (``O_NOFOLLOW``) and mode 0600, and removed on any exit."""
+    tmp = f"{filepath}.tmp.{uuid.uuid4().hex[:16]}"
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) \
+        | getattr(os, "O_CLOEXEC", 0)
+    fd = os.open(tmp, flags, 0o600)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            yield f
+        os.replace(tmp, filepath)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _guard_files(cache_file) -> None:
+    """Check every file numba's ``IndexDataCacheFile`` opens, and write new ones 0600."""
+    if getattr(cache_file, "_adaptctl_guarded", False):
+        return
+    load_index, load_data = cache_file._load_index, cache_file._load_data
+
+    def _load_index():
+        check_file(cache_file._index_path)
+        return load_index()
+
+    def _load_data(name):
+        check_file(cache_file._data_path(name))
+        return load_data(name)
+
+    cache_file._load_index = _load_index
+    cache_file._load_data = _load_data
+    cache_file._open_for_write = _open_private
+    cache_file._adaptctl_guarded = True
+
+
 # ------------------------------------------------------------------ damaged entries
 
 
@@ -337,6 +603,7 @@ class _RepairingCache:
 
     def __init__(self, inner):
         self._inner = inner
+        _guard_files(inner._cache_file)
 
     def __getattr__(self, name):
         if name == "_inner":  # not yet set (copy, unpickling): no endless recursion
@@ -358,7 +625,8 @@ class _RepairingCache:
         fd = None
         if fcntl is not None:
             try:
-                fd = os.open(self.lock_path(), os.O_RDWR | os.O_CREAT, 0o600)
+                fd = os.open(self.lock_path(), os.O_RDWR | os.O_CREAT | os.O_CLOEXEC
+                             | getattr(os, "O_NOFOLLOW", 0), 0o600)
             except OSError:
                 fd = None
         try:
@@ -374,10 +642,27 @@ class _RepairingCache:
         base = index[: -len(".nbi")]
         return [index, *glob.glob(glob.escape(base) + ".*.nbc")]
 
+    def _usable(self) -> bool:
+        """Check (once per process) the directory the entry lives in; without a safe one
+        the function is compiled without the disk cache (a note says why)."""
+        if not getattr(self._inner, "_enabled", True):
+            return False
+        path = self._inner._cache_file._cache_path
+        why = check_cache_dir(path, _stops(getattr(self._inner._impl, "locator", None)))
+        if why is not None:
+            self._inner.disable()
+            note(f"not using the kernel cache in {path}: {why}; compiling without it")
+            return False
+        return True
+
     def load_overload(self, sig, target_context):
+        if not self._usable():
+            return None
         try:
             with self._locked(exclusive=False):
                 return self._load(sig, target_context)
+        except Untrusted as exc:
+            return self._refuse(exc)
         except Exception as exc:  # noqa: BLE001 - any failure to load is a damaged entry
             entry = self._inner._cache_file._index_path[: -len(".nbi")]
             try:
@@ -395,6 +680,19 @@ class _RepairingCache:
             note(f"kernel cache entry {entry} was damaged ({type(exc).__name__}: {exc}); "
                  f"deleted, recompiling")
             return None
+
+    def _refuse(self, exc: Untrusted):
+        """A file of the entry failed :func:`check_file`: it was not read. The entry's
+        files are deleted (it is compiled again and saved afresh), or, where they cannot
+        be, the function is compiled without the disk cache."""
+        freed = all(discard(f) for f in {exc.path, *self._files()})
+        if freed:
+            note(f"kernel cache file {exc.path} {exc.reason}: not loaded; deleted, recompiling")
+        else:
+            self._inner.disable()
+            note(f"kernel cache file {exc.path} {exc.reason}: not loaded, and it cannot be "
+                 f"deleted; compiling without the cache")
+        return None
 
     def _load(self, sig, target_context):
         # numba's Cache.load_overload first refreshes the target context: it imports and
@@ -417,12 +715,20 @@ class _RepairingCache:
 
     def save_overload(self, sig, data):
         try:
-            # the cache directory first (numba would create it inside save_overload), so
-            # that the lock file beside the index can be created on a first save
-            if getattr(self._inner, "_enabled", True):
-                self._inner._impl.locator.ensure_cache_path()
-            with self._locked(exclusive=True):
-                self._inner.save_overload(sig, data)
+            if not self._usable():
+                return
+            # the cache directory first, 0700 (numba would create it inside save_overload
+            # with the umask's mode), so that the lock file beside the index can be created
+            make_private_dirs(self._inner._cache_file._cache_path)
+            for attempt in (0, 1):
+                try:
+                    with self._locked(exclusive=True):
+                        self._inner.save_overload(sig, data)
+                    break
+                except Untrusted as exc:  # the index numba reads to update it
+                    self._refuse(exc)
+                    if attempt or not getattr(self._inner, "_enabled", True):
+                        raise
         except Exception as exc:  # noqa: BLE001 - a cache that cannot be written is not fatal
             note(f"could not write the kernel cache in {self._inner.cache_path} "
                  f"({type(exc).__name__}: {exc}); continuing without it")

@@ -157,5 +157,6 @@ def test_a_failed_module_write_leaves_neither_a_module_nor_a_temporary_file(tmp_
     monkeypatch.setattr(codegen.os, "replace", full_disk)
     with pytest.raises(OSError, match="No space left"):
         codegen.ensure_module("adaptctl_k_failed_write_test", "X = 1\n")
-    assert list((tmp_path / "cache" / "kernels").iterdir()) == []
+    # (the 0700 __pycache__ that cache_dir() creates for numba is all there is)
+    assert [p.name for p in (tmp_path / "cache" / "kernels").iterdir()] == ["__pycache__"]
     assert "adaptctl_k_failed_write_test" not in sys.modules

@@ -66,8 +66,46 @@ def cache_dir() -> Path:
     ``kernels/`` inside the private cache directory that :func:`adaptctl._cache.private_dir`
     chooses and checks (owned by the user, writable by no one else; a per-user 0700
     fallback in the temporary directory).
+
+    Its ``__pycache__``, where numba keeps the machine code of the modules, is created
+    here, mode 0700 whatever the umask: numba would create it when a module's functions are
+    decorated, with ``0777 & ~umask`` (``0777`` under ``umask 000``: anyone could then
+    plant a pickle that the next run loads). ``_cache`` checks it again before reading.
     """
-    return _cache.private_dir("kernels")
+    d = _cache.private_dir("kernels")
+    pyc = d / "__pycache__"
+    if not pyc.is_dir():
+        try:
+            _cache.make_private_dirs(pyc)
+        except OSError:
+            pass  # then numba cannot cache there either; _cache notes what it finds
+    return d
+
+
+def _read_own(path: Path) -> str | None:
+    """The text of the generated module ``path`` if it is one we may trust, else None.
+
+    Anything else in its place (a directory, a link, a file of another user or one that
+    others may write) is removed (``_cache.discard``) with a note, so that the module is
+    written afresh; it is never read or imported.
+    """
+    why = _cache.file_reason(path)
+    if why is not None:
+        if _cache.discard(path):
+            _cache.note(f"generated module {path} {why}; not used, written again")
+            return None
+        raise OSError(f"generated module {path} {why} and cannot be removed")
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | os.O_NONBLOCK
+                     | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        return None
+    with os.fdopen(fd, "rb") as fh:
+        data = fh.read()
+    try:
+        return data.decode()
+    except UnicodeDecodeError:
+        return None
 
 
 @lru_cache(maxsize=None)
@@ -123,7 +161,7 @@ def ensure_module(name: str, source: str) -> ModuleType:
     if not (name.startswith("adaptctl_") and name.isidentifier()):
         raise ValueError(f"not a generated adaptctl module name: {name!r}")
     path = cache_dir() / f"{name}.py"
-    if not path.exists() or path.read_text() != source:
+    if _read_own(path) != source:
         # atomic replace so that concurrent processes never import a half-written file
         # (the name is the content's hash: two processes racing here write the same bytes,
         # and a reader sees either no file or a complete one)
@@ -140,8 +178,15 @@ def ensure_module(name: str, source: str) -> ModuleType:
             raise
     spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
+    # compiled from the source in memory (the file's content, checked above), not through
+    # the import system, which would read and write a .pyc in the cache's __pycache__
+    code = compile(source, str(path), "exec", dont_inherit=True)
     sys.modules[name] = mod
-    spec.loader.exec_module(mod)
+    try:
+        exec(code, mod.__dict__)  # noqa: S102 - our own generated source, never user text
+    except BaseException:
+        sys.modules.pop(name, None)
+        raise
     _cache.repair_module(mod)  # a damaged .nbi/.nbc is deleted and rebuilt, not fatal
     _LOADED[name] = mod
     _SOURCES[name] = source
