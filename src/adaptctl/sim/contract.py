@@ -344,10 +344,6 @@ class Declaration:
     def param_names(self) -> tuple[str, ...]:
         return tuple(n for g in self.params for n in g.names)
 
-    @property
-    def param_values(self) -> np.ndarray:
-        return np.array([v for g in self.params for v in g.values], dtype=float)
-
 
 class Component(KernelPickle, ABC):
     """Base class of every closed-loop component (see the module docstring's checklist).

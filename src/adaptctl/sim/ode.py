@@ -37,11 +37,6 @@ class VectorField(Component):
             calls=(Call(self.rhs, ("t", "x", "p", "dx")),))
 
 
-def compile_ode(rhs, nx: int = 1, params=(0.0,)):
-    """Generated module for the kernel ``rhs(t, x, p, dx)``."""
-    return ClosedLoop((VectorField(rhs, (0.0,) * nx, tuple(params)),)).compile()
-
-
 def solve_ode(rhs, x0, params=(0.0,), *, t_eval, method="rk4", h=1e-3, rtol=1e-6, atol=1e-9,
               bounds=np.inf) -> SimulationResult:
     """Integrate ``x' = rhs(t, x, p)`` from ``x0`` and save on ``t_eval``.

@@ -159,14 +159,6 @@ class AffineModel:
                           hint="check g and h; the sliding design needs a relative degree "
                           "rho <= n")
 
-    def check_relative_degree_at(self, points: np.ndarray, values=None) -> float:
-        """``min |L_g L_f^(rho-1) h|`` over ``points`` (shape (N, n)); 0 means the relative
-        degree is not defined there (a singular point of the controller)."""
-        fn = sp.lambdify(self.x + self.param_symbols,
-                         self.lie_g_lie_f[self.relative_degree - 1], "numpy")
-        pv = self._pvals(values)
-        return float(min(abs(float(fn(*pt, *pv))) for pt in np.atleast_2d(points)))
-
     # -- the observability map -------------------------------------------------------------
     @cached_property
     def T(self) -> tuple[sp.Expr, ...]:
