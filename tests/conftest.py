@@ -17,6 +17,28 @@ matplotlib.use("Agg")  # figures in tests never need a screen
 settings.register_profile("adaptctl", deadline=None)
 settings.load_profile("adaptctl")
 
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def scenario_setup():
+    """``scenario_setup(name, feedback="output")``: the built-in scenario's set-up at its
+    defaults, built and compiled once a session (on each pytest-xdist worker), shared by
+    the tests that need a loop but not a build of their own. (Loops of one structure share
+    one compiled glue in any case, in the process and on disk.)"""
+    from adaptctl.scenarios import get
+
+    built = {}
+
+    def setup(name: str, feedback: str = "output"):
+        if (name, feedback) not in built:
+            s, _ = get(name).build({}, feedback)
+            s.loop.engine.compile()
+            built[name, feedback] = s
+        return built[name, feedback]
+
+    return setup
+
 
 # The slow tier: tests that take more than about a second each on 2 cores (a subprocess, a
 # new loop's compile, a long or many runs, a sweep, a Dask cluster, a browser), measured
@@ -180,8 +202,6 @@ SLOW_TESTS = {
 
 
 def pytest_collection_modifyitems(config, items):
-    import pytest
-
     for item in items:
         path = item.nodeid.split("::")[0]
         if item.originalname in SLOW_TESTS.get(path, ()):

@@ -44,8 +44,8 @@ def test_the_plan_is_plain_data_that_pickles_and_compares():
     assert plan.sample_calls and plan.nsw > 0 and plan.ts_index >= 0
 
 
-def test_the_plan_prints_as_the_architecture_table():
-    plan = get("khalil-ex1-unknown").build({})[0].loop.engine.plan
+def test_the_plan_prints_as_the_architecture_table(scenario_setup):
+    plan = scenario_setup("khalil-ex1-unknown").loop.engine.plan
     text = str(plan)
     assert "| component | kind | reads | writes | states | parameters |" in text
     assert "| `observer` (HighGainObserver) | observer | y_meas, yr | e_hat | x[4:6] |" in text
@@ -64,15 +64,15 @@ print(codegen.build_source(*numba_glue(plan))[0])
 """
 
 
-def test_a_plan_prints_the_same_source_in_another_process():
-    eng = get("khalil-ex1-unknown").build({})[0].loop.engine
+def test_a_plan_prints_the_same_source_in_another_process(scenario_setup):
+    eng = scenario_setup("khalil-ex1-unknown").loop.engine
     out = subprocess.run([sys.executable, "-c", CODE], input=pickle.dumps(eng.plan),
                          capture_output=True, check=True).stdout.decode().strip()
     assert out == eng.key
 
 
-def test_layout_views_of_the_plan_agree_with_the_loop():
-    eng = get("khalil-flexjoint").build({})[0].loop.engine
+def test_layout_views_of_the_plan_agree_with_the_loop(scenario_setup):
+    eng = scenario_setup("khalil-flexjoint").loop.engine
     plan = eng.plan
     assert plan.state_names == eng.state_names and plan.param_names == eng.param_names
     assert np.array_equal(np.array(plan.param_defaults), eng.param_vector())

@@ -16,13 +16,11 @@ from adaptctl.scenarios import get, names
 from adaptctl.sim import simulate
 
 PENDULUM = str(Path(__file__).resolve().parents[2] / "examples" / "pendulum.toml")
-# One case per kind of assembly and feature, not every scenario in both modes (each case
-# compiles its loop, ~20 s; the suite must fit 15 min on 2 cores): Khalil's loop in both
-# feedback modes, its dynamic extension (Example 2, m = 1), the sliding loop with held noise
-# (time events), the approximation loop in output and in state feedback, a scenario file.
-CASES = [("khalil-ex1-known-c", "output"), ("khalil-ex1-known-c", "state"),
-         ("khalil-ex2", "output"), ("sliding-flexjoint-uncertain", "output"),
-         ("seshagiri-khalil", "output"), ("farrell-polycarpou", "state"), (PENDULUM, "output")]
+# Every scenario in every feedback mode it has (the sliding loops run in output feedback
+# only), and a scenario file: a new loop compiles in 1-3 s since the engine became a
+# pipeline (it was ~20 s a case, and the test ran seven).
+CASES = ([(n, fb) for n in names() for fb in ("output", "state")
+          if not (n.startswith("sliding") and fb == "state")] + [(PENDULUM, "output")])
 assert {n for n, _ in CASES} - {PENDULUM} <= set(names())
 
 
