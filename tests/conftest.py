@@ -46,6 +46,9 @@ def scenario_setup():
 # tier, in under a minute; the full suite runs all. A new test that is slow goes here (or
 # gets @pytest.mark.slow); tests/unit/test_test_tiers.py checks every name exists.
 SLOW_TESTS = {
+    "tests/cli/test_documented_commands.py": (
+        "test_every_documented_command_runs",
+    ),
     "tests/cli/test_cli.py": (
         "test_run_writes_contract_files",
     ),

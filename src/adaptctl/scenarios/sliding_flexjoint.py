@@ -57,7 +57,12 @@ def _params(uncertain: bool) -> tuple[Param, ...]:
                           f"for rk4 {cap:g} s, or 0.5/k_o when smaller, rounded down to "
                           "divide the 1 ms noise hold (RK4 needs h |lambda_max| < 2.8 with "
                           "|lambda_max| ~ 0.85 k_o); for the adaptive methods their own guess")
-                  if p.name == "h" else p for p in integ)
+                  if p.name == "h" else
+                  replace(p, default="auto", choices=p.choices + ("auto",),
+                          doc="integrator: auto (default: dopri5, or rk4 in a relay mode, "
+                          "whose sign switching makes an adaptive step collapse on S = 0), "
+                          + p.doc.split(": ", 1)[1])
+                  if p.name == "method" else p for p in integ)
     return (
         Param("k_o", 1000.0, "observer tanh slope k_o (>= 100 needed, docs/sliding.md)", "G",
               positive=True, hi=1e7),
@@ -131,7 +136,10 @@ def _build(values: dict, feedback: str) -> Setup:
     if feedback != "output":
         raise ParameterError("the sliding observer-controller runs in output feedback only",
                              hint="leave --feedback output")
-    v = values
+    v = dict(values)
+    if v["method"] == "auto":  # a relay switches by sign: no adaptive step crosses S = 0
+        relay = v["observer_mode"] in ("relay", "adaptive-relay") or bool(v["controller_relay"])
+        v["method"] = "rk4" if relay else "dopri5"
     loop = build_loop(v)
     noisy = v["noise_std"] > 0 or v["uncertainty"] != 0 or v["u_max"] > 0
     h = (v["h"] if v["h"] > 0 else default_step(v["k_o"], noisy) if v["method"] == "rk4"

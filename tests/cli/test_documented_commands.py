@@ -1,0 +1,97 @@
+"""Every `adaptctl ...` command line in the README and docs/*.md runs and exits 0.
+
+The commands are collected from the documents' shell code blocks (continuation lines
+joined, comments dropped) and run in-process with a shortened horizon (`--set T=2`, at most
+4 draws a sweep), their `results/...` folders under a temporary directory. A synopsis line
+(placeholders such as SCENARIO or DIR, optional parts in brackets) is checked through its
+command's `--help`. A command that a document shows must work as shown: the relay command
+of docs/sliding.md once exited 1 after 66 s with "the step size collapsed".
+"""
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+from adaptctl.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+DOCS = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))
+SYNOPSIS = re.compile(r"\[|\]|\.\.\.|\b(SCENARIO|DIR|FILE|METRIC|NAME|ADDR|N|K)\b|\|")
+HORIZON = {"run", "study", "sampling-study", "sweep"}
+
+
+def _commands():
+    out = []
+    for doc in DOCS:
+        text = doc.read_text()
+        for block in re.findall(r"```(?:sh|bash|console|shell)?\n(.*?)```", text, re.S):
+            lines, cont = [], ""
+            for raw in block.splitlines():
+                line = cont + raw.strip()
+                if line.endswith("\\"):
+                    cont = line[:-1] + " "
+                    continue
+                cont = ""
+                lines.append(line)
+            for line in lines:
+                line = line.split(" #", 1)[0].strip()
+                if line.startswith("adaptctl "):
+                    out.append((doc.name, line))
+    return out
+
+
+COMMANDS = _commands()
+
+
+def _shorten(args: list[str], tmp: Path) -> list[str]:
+    args = [str(tmp / a) if a.startswith("results/") else a for a in args]
+    if args[0] in HORIZON:
+        out, skip = [], False
+        for i, a in enumerate(args):
+            if skip:
+                skip = False
+                continue
+            if a == "--set" and i + 1 < len(args) and args[i + 1].startswith("T="):
+                skip = True
+                continue
+            if a == "-n" and i + 1 < len(args):
+                out += ["-n", str(min(int(args[i + 1]), 4))]
+                skip = True
+                continue
+            out.append(a)
+        args = out + ["--set", "T=2"]
+        if args[0] == "sampling-study" and "--last" not in args:
+            args += ["--last", "1"]  # its error window, inside the shortened horizon
+    return args
+
+
+def test_the_documents_show_commands():
+    assert len(COMMANDS) > 30
+    assert {a.split()[1] for _, a in COMMANDS} >= {"list", "params", "run", "design", "study",
+                                                   "sweep", "report", "sampling-study",
+                                                   "sliding-study"}
+
+
+@pytest.mark.parametrize("doc,line", COMMANDS, ids=[f"{d}: {c[:60]}" for d, c in COMMANDS])
+def test_every_documented_command_runs(doc, line, tmp_path_factory, monkeypatch, capsys):
+    args = shlex.split(line)[1:]
+    monkeypatch.chdir(ROOT)  # the documents' relative paths (examples/...)
+    if SYNOPSIS.search(line):  # a synopsis: its command's help
+        with pytest.raises(SystemExit) as info:
+            main([args[0], "--help"])
+        assert info.value.code == 0
+        return
+    tmp = tmp_path_factory.getbasetemp() / "documented" / doc  # shared by one document
+    tmp.mkdir(parents=True, exist_ok=True)
+    if args[0] == "report":  # needs what the document's earlier command wrote
+        target = Path(_shorten(args, tmp)[1])
+        if not target.exists():
+            pytest.skip(f"{target.name} is written by a command of {doc} that ran in "
+                        "another worker")
+    rc = main(_shorten(args, tmp) + (["--quiet"] if args[0] in HORIZON | {"design"}
+                                     and "--quiet" not in args else []))
+    err = capsys.readouterr().err
+    assert rc == 0, f"{line}\n{err[-2000:]}"
+    assert "Traceback" not in err
