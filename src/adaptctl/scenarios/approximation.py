@@ -42,6 +42,7 @@ from adaptctl.errors import ParameterError
 from adaptctl.loops.approximation import ApproximationLoop
 from adaptctl.models import pendulum as pm
 from adaptctl.scenarios.base import COMMON_LIMITS, Param, Scenario, Setup, integrator_params, solver_options
+from adaptctl.scenarios.figures import finish
 
 CITATION_FP = ("Khalil, High-Gain Observers in Nonlinear Feedback Control, Lecture 4, slides "
                "48-52 (Farrell and Polycarpou 2006); reconstruction: adaptctl docs/equations.md "
@@ -279,30 +280,32 @@ def _figure(res, setup, values):
     fig, ax = plt.subplots(3, 2, figsize=(11, 9), constrained_layout=True)
     ax[0, 0].plot(t, res.signal("y"), label="y (angle)")
     ax[0, 0].plot(t, res.signal("yr"), "--", label="y_r")
-    ax[0, 0].set(title="output and reference")
+    ax[0, 0].set(title="output and reference", ylabel="y, y_r [rad]")
     ax[0, 0].legend()
     e_norm = np.hypot(res.signal("e.1"), res.signal("e.2"))
     ax[0, 1].semilogy(t, e_norm + 1e-16, label="||e|| (true)")
     b = setup.design.get("ultimate_bound")
     if b is not None:
         ax[0, 1].axhline(b, color="k", ls="--", label=f"designed bound b = {b:g}")
-    ax[0, 1].set(title="tracking error norm")
+    ax[0, 1].set(title="tracking error norm", ylabel="||e|| [-]")
     ax[0, 1].legend()
     ax[1, 0].plot(t, res.signal("u"))
-    ax[1, 0].set(title="u (torque)")
+    ax[1, 0].set(title="u (torque)", ylabel="u [N m]")
     ax[1, 1].plot(t, res.signal("F_true"), label="F(x) (true)")
     ax[1, 1].plot(t, res.signal("F_hat"), "--", label="F_hat")
-    ax[1, 1].set(title="the unknown function along the trajectory")
+    ax[1, 1].set(title="the unknown function along the trajectory", ylabel="F [rad/s^2]")
     ax[1, 1].legend()
     ax[2, 0].plot(t, res.signal("approx_error"))
-    ax[2, 0].set(title="approx_error = F(x) - F_hat", xlabel="t [s]")
+    ax[2, 0].set(title="approx_error = F(x) - F_hat", ylabel="F - F_hat [rad/s^2]")
     ax[2, 1].plot(t, res.signal("weight_norm"), label="||theta_f||")
     ax2 = ax[2, 1].twinx()
     ax2.plot(t, res.signal("theta_hat.g"), "C1", label="theta_hat.g")
-    ax[2, 1].set(title="weights: ||theta_f|| (left), theta_hat.g (right)", xlabel="t [s]")
-    fig.suptitle(f"{setup.design.get('scenario', '')} pendulum, {values['approximator']} "
-                 f"approximator, N = {setup.loop.N}")
-    return fig
+    ax[2, 1].set(title="weights: ||theta_f|| (left), theta_hat.g (right)",
+                 ylabel="||theta_f|| [-]")
+    ax2.set_ylabel("theta_hat.g [-]")
+    return finish(fig, ax.flat, setup, values,
+                  f"{setup.design.get('scenario', '')} pendulum, {values['approximator']} "
+                  f"approximator, N = {setup.loop.N}")
 
 
 def _loop_names() -> dict:

@@ -57,6 +57,7 @@ from adaptctl.errors import DesignError
 from adaptctl.models.servo import servo_model, servo_plant
 from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params, solver_options
 from adaptctl.loops import KhalilLoop
+from adaptctl.scenarios.figures import finish
 from adaptctl.sim.simulate import default_step
 
 CITATION = ("Khalil, High-Gain Observers in Nonlinear Feedback Control, Lecture 4, "
@@ -307,10 +308,12 @@ def python_closed_loop(values: dict, feedback: str = "output"):
 
 # -- figures ------------------------------------------------------------------------------
 
+
 def _panel_tracking(ax, res, slide):
     ax.plot(res.t, res.signal("y"), label="y")
     ax.plot(res.t, res.signal("yr"), "--", label="y_r")
-    ax.set(title=f"slide {slide} (a): output and reference", xlim=(0, 50), ylim=(-2, 2))
+    ax.set(title=f"slide {slide} (a): output and reference", xlim=(0, 50), ylim=(-2, 2),
+           ylabel="y, y_r [-]")
     ax.legend()
 
 
@@ -321,15 +324,17 @@ def _fig_known(res, setup, values):
     fig, ax = plt.subplots(2, 2, figsize=(11, 6.5), constrained_layout=True)
     _panel_tracking(ax[0, 0], res, 31)
     ax[1, 0].plot(t, res.signal("u"))
-    ax[1, 0].set(title="slide 31 (b): u", xlim=(0, 50), ylim=(-1, 1), xlabel="Time")
+    ax[1, 0].set(title="slide 31 (b): u", xlim=(0, 50), ylim=(-1, 1), ylabel="u [-]")
     ax[0, 1].plot(t, res.tracking_error())
-    ax[0, 1].set(title="slide 32 (a): e = y - y_r", xlim=(0, 20), ylim=(-0.15, 0.05))
+    ax[0, 1].set(title="slide 32 (a): e = y - y_r", xlim=(0, 20), ylim=(-0.15, 0.05),
+                 ylabel="e [-]")
     ax[1, 1].plot(t, res.estimates["a"], label="estimate of a")
     ax[1, 1].axhline(values["a"], color="k", lw=0.6, ls=":")
-    ax[1, 1].set(title="slide 32 (b): estimate of a", xlim=(0, 20), ylim=(0, 1.5), xlabel="Time")
-    fig.suptitle(f"Khalil Lecture 4, Example 1, c known: a = {values['a']:g}, c = {values['c']:g}, "
-                 f"eps = {values['eps']:g} ({setup.design['feedback']} feedback)")
-    return fig
+    ax[1, 1].set(title="slide 32 (b): estimate of a", xlim=(0, 20), ylim=(0, 1.5),
+                 ylabel="a_hat [-]")
+    return finish(fig, ax.flat, setup, values,
+                  f"Khalil Lecture 4, Example 1, c known: a = {values['a']:g}, "
+                  f"c = {values['c']:g}, eps = {values['eps']:g}")
 
 
 def _fig_unknown(res, setup, values):
@@ -339,24 +344,28 @@ def _fig_unknown(res, setup, values):
     fig, ax = plt.subplots(3, 2, figsize=(11, 9), constrained_layout=True)
     _panel_tracking(ax[0, 0], res, 33)
     ax[0, 1].plot(t, res.signal("u"))
-    ax[0, 1].set(title="slide 33 (b): u (saturates at +-S during peaking)", xlim=(0, 50), ylim=(-2, 2))
+    ax[0, 1].set(title="slide 33 (b): u (saturates at +-S during peaking)", xlim=(0, 50),
+                 ylim=(-2, 2), ylabel="u [-]")
     ax[1, 0].plot(t, res.tracking_error())
-    ax[1, 0].set(title="slide 34 (a): e = y - y_r", xlim=(0, 50), ylim=(-0.5, 1))
+    ax[1, 0].set(title="slide 34 (a): e = y - y_r", xlim=(0, 50), ylim=(-0.5, 1),
+                 ylabel="e [-]")
     ax[1, 1].plot(t, res.estimates["a"], label="estimate of a")
     ax[1, 1].plot(t, res.estimates["c"], "--", label="estimate of c")
-    ax[1, 1].set(title="slide 34 (b): estimates", xlim=(0, 50), ylim=(-2, 3))
+    ax[1, 1].set(title="slide 34 (b): estimates", xlim=(0, 50), ylim=(-2, 3),
+                 ylabel="a_hat, c_hat [-]")
     ax[1, 1].legend()
     m = t <= 0.3
     ax[2, 0].plot(t[m], res.signal("u")[m])
-    ax[2, 0].set(title="slide 35 (a): u, peaking", xlim=(0, 0.3), ylim=(-20, 20), xlabel="Time")
+    ax[2, 0].set(title="slide 35 (a): u, peaking", xlim=(0, 0.3), ylim=(-20, 20),
+                 ylabel="u [-]")
     ax[2, 1].plot(t[m], res.signal("e.2")[m], label="e_2")
-    ax[2, 1].plot(t[m], res.state("e_hat.2")[m], "--", label="estimate of e_2")
+    ax[2, 1].plot(t[m], res.e_hat[m, 1], "--", label="estimate of e_2")
     ax[2, 1].set(title="slide 35 (b): e_2 and its estimate", xlim=(0, 0.3), ylim=(-20, 60),
-                 xlabel="Time")
+                 ylabel="e_2, e_hat_2 [1/s]")
     ax[2, 1].legend()
-    fig.suptitle(f"Khalil Lecture 4, Example 1, a and c unknown: a = {values['a']:g}, "
-                 f"c = {values['c']:g}, eps = {values['eps']:g} ({setup.design['feedback']} feedback)")
-    return fig
+    return finish(fig, ax.flat, setup, values,
+                  f"Khalil Lecture 4, Example 1, a and c unknown: a = {values['a']:g}, "
+                  f"c = {values['c']:g}, eps = {values['eps']:g}")
 
 
 KNOWN_C = Scenario(

@@ -41,6 +41,7 @@ from adaptctl.errors import DesignError
 from adaptctl.models.khalil_ex2 import ex2_model, ex2_plant
 from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params, solver_options
 from adaptctl.loops import KhalilLoop
+from adaptctl.scenarios.figures import finish
 from adaptctl.sim.simulate import default_step
 
 CITATION = ("Khalil, High-Gain Observers in Nonlinear Feedback Control, Lecture 4, "
@@ -163,30 +164,31 @@ def _figure(res, setup, values):
     fig, ax = plt.subplots(3, 2, figsize=(11, 9.5), constrained_layout=True)
     ax[0, 0].plot(res.t, res.tracking_error(), label=f"y(0) = {values['y0']:g}")
     ax[0, 0].plot(res_045.t, res_045.tracking_error(), "--", label="y(0) = 0.45")
-    ax[0, 0].set(title="slide 40 (a): tracking error y - y_r", xlim=(0, T), ylim=(-0.5, 2))
+    ax[0, 0].set(title="slide 40 (a): tracking error y - y_r", xlim=(0, T), ylim=(-0.5, 2),
+                 ylabel="e [-]")
     ax[0, 0].legend()
     ax[0, 1].plot(res.t, res.signal("u"), label=f"y(0) = {values['y0']:g}")
     ax[0, 1].plot(res_045.t, res_045.signal("u"), "--", label="y(0) = 0.45")
-    ax[0, 1].set(title="slide 40 (b): u", xlim=(0, T), ylim=(-8, 2))
+    ax[0, 1].set(title="slide 40 (b): u", xlim=(0, T), ylim=(-8, 2), ylabel="u [-]")
     ax[0, 1].legend()
     m = res.t <= 0.3
     ax[1, 0].plot(res.t[m], res.signal("v")[m])
     ax[1, 0].set(title="slide 41 (a): v = u', peaking (saturated at +-S)", xlim=(0, 0.3),
-                 ylim=(-100, 100))
+                 ylim=(-100, 100), ylabel="v [1/s]")
     ax[1, 1].plot(res.t, res.signal("v"))
-    ax[1, 1].set(title="slide 41 (b): v", xlim=(0, T), ylim=(-20, 20))
+    ax[1, 1].set(title="slide 41 (b): v", xlim=(0, T), ylim=(-20, 20), ylabel="v [1/s]")
     ax[2, 0].plot(sf.t, sf.signal("y"), label="state feedback")
     ax[2, 0].plot(of.t, of.signal("y"), "--", label="output feedback")
-    ax[2, 0].set(title="slide 42 (a): output y", xlim=(0, T), ylim=(-0.5, 2), xlabel="Time")
+    ax[2, 0].set(title="slide 42 (a): output y", xlim=(0, T), ylim=(-0.5, 2), ylabel="y [-]")
     ax[2, 0].legend()
     ax[2, 1].plot(sf.t, sf.signal("u"), label="state feedback")
     ax[2, 1].plot(of.t, of.signal("u"), "--", label="output feedback")
-    ax[2, 1].set(title="slide 42 (b): control u", xlim=(0, T), ylim=(-8, 2), xlabel="Time")
+    ax[2, 1].set(title="slide 42 (b): control u", xlim=(0, T), ylim=(-8, 2), ylabel="u [-]")
     ax[2, 1].legend()
-    fig.suptitle(f"Khalil Lecture 4, Example 2: theta = {values['theta']:g}, y_r = "
-                 f"{values['yr_amp']:g} sin({values['yr_freq']:g} t), eps = {values['eps']:g} "
-                 f"({fb} feedback)")
-    return fig
+    return finish(fig, ax.flat, setup, values,
+                  f"Khalil Lecture 4, Example 2: theta = {values['theta']:g}, y_r = "
+                  f"{values['yr_amp']:g} sin({values['yr_freq']:g} t), eps = {values['eps']:g}"
+                  " (row 3: both feedback modes)")
 
 
 EX2 = Scenario(

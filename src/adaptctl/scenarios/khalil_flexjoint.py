@@ -49,6 +49,7 @@ from adaptctl.errors import DesignError
 from adaptctl.models.flexible_joint import THETA_NAMES, flexjoint_model, flexjoint_plant, theta_of
 from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params, solver_options
 from adaptctl.loops import KhalilLoop
+from adaptctl.scenarios.figures import finish
 from adaptctl.sim.simulate import default_step
 
 CITATION = ("Khalil, High-Gain Observers in Nonlinear Feedback Control, Lecture 4, slide 8 "
@@ -201,27 +202,28 @@ def _figure(res, setup, values):
     fig, ax = plt.subplots(3, 2, figsize=(11, 9), constrained_layout=True)
     ax[0, 0].plot(t, res.signal("y"), label="y = q1")
     ax[0, 0].plot(t, res.signal("yr"), "--", label="y_r")
-    ax[0, 0].set(title="link angle and reference (first 30 s)", xlim=(0, min(30, t[-1])))
+    ax[0, 0].set(title="link angle and reference (first 30 s)", xlim=(0, min(30, t[-1])),
+                 ylabel="q1, y_r [rad]")
     ax[0, 0].legend()
     ax[0, 1].semilogy(t, np.abs(res.tracking_error()) + 1e-12)
-    ax[0, 1].set(title="|e| = |y - y_r|", xlim=(0, t[-1]))
+    ax[0, 1].set(title="|e| = |y - y_r|", xlim=(0, t[-1]), ylabel="|e| [rad]")
     ax[1, 0].plot(t, res.signal("u"))
-    ax[1, 0].set(title="u (motor torque)", xlim=(0, t[-1]))
+    ax[1, 0].set(title="u (motor torque)", xlim=(0, t[-1]), ylabel="u [N m]")
     m = t <= 0.5
     ax[1, 1].plot(t[m], res.signal("u")[m])
-    ax[1, 1].set(title=f"u during the observer's peaking (level S = {setup.design['saturation']['S']:.3g})",
-                 xlim=(0, 0.5))
+    ax[1, 1].set(title=f"u during the observer's peaking (level S = "
+                 f"{setup.design['saturation']['S']:.3g})", xlim=(0, 0.5), ylabel="u [N m]")
     for i, (k, est) in enumerate(res.estimates.items()):
         tv = setup.theta_true[k]
         a = ax[2, 0] if i < 2 else ax[2, 1]
         a.plot(t, est / tv, label=f"{k}_hat / {k} (true {tv:.4g})")
         a.axhline(1.0, color="k", lw=0.6, ls=":")
     for a in ax[2]:
-        a.set(title="estimates relative to the truth", xlim=(0, t[-1]), ylim=(0.4, 1.6), xlabel="Time")
+        a.set(title="estimates relative to the truth", xlim=(0, t[-1]), ylim=(0.4, 1.6),
+              ylabel="theta_hat / theta [-]")
         a.legend()
-    fig.suptitle(f"Flexible-joint manipulator (slide 8), adaptive {setup.design['feedback']} "
-                 f"feedback, eps = {values['eps']:g}")
-    return fig
+    return finish(fig, ax.flat, setup, values,
+                  f"Flexible-joint manipulator (slide 8), eps = {values['eps']:g}")
 
 
 FLEXJOINT = Scenario(

@@ -39,6 +39,7 @@ from adaptctl.components.sliding_observer import MODES
 from adaptctl.loops.sliding import SlidingDesign, SlidingLoop
 from adaptctl.models.flexjoint_sliding import NOMINAL, PARAM_NAMES, TRUE, flexjoint_affine
 from adaptctl.scenarios.base import Param, Scenario, Setup, integrator_params, solver_options
+from adaptctl.scenarios.figures import finish
 
 CITATION = ("adaptive gain smooth sliding observer-controller for SISO nonlinear affine "
             "systems, application to a single-arm flexible-joint robot (conference paper), "
@@ -209,28 +210,29 @@ def _figure(res, setup, values):
     fig, ax = plt.subplots(3, 2, figsize=(11, 9), constrained_layout=True)
     ax[0, 0].plot(t, res.signal("y"), label="y = q2")
     ax[0, 0].plot(t, res.signal("yr"), "--", label="y_r = 1 + cos 2t")
-    ax[0, 0].set(title="motor angle and reference")
+    ax[0, 0].set(title="motor angle and reference", ylabel="q2, y_r [rad]")
     ax[0, 0].legend()
     ax[0, 1].plot(t, res.tracking_error())
-    ax[0, 1].set(title="tracking error y - y_r", ylim=(-0.05, 0.05))
+    ax[0, 1].set(title="tracking error y - y_r", ylim=(-0.05, 0.05), ylabel="e [rad]")
     ax[1, 0].plot(t, res.signal("u"))
-    ax[1, 0].set(title="u (motor torque)")
+    ax[1, 0].set(title="u (motor torque)", ylabel="u [N m]")
     for i in range(n):
         err = res.signal(f"Y.d{i}") - res.signal(f"z_hat.{i + 1}")
         ax[1, 1].semilogy(t, np.abs(err) + 1e-12, label=f"|z{i + 1} - z_hat{i + 1}|")
-    ax[1, 1].set(title="observer errors (true z = T(x) with the true parameters)")
+    ax[1, 1].set(title="observer errors (true z = T(x) with the true parameters)",
+                 ylabel="|z_i - z_hat_i| [rad/s^(i-1)]")
     ax[1, 1].legend(fontsize=7)
     for i in range(n):
         th = res.signal(f"theta_o.{i + 1}")
         ax[2, 0].plot(t, th / abs(th[0]), label=f"theta_{i + 1}(t) / |theta_{i + 1}(0)|")
-    ax[2, 0].set(title="observer gains (32), relative", xlabel="t [s]")
+    ax[2, 0].set(title="observer gains (32), relative", ylabel="theta_i / |theta_i(0)| [-]")
     ax[2, 0].legend(fontsize=7)
     ax[2, 1].plot(t, res.signal("eta"))
-    ax[2, 1].set(title="controller gain eta(t) (37)", xlabel="t [s]")
+    ax[2, 1].set(title="controller gain eta(t) (37)", ylabel="eta [-]")
     kind = "Fig. 2 set-up" if values.get("uncertainty", 0) or values.get("noise_std", 0) \
         else "Fig. 1 set-up"
-    fig.suptitle(f"Flexible-joint robot, adaptive smooth sliding observer-controller ({kind})")
-    return fig
+    return finish(fig, ax.flat, setup, values,
+                  f"Flexible-joint robot, adaptive smooth sliding observer-controller ({kind})")
 
 
 def _scenario(name, summary, uncertain):
