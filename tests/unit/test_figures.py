@@ -45,3 +45,27 @@ def test_a_sampled_noisy_run_says_so_in_its_title():
         assert all(ax.get_xlabel() == "t [s]" for ax in fig.axes)
     finally:
         plt.close(fig)
+
+
+def test_the_sliding_study_draws_dots_on_its_log_axes_and_no_crowded_labels():
+    """Bars on a log axis start at an arbitrary value (their length means nothing), and the
+    minor ticks' labels of a narrow log span ran together."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    from adaptctl.studies.sliding import plot_sliding_study
+
+    rows = [{"scenario": sc, "change": ch, "status": "ok", "sign_changes_per_s": v,
+             "max_abs_e_5_10s": e}
+            for sc in ("sliding-flexjoint-nominal", "sliding-flexjoint-uncertain")
+            for ch, v, e in (("defaults", 580.0, 0.0046), ("k_o = 100", 420.0, 0.006),
+                             ("lambda = 1", 16.0, 0.05))]
+    fig = plot_sliding_study(rows)
+    try:
+        for ax in fig.axes:
+            assert ax.get_xscale() == "log"
+            assert not [p for p in ax.patches if isinstance(p, Rectangle)]  # no bars
+            assert not [t.get_text() for t in ax.get_xticklabels(minor=True) if t.get_text()]
+            assert ax.get_xlabel()
+    finally:
+        plt.close(fig)

@@ -107,26 +107,41 @@ def to_csv(rows: list[dict]) -> str:
 
 
 def plot_sliding_study(rows: list[dict]):
-    """Two panels per scenario row group: chattering (du/dt sign changes per second) and
-    tracking (max |e| on [5, 10] s), one bar per change."""
+    """Two panels per scenario: chattering (du/dt sign changes per second) and tracking
+    (max |e| on [5, 10] s), one dot per change on a log axis (a bar's length means nothing
+    on a log axis: it starts at an arbitrary value), the defaults' value as a line, and the
+    changes' names in a column of their own (one figure row per change, so they never
+    overlap)."""
     import matplotlib.pyplot as plt
     import numpy as np
+    from matplotlib.ticker import NullFormatter
 
     names = sorted({r["scenario"] for r in rows}, key=SCENARIOS.index)
-    fig, axes = plt.subplots(2, len(names), figsize=(6.5 * len(names), 7.5), squeeze=False)
+    nmax = max((sum(1 for r in rows if r["scenario"] == n and r["status"] == "ok")
+                for n in names), default=1)
+    fig, axes = plt.subplots(len(names), 2, figsize=(12, 0.32 * nmax * len(names) + 1.6),
+                             squeeze=False, constrained_layout=True)
     for j, name in enumerate(names):
         rs = [r for r in rows if r["scenario"] == name and r["status"] == "ok"]
         y = np.arange(len(rs))
+        base = next((r for r in rs if r["change"] == "defaults"), None)
         for i, (key, label) in enumerate((("sign_changes_per_s", "du/dt sign changes per s"),
-                                          ("max_abs_e_5_10s", "max |y - y_r| on [5, 10] s"))):
-            ax = axes[i, j]
-            ax.barh(y, [r[key] for r in rs], color="C0" if i == 0 else "C1")
-            ax.set_yticks(y, [r["change"] for r in rs], fontsize=7)
+                                          ("max_abs_e_5_10s", "max |y - y_r| on [5, 10] s [rad]"))):
+            ax = axes[j, i]
+            vals = np.array([r[key] for r in rs], dtype=float)
+            shown = np.where(vals > 0, vals, np.nan)  # a zero has no place on a log axis
+            ax.plot(shown, y, "o", color="C0" if i == 0 else "C1")
+            if base is not None and base[key] > 0:
+                ax.axvline(base[key], color="k", lw=0.8, ls=":", label="defaults")
             ax.set_xscale("log")
-            ax.invert_yaxis()
+            # labels on the decades only: the minor ticks' labels ran together on a narrow span
+            ax.xaxis.set_minor_formatter(NullFormatter())
+            ax.set_yticks(y, [r["change"] for r in rs] if i == 0 else [""] * len(rs),
+                          fontsize=8)
+            ax.set_ylim(len(rs) - 0.5, -0.5)
             ax.set_xlabel(label)
-            ax.grid(True, axis="x", alpha=0.3)
-            if i == 0:
-                ax.set_title(name)
-    fig.tight_layout()
+            ax.grid(True, which="both", axis="x", alpha=0.3)
+            ax.grid(True, axis="y", alpha=0.15)
+            ax.set_title(f"{name}: {'chattering' if i == 0 else 'tracking'}", fontsize=10)
+    fig.suptitle("sliding observer-controller: what each change does (one dot a run)")
     return fig
