@@ -12,11 +12,13 @@ an ultimate bound b = 0.5 on ||e||. It then simulates state feedback and output 
 (with the advised eps) for y_r = 0.5 sin t, and prints the designed and the measured numbers.
 
 Run: ``python examples/approximation_control.py [--family spline] [--N 49] [--plot]``
-(``--plot`` writes ``approximation_control.png`` in the current directory).
+(``--plot`` writes ``results/approximation_control.png``).
 """
 
 import argparse
 import math
+
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -99,8 +101,10 @@ def main():
         ax[1].set(title="F(x) - F_hat", xlabel="t [s]")
         ax[0].legend()
         ax[1].legend()
-        fig.savefig("approximation_control.png", dpi=110)
-        print("wrote approximation_control.png")
+        out = Path("results")
+        out.mkdir(exist_ok=True)
+        fig.savefig(out / "approximation_control.png", dpi=110)
+        print(f"wrote {out / 'approximation_control.png'}")
 
 
 if __name__ == "__main__":

@@ -7,12 +7,14 @@ observer to adaptctl without touching the package: it declares its states, param
 signals (``adaptctl.sim.contract``), brings two kernels, and the closed loop wires it by
 the signal names ``y``, ``yr`` (read) and ``e_hat`` (written).
 
-Run: ``python examples/own_observer.py`` (writes ``own_observer.png`` in the current
+Run: ``python examples/own_observer.py`` (writes ``results/own_observer.png`` below the current
 directory and prints max |u| during the peaking with and without clipping).
 """
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -100,5 +102,7 @@ if __name__ == "__main__":
     ax[0].set(title="u during the peaking (slide 35 (a))", xlabel="t [s]")
     ax[1].set(title="estimate of c", xlabel="t [s]")
     ax[0].legend()
-    fig.savefig("own_observer.png", dpi=100)
-    print("wrote own_observer.png")
+    out = Path("results")
+    out.mkdir(exist_ok=True)
+    fig.savefig(out / "own_observer.png", dpi=100)
+    print(f"wrote {out / 'own_observer.png'}")

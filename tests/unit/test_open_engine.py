@@ -459,7 +459,9 @@ def test_the_documented_own_observer_example_runs(tmp_path):
     clipped = next(ln for ln in lines if ln.startswith("clipped estimates"))
     assert "max |e_hat_2| = 54.6" in plain  # slide 35 (b): the estimate peaks to ~55
     assert "max |e_hat_2| = 6," in clipped  # clipped at M_2 = 6
-    assert (tmp_path / "own_observer.png").stat().st_size > 10_000
+    # into results/ (git-ignored), never the directory it runs from
+    assert (tmp_path / "results" / "own_observer.png").stat().st_size > 10_000
+    assert not (tmp_path / "own_observer.png").exists()
 
 
 # -- remembered time scales and recording plans -----------------------------------------------
