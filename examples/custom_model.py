@@ -47,7 +47,7 @@ loop = KhalilLoop(plant_sym.plant(3, 1, x0=(1.0, 0.0, 0.0)), SinusoidReference(0
                   HighGainObserver(tuple(observer_gains([2, 4, 3])), 0.01), ctrl,
                   ProjectionLaw(omega, 0.1, 10.0, (0.0,)), feedback="output")
 res = simulate(loop, 14.0, dt_save=1e-3, method="dopri5")
-print(f"{res.message}; final tracking error {res.tracking_error()[-1]:.2e}, "
+print(f"{res.message}; final tracking error {res.tracking_error[-1]:.2e}, "
       f"theta_hat = {res.estimates['theta'][-1]:.3f}")
 
 # 5. a figure
@@ -57,7 +57,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 fig, ax = plt.subplots(1, 3, figsize=(13, 3.6), constrained_layout=True)
-ax[0].plot(res.t, res.tracking_error())
+ax[0].plot(res.t, res.tracking_error)
 ax[0].set(title="e = y - y_r", xlabel="t")
 ax[1].plot(res.t, res.signal("u"), label="u")
 ax[1].plot(res.t, np.clip(res.signal("v"), -20, 20), lw=0.6, label="v = u' (clipped for display)")

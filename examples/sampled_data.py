@@ -29,7 +29,7 @@ for Ts in (1e-3, 5e-3, 2e-2):
     runs[Ts] = simulate(sampled, 20.0, params=sampled.params(**{"sampler.Ts": Ts}))
     dev = np.max(np.abs(runs[Ts].signal("y") - ref.signal("y")))
     last = runs[Ts].t >= 10.0
-    rms = np.sqrt(np.mean(runs[Ts].tracking_error()[last] ** 2))
+    rms = np.sqrt(np.mean(runs[Ts].tracking_error[last] ** 2))
     print(f"Ts = {Ts:g} (Ts/eps = {Ts / 0.01:g}): sup |y - y_continuous| = {dev:.2e}, "
           f"rms e over [10, 20] s = {rms:.2e}, c_hat(20) = {runs[Ts].estimates['c'][-1]:.4f}")
 
@@ -44,8 +44,8 @@ m = ref.t <= 0.3
 ax[0].plot(ref.t[m], ref.signal("u")[m], "k", lw=1, label="continuous")
 for Ts, res in runs.items():
     ax[0].step(res.t[m], res.signal("u")[m], where="post", label=f"Ts = {Ts:g}")
-    ax[1].semilogy(res.t, np.abs(res.tracking_error()) + 1e-12, lw=0.8, label=f"Ts = {Ts:g}")
-ax[1].semilogy(ref.t, np.abs(ref.tracking_error()) + 1e-12, "k", lw=0.8, label="continuous")
+    ax[1].semilogy(res.t, np.abs(res.tracking_error) + 1e-12, lw=0.8, label=f"Ts = {Ts:g}")
+ax[1].semilogy(ref.t, np.abs(ref.tracking_error) + 1e-12, "k", lw=0.8, label="continuous")
 ax[0].set(title="u during the peaking (held between samples)", xlabel="t [s]")
 ax[1].set(title="|e| = |y - y_r|", xlabel="t [s]")
 for a in ax:

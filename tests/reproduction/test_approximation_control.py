@@ -65,7 +65,7 @@ def test_farrell_polycarpou_keeps_g0_plus_g_hat_away_from_zero():
     g = res.signal("G_hat")  # g0 + g_hat, the divisor of u (slide 49)
     k0 = setup.loop.engine.component("controller").k0
     assert g.min() >= k0 - 1e-9 and k0 >= 0.45 - 1e-12
-    e = res.tracking_error()
+    e = res.tracking_error
     assert np.max(np.abs(e[res.t >= T - 10])) < 0.01  # measured 0.0015
     # what the loop learns without persistent excitation: the model error it must cancel
     # along the trajectory, (F - F_hat) + (G - G_hat) u (e' = A_m e + B times it), not F

@@ -25,7 +25,7 @@ def test_output_feedback_tracks_and_all_four_estimates_converge(run):
     res, setup, _ = run
     assert res.ok
     late = res.t >= res.t[-1] - 10
-    assert np.max(np.abs(res.tracking_error()[late])) < 1e-5
+    assert np.max(np.abs(res.tracking_error[late])) < 1e-5
     for k, est in res.estimates.items():
         assert est[0] == pytest.approx(0.7 * setup.theta_true[k])
         assert est[-1] == pytest.approx(setup.theta_true[k], rel=1e-3), k

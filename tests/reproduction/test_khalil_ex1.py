@@ -54,7 +54,7 @@ def test_known_c_sim1(known):
     res, _, _ = known
     assert res.ok
     assert res.estimates["a"][-1] == pytest.approx(1.0, abs=1e-3)
-    e = res.tracking_error()
+    e = res.tracking_error
     assert e.min() >= -0.15 and e.max() <= 0.05  # slide 32 axis
 
 
@@ -63,7 +63,7 @@ def test_unknown_sim2_convergence(unknown):
     assert res.ok
     assert res.estimates["a"][-1] == pytest.approx(-1.0, abs=1e-3)
     assert res.estimates["c"][-1] == pytest.approx(2.0, abs=1e-3)
-    assert np.max(np.abs(res.tracking_error()[res.t > 40])) < 1e-3
+    assert np.max(np.abs(res.tracking_error[res.t > 40])) < 1e-3
 
 
 def test_unknown_sim2_peaking_saturates_then_not(unknown):

@@ -72,7 +72,7 @@ def test_output_feedback_within_the_printed_axes(runs):
     # and stays in [-20, 20] afterwards
     res, _, _ = runs["output"]
     assert res.ok
-    e, u, v, t = res.tracking_error(), res.signal("u"), res.signal("v"), res.t
+    e, u, v, t = res.tracking_error, res.signal("u"), res.signal("v"), res.t
     assert -0.5 <= e.min() and e.max() <= 2.0
     assert -8.0 <= u.min() and u.max() <= 2.0
     early = t <= 0.3

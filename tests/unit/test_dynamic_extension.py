@@ -129,4 +129,4 @@ def test_two_input_integrators():
         assert dx[6] == x[7] and dx[7] == sig["v"] and sig["u"] == x[6]
         res = simulate(loop, 30.0, dt_save=0.01, method="dopri5")
         assert res.ok
-        assert np.max(np.abs(res.tracking_error()[res.t > 25])) < 1e-3, feedback
+        assert np.max(np.abs(res.tracking_error[res.t > 25])) < 1e-3, feedback

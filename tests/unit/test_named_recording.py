@@ -58,7 +58,7 @@ def test_summary_only_run_equals_reductions_of_the_recorded_run():
     assert summ.states.shape == (1, loop.nx) and summ.t[-1] == 20.0
     assert np.array_equal(summ.final_state, full.final_state)
     assert full.reductions == summ.reductions  # same samples, same order: bit for bit
-    t, e, u = full.t, full.tracking_error(), full.signal("u")
+    t, e, u = full.t, full.tracking_error, full.signal("u")
     w = t >= 10.0
     r = summ.reductions
     assert r["rms_e"] == pytest.approx(np.sqrt(np.mean(e[w] ** 2)), rel=1e-12)

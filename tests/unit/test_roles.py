@@ -34,10 +34,10 @@ def test_an_extended_observer_runs_in_the_scenario_and_its_views_follow():
     assert np.array_equal(res.e_hat, np.column_stack([res.state("xh.1"), res.state("xh.2")]))
     # the extended observer recovers e = y - y_r (fast, after the peaking)
     late = res.t > 5
-    assert np.max(np.abs(res.e_hat[late, 0] - res.tracking_error()[late])) < 1e-3
+    assert np.max(np.abs(res.e_hat[late, 0] - res.tracking_error[late])) < 1e-3
     # and the adaptive loop still tracks and estimates (a = -1, c = 2)
     assert abs(res.estimates["c"][-1] - 2.0) < 0.3
-    assert np.sqrt(np.mean(res.tracking_error()[res.t > 15] ** 2)) < 0.02
+    assert np.sqrt(np.mean(res.tracking_error[res.t > 15] ** 2)) < 0.02
 
 
 def test_trajectory_csv_has_the_contract_columns_from_the_views(tmp_path):

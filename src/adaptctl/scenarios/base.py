@@ -505,7 +505,7 @@ def parse_assignments(items: list[str]) -> dict[str, str]:
 def summarize(result: SimulationResult, setup: Setup, values: dict, last: float = 10.0) -> dict:
     """The numbers of ``summary.json``: final estimates, errors over the last ``last`` s, max |u|."""
     t = result.t
-    e = result.tracking_error()
+    e = result.tracking_error
     mask = t >= (t[-1] - last)
     u = result.signal("u")
     fin = {k: float(v[-1]) for k, v in result.estimates.items()}

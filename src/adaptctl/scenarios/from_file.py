@@ -422,7 +422,7 @@ def generic_figure(res, setup, values):
         ax[0, 1].plot(t, res.signal("v"), lw=0.6, label="v = u^(m)")
     ax[0, 1].set(title="control")
     ax[0, 1].legend()
-    ax[1, 0].plot(t, res.tracking_error())
+    ax[1, 0].plot(t, res.tracking_error)
     ax[1, 0].set(title="tracking error e = y - y_r", xlabel="Time")
     for k, est in res.estimates.items():
         tv = setup.theta_true[k]

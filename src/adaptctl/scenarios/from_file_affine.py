@@ -118,7 +118,7 @@ def _figure(res, setup, values):
     ax[0, 0].plot(t, res.signal("yr"), "--", label="y_r")
     ax[0, 0].legend()
     ax[0, 0].set(title="output and reference")
-    ax[0, 1].plot(t, res.tracking_error())
+    ax[0, 1].plot(t, res.tracking_error)
     ax[0, 1].set(title="tracking error y - y_r")
     ax[1, 0].plot(t, res.signal("u"))
     ax[1, 0].set(title="u", xlabel="t [s]")

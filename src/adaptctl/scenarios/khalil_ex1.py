@@ -325,7 +325,7 @@ def _fig_known(res, setup, values):
     _panel_tracking(ax[0, 0], res, 31)
     ax[1, 0].plot(t, res.signal("u"))
     ax[1, 0].set(title="slide 31 (b): u", xlim=(0, 50), ylim=(-1, 1), ylabel="u [-]")
-    ax[0, 1].plot(t, res.tracking_error())
+    ax[0, 1].plot(t, res.tracking_error)
     ax[0, 1].set(title="slide 32 (a): e = y - y_r", xlim=(0, 20), ylim=(-0.15, 0.05),
                  ylabel="e [-]")
     ax[1, 1].plot(t, res.estimates["a"], label="estimate of a")
@@ -346,7 +346,7 @@ def _fig_unknown(res, setup, values):
     ax[0, 1].plot(t, res.signal("u"))
     ax[0, 1].set(title="slide 33 (b): u (saturates at +-S during peaking)", xlim=(0, 50),
                  ylim=(-2, 2), ylabel="u [-]")
-    ax[1, 0].plot(t, res.tracking_error())
+    ax[1, 0].plot(t, res.tracking_error)
     ax[1, 0].set(title="slide 34 (a): e = y - y_r", xlim=(0, 50), ylim=(-0.5, 1),
                  ylabel="e [-]")
     ax[1, 1].plot(t, res.estimates["a"], label="estimate of a")

@@ -162,8 +162,8 @@ def _figure(res, setup, values):
     of, sf = (res, res_other) if fb == "output" else (res_other, res)
     T = values["T"]
     fig, ax = plt.subplots(3, 2, figsize=(11, 9.5), constrained_layout=True)
-    ax[0, 0].plot(res.t, res.tracking_error(), label=f"y(0) = {values['y0']:g}")
-    ax[0, 0].plot(res_045.t, res_045.tracking_error(), "--", label="y(0) = 0.45")
+    ax[0, 0].plot(res.t, res.tracking_error, label=f"y(0) = {values['y0']:g}")
+    ax[0, 0].plot(res_045.t, res_045.tracking_error, "--", label="y(0) = 0.45")
     ax[0, 0].set(title="slide 40 (a): tracking error y - y_r", xlim=(0, T), ylim=(-0.5, 2),
                  ylabel="e [-]")
     ax[0, 0].legend()

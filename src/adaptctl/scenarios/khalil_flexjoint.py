@@ -205,7 +205,7 @@ def _figure(res, setup, values):
     ax[0, 0].set(title="link angle and reference (first 30 s)", xlim=(0, min(30, t[-1])),
                  ylabel="q1, y_r [rad]")
     ax[0, 0].legend()
-    ax[0, 1].semilogy(t, np.abs(res.tracking_error()) + 1e-12)
+    ax[0, 1].semilogy(t, np.abs(res.tracking_error) + 1e-12)
     ax[0, 1].set(title="|e| = |y - y_r|", xlim=(0, t[-1]), ylabel="|e| [rad]")
     ax[1, 0].plot(t, res.signal("u"))
     ax[1, 0].set(title="u (motor torque)", xlim=(0, t[-1]), ylabel="u [N m]")

@@ -161,7 +161,7 @@ def metrics(res, setup, values) -> dict:
     from adaptctl.analysis.chattering import chattering
 
     t, u = res.t, res.signal("u")
-    e = res.tracking_error()
+    e = res.tracking_error
     w = (t >= 5.0) & (t <= 10.0)
     late = t > 1.0
     out = {"max_error_5_10s": float(np.max(np.abs(e[w]))) if w.any() else None,
@@ -212,7 +212,7 @@ def _figure(res, setup, values):
     ax[0, 0].plot(t, res.signal("yr"), "--", label="y_r = 1 + cos 2t")
     ax[0, 0].set(title="motor angle and reference", ylabel="q2, y_r [rad]")
     ax[0, 0].legend()
-    ax[0, 1].plot(t, res.tracking_error())
+    ax[0, 1].plot(t, res.tracking_error)
     ax[0, 1].set(title="tracking error y - y_r", ylim=(-0.05, 0.05), ylabel="e [rad]")
     ax[1, 0].plot(t, res.signal("u"))
     ax[1, 0].set(title="u (motor torque)", ylabel="u [N m]")

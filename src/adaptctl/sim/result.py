@@ -115,8 +115,11 @@ class SimulationResult:
             return np.empty((self.t.size, 0))
         return np.column_stack([self.signal(lab) for lab in labels])
 
+    @property
     def tracking_error(self) -> np.ndarray:
-        """``e = y - y_r`` (the loop's ``output`` and ``reference`` views), shape (N,)."""
+        """``e = y - y_r`` (the loop's ``output`` and ``reference`` views), shape (N,).
+
+        A property, as ``estimates`` and ``e_hat`` (it was a method before 0.2)."""
         return (self.signal(self.views.get("output", "y"))
                 - self.signal(self.views.get("reference", "yr")))
 
