@@ -31,6 +31,7 @@ from adaptctl.sim import _driver, codegen
 from adaptctl.sim.contract import Component, Declaration
 from adaptctl.sim.plan import FEEDBACK_MODES, Plan, SignalSlot, _closest, build_plan
 from adaptctl.sim.printers import numba_glue
+from adaptctl.sim.ticker import ticking
 
 __all__ = ["FEEDBACK_MODES", "ClosedLoop", "CompiledLoop", "SignalSlot"]
 
@@ -467,17 +468,20 @@ class ClosedLoop:
         if done is not None:
             object.__setattr__(self, "_cache_compiled", done)
             return done
-        try:
-            mod, cb = codegen.load_glue(key, src)
-        except Exception as exc:  # numba's TypingError and friends: trace them to a call
-            from numba.core.errors import NumbaError
-
-            if not isinstance(exc, NumbaError):
-                raise
-            raise self._diagnose(exc) from None
         plan = self.plan
-        lu = codegen.load_callback(*_driver.lu_source(plan.nx), "lu", _driver.LU_SIGNATURE,
-                                   prefix="adaptctl_lu")
+        what = (f"the loop's glue ({plan.nx} states, {len(plan.calls) + len(plan.sample_calls)}"
+                " kernel calls)")
+        with ticking(what):
+            try:
+                mod, cb = codegen.load_glue(key, src)
+            except Exception as exc:  # numba's TypingError and friends: trace them to a call
+                from numba.core.errors import NumbaError
+
+                if not isinstance(exc, NumbaError):
+                    raise
+                raise self._diagnose(exc) from None
+            lu = codegen.load_callback(*_driver.lu_source(plan.nx), "lu",
+                                       _driver.LU_SIGNATURE, prefix="adaptctl_lu")
         glue = _driver.Glue(int(cb.address), plan.nx, len(plan.param_names), max(plan.nsig, 1),
                             plan.nsw, plan.ts_index, plan.event_rate,
                             np.array(plan.event_active, dtype=np.int64), int(lu.address))
