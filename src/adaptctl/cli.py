@@ -32,6 +32,8 @@ Exit status (one meaning each, so that scripts can tell them apart):
 - **130**: interrupted (Ctrl-C). What was computed is written first: ``run`` writes the
   partial trajectory and summary, ``study`` keeps every finished row and resumes on the
   next call with the same settings.
+- **143**: terminated (SIGTERM), handled exactly like Ctrl-C (what was computed is
+  written, no temporary file is left behind).
 
 Why the order of work in each command: every value is resolved and checked, and ``--out``
 is checked, created and locked (:class:`adaptctl.io.DirectoryLock`), *before* anything is
@@ -57,6 +59,8 @@ from adaptctl import __version__
 from adaptctl.errors import AdaptctlError, ParameterError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: 128 + SIGTERM: terminated, cleaned up as after a Ctrl-C
+EXIT_TERMINATED = 143
 
 EXIT_STATUS_HELP = """\
 exit status:
@@ -64,12 +68,15 @@ exit status:
   1    a run diverged or stopped early; the partial trajectory (or the study's rows) is written
   2    bad input or an unusable --out; the message says what is wrong and how to fix it
   130  interrupted (Ctrl-C); what was computed is written (a study resumes)
+  143  terminated (SIGTERM); as 130
 """
 
 SCENARIO_HELP = ("a scenario name (see `adaptctl list`) or a scenario file FILE.toml "
                  "(see examples/pendulum.toml)")
 SET_HELP = ("override a scenario parameter (repeatable); `adaptctl params SCENARIO` lists "
             "the names, defaults and allowed ranges")
+FORCE_HELP = ("run even above the documented limits on cost (1e9 RK4 steps a run, 1e6 runs "
+              "a sweep); what does not fit in the machine's memory is refused anyway")
 QUIET_HELP = "no progress output on stderr (results and errors are still printed)"
 COMPONENT_HELP = ("replace a slot of the scenario's loop with your own component (repeatable): "
                   "SLOT=MODULE:NAME, NAME a Component instance or class in the importable "
@@ -537,6 +544,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", action="store_true", help="also write DIR/figure.png (needs --out)")
     p.add_argument("--component", action="append", default=[], metavar="SLOT=MODULE:NAME",
                    help=COMPONENT_HELP)
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     p.set_defaults(func=_cmd_run)
     p = _subparser(sub, "design", "compute and print a scenario's design: K, P, the sets, "
@@ -605,6 +613,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "rms_error_last_10s)")
     p.add_argument("--component", action="append", default=[], metavar="SLOT=MODULE:NAME",
                    help=COMPONENT_HELP)
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     p.set_defaults(func=_cmd_sweep)
     p = _subparser(sub, "report", "write DIR/report.html: one self-contained page for a "
@@ -649,12 +658,17 @@ def _value_errors() -> tuple[type[BaseException], ...]:
     Evaluated only when an exception is being matched, so that numpy is never imported
     for this (if numpy was never imported, it raised nothing).
     """
-    errs = (ZeroDivisionError, OverflowError, FloatingPointError, MemoryError)
+    errs = (ZeroDivisionError, OverflowError, FloatingPointError, MemoryError, RecursionError)
     np = sys.modules.get("numpy")
     return errs + ((np.linalg.LinAlgError,) if np is not None else ())
 
 
 def _value_error_message(exc: BaseException, args) -> str:
+    if isinstance(exc, MemoryError):  # the size of the work, not one value, is the cause
+        return ("error: out of memory: this command needs more memory than the machine has "
+                "free (its runs, save grid or study are too large)")
+    if isinstance(exc, RecursionError):
+        return "error: an input is nested too deeply to be read (a recursion limit was hit)"
     what = {ZeroDivisionError: "a division by zero", OverflowError: "a number overflowed",
             FloatingPointError: "a floating-point error", MemoryError: "out of memory"}
     kind = next((v for k, v in what.items() if isinstance(exc, k)), "a linear-algebra failure")
@@ -666,17 +680,50 @@ def _value_error_message(exc: BaseException, args) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status (see the module docstring)."""
-    ap = build_parser()
-    args = ap.parse_args(argv)
+    """Run the command line; returns the exit status (see the module docstring).
+
+    SIGINT and SIGTERM are handled from the first line: a Ctrl-C while the parser is built
+    (0.3 s of every start) is exit 130 without a traceback, and SIGTERM is turned into an
+    interrupt (:mod:`adaptctl._signals`), so that every command cleans up as on Ctrl-C (a
+    partial trajectory written, no temporary left), then exit 143.
+    """
+    from adaptctl import _signals
+
     try:
-        return args.func(args)
+        with _signals.handling_sigterm():
+            del _signals.RECEIVED[:]
+            rc = _main(argv)
+            if rc == EXIT_INTERRUPTED and _signals.RECEIVED:
+                rc = EXIT_TERMINATED
+            return rc
+    except KeyboardInterrupt as exc:  # a signal landing outside _main's own handling
+        terminated = isinstance(exc, _signals.Terminated) or bool(_signals.RECEIVED)
+        with contextlib.suppress(Exception):
+            print("terminated (SIGTERM)" if terminated else "interrupted", file=sys.stderr)
+        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+
+
+def _main(argv) -> int:
+    try:
+        ap = build_parser()
+        args = ap.parse_args(argv)
     except AdaptctlError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    try:
+        from adaptctl._limits import forcing
+
+        with forcing(getattr(args, "force", False)):
+            return args.func(args)
+    except AdaptctlError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt as exc:
+        from adaptctl import _signals
+
+        terminated = isinstance(exc, _signals.Terminated) or bool(_signals.RECEIVED)
+        print("terminated (SIGTERM)" if terminated else "interrupted", file=sys.stderr)
+        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
     except BrokenPipeError:
         # the reader went away (`adaptctl params X | head`): not an error of ours
         try:
@@ -686,8 +733,15 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_OK
     except _value_errors() as exc:
         print(_value_error_message(exc, args), file=sys.stderr)
-        print("  hint: choose a value within the ranges that `adaptctl params "
-              f"{getattr(args, 'scenario', 'SCENARIO')}` lists", file=sys.stderr)
+        if isinstance(exc, MemoryError):
+            print("  hint: fewer runs (-n, --grid), a shorter horizon T or a coarser "
+                  "dt_save", file=sys.stderr)
+        elif isinstance(exc, RecursionError):
+            print("  hint: check the files the command reads (study.json, the scenario "
+                  "file)", file=sys.stderr)
+        else:
+            print("  hint: choose a value within the ranges that `adaptctl params "
+                  f"{getattr(args, 'scenario', 'SCENARIO')}` lists", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 

@@ -30,7 +30,21 @@ Why the machinery below:
   instead of both computing and then overwriting (or, for a study, appending every row
   twice). The kernel drops the lock when the process ends, however it ends.
 - **Paths checked before work.** :func:`prepare_output_dir` refuses an ``--out`` that is a
-  file, a device or read-only before anything is compiled or simulated.
+  file, a device, read-only or empty (``--out ''`` would be the current directory) before
+  anything is compiled or simulated.
+- **Nothing outside the directory.** A symbolic link is never followed inside an output
+  directory: the lock is opened with ``O_NOFOLLOW`` (created with ``O_EXCL`` when new), a
+  link among the directory's entries (or in ``runs.parquet/`` and ``trajectories/``) is
+  refused when the lock is taken (:func:`refuse_links`), subdirectories are made by
+  :func:`ensure_subdir` (a link or a file in their place refused), every temporary is new
+  (``O_EXCL``, ``O_NOFOLLOW``) and a target that is a link is refused before it is
+  replaced. Files are read by :func:`read_bytes`: not through a link, non-blocking, regular
+  files only (a FIFO named ``study.json`` would block for ever), of a bounded size; the
+  messages of a failed read name the file and what is wrong with it, never its contents.
+- **No temporary left behind.** A temporary is removed on every exit path (an exception,
+  Ctrl-C, SIGTERM, which the command line turns into an exception); one left by a SIGKILL
+  is removed by the next command that takes the directory's lock
+  (:func:`remove_stale_temporaries`).
 
 Every failure here is an :class:`OutputError` (a :class:`~adaptctl.errors.ParameterError`:
 the output path is part of the user's input) that names the file.
@@ -42,6 +56,8 @@ import contextlib
 import errno
 import json
 import os
+import re
+import stat
 import sys
 import tempfile
 import threading
@@ -141,6 +157,7 @@ def atomic_writer(path: str | os.PathLike, mode: str = "w", *, encoding: str | N
     if mode not in ("w", "wb"):
         raise ParameterError(f"atomic_writer mode must be 'w' or 'wb', got {mode!r}")
     path = Path(path)
+    _refuse_link(path)
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     except OSError as exc:
@@ -196,6 +213,9 @@ def prepare_output_dir(path: str | os.PathLike, option: str = "--out") -> Path:
         directory it would be created in is not writable, or if it cannot be created (a
         parent is a file, ...).
     """
+    if isinstance(path, str) and not path.strip():
+        raise OutputError(f"{option} is empty; it must name a directory (an empty path would "
+                          "be the current directory)", hint=f"e.g. {option} results/run1")
     out = Path(path)
     try:
         return _prepare_output_dir(out, option)
@@ -230,6 +250,198 @@ def _prepare_output_dir(out: Path, option: str) -> Path:
         raise OutputError(f"{option} {out} cannot be created: {exc.strerror or exc}",
                           hint=f"choose another location for {option}") from exc
     return out
+
+
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
+_NONBLOCK = getattr(os, "O_NONBLOCK", 0)
+_CLOEXEC = getattr(os, "O_CLOEXEC", 0)
+
+
+def _link_error(path: Path) -> OutputError:
+    return OutputError(f"{path} is a symbolic link; adaptctl does not follow links inside "
+                       "its directories (it could read or write a file elsewhere)",
+                       hint="remove the link, or choose another directory")
+
+
+def _refuse_link(path: Path) -> None:
+    if os.path.islink(path):
+        raise _link_error(path)
+
+
+def _open_lock(path: Path) -> int:
+    """The lock file's descriptor: created new (``O_EXCL``), or the existing regular file,
+    never through a link (``O_NOFOLLOW``) and without blocking (a FIFO in its place)."""
+    flags = os.O_RDWR | _CLOEXEC | _NOFOLLOW | _NONBLOCK
+    try:
+        try:
+            fd = os.open(path, flags | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            fd = os.open(path, flags)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP or os.path.islink(path):
+            raise _link_error(path) from None
+        raise _write_failed(path, exc) from exc
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise OutputError(f"{path} is not a regular file", hint="remove it, or choose "
+                          "another directory")
+    return fd
+
+
+#: Subdirectories whose entries are checked for links too (a sweep's and a study's).
+CHECKED_SUBDIRS = ("runs.parquet", "trajectories")
+
+
+def refuse_links(directory: str | os.PathLike) -> None:
+    """Refuse a symbolic link among ``directory``'s entries or those of its
+    :data:`CHECKED_SUBDIRS` (:class:`OutputError`, naming it).
+
+    The directory itself may be a link (the user's ``--out``); nothing inside is followed.
+    """
+    d = Path(directory)
+    for sub in (d, *(d / s for s in CHECKED_SUBDIRS)):
+        try:
+            entries = list(os.scandir(sub))
+        except (FileNotFoundError, NotADirectoryError):
+            continue
+        except OSError as exc:
+            raise OutputError(f"cannot list {sub}: {exc.strerror or exc}",
+                              hint="check its permissions, or choose another directory"
+                              ) from None
+        for e in entries:
+            if e.is_symlink():
+                raise _link_error(Path(e.path))
+
+
+#: The temporaries of :func:`atomic_writer` (``.NAME.XXXXXXXX.tmp``, mkstemp's 8 characters).
+_TEMPORARY = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp$")
+
+
+def remove_stale_temporaries(directory: str | os.PathLike) -> list[str]:
+    """Delete the temporaries a killed writer left in ``directory`` and its
+    :data:`CHECKED_SUBDIRS`; call it holding the directory's lock. Returns their names.
+
+    Only regular files named like :func:`atomic_writer`'s temporaries are removed, never
+    through a link; ``report.html``'s are left to ``adaptctl report`` (which writes without
+    the lock, beside a running sweep).
+    """
+    d = Path(directory)
+    gone = []
+    for sub in (d, *(d / s for s in CHECKED_SUBDIRS)):
+        try:
+            entries = list(os.scandir(sub))
+        except OSError:
+            continue
+        for e in entries:
+            if (_TEMPORARY.match(e.name) and not e.name.startswith(".report.html.")
+                    and e.is_file(follow_symlinks=False)):
+                with contextlib.suppress(OSError):
+                    os.unlink(e.path)
+                    gone.append(e.name)
+    return gone
+
+
+def ensure_subdir(directory: str | os.PathLike, name: str) -> Path:
+    """``directory/name`` as a real directory (created if missing); a link, a file or
+    anything else in its place is refused (:class:`OutputError`)."""
+    p = Path(directory) / name
+    try:
+        st = os.lstat(p)
+    except FileNotFoundError:
+        try:
+            os.mkdir(p)
+        except FileExistsError:
+            return ensure_subdir(directory, name)
+        except OSError as exc:
+            raise _write_failed(p, exc) from exc
+        return p
+    if stat.S_ISLNK(st.st_mode):
+        raise _link_error(p)
+    if not stat.S_ISDIR(st.st_mode):
+        raise OutputError(f"{p} is {'a file' if stat.S_ISREG(st.st_mode) else 'not a directory'}"
+                          "; adaptctl keeps a directory of that name here",
+                          hint=f"remove or rename {p}, or choose another directory")
+    return p
+
+
+#: The largest file adaptctl reads whole (study.json, summary.json, a trajectory).
+MAX_READ = 1 << 30
+
+
+def read_bytes(path: str | os.PathLike, *, limit: int = MAX_READ) -> bytes:
+    """The contents of the regular file ``path``, opened without following a link and
+    without blocking; anything else is refused with a message that names the file and
+    what is wrong, never what it holds.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``path`` does not exist (the caller says what was expected there).
+    OutputError
+        A link, a FIFO, a device or a directory, a file larger than ``limit`` bytes, or a
+        read error.
+    """
+    p = Path(path)
+    try:
+        fd = os.open(p, os.O_RDONLY | _NOFOLLOW | _NONBLOCK | _CLOEXEC)
+    except FileNotFoundError:
+        raise
+    except OSError as exc:
+        if exc.errno == errno.ELOOP or os.path.islink(p):
+            raise _link_error(p) from None
+        raise OutputError(f"cannot read {p}: {exc.strerror or exc}",
+                          hint="check the path and its permissions") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = ("a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO"
+                    if stat.S_ISFIFO(st.st_mode) else "not a regular file")
+            raise OutputError(f"cannot read {p}: it is {kind}; adaptctl reads only regular files",
+                              hint=f"remove or replace {p}")
+        if st.st_size > limit:
+            raise OutputError(f"cannot read {p}: it holds {st.st_size} bytes, more than the "
+                              f"{limit} that adaptctl reads", hint=f"{p} is not a file adaptctl wrote")
+        chunks, total = [], 0
+        while True:
+            b = os.read(fd, 1 << 20)
+            if not b:
+                break
+            total += len(b)
+            if total > limit:
+                raise OutputError(f"cannot read {p}: it holds more than the {limit} bytes that "
+                                  "adaptctl reads")
+            chunks.append(b)
+        return b"".join(chunks)
+    except OSError as exc:
+        raise OutputError(f"cannot read {p}: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
+
+
+def read_text(path: str | os.PathLike, *, limit: int = MAX_READ) -> str:
+    """:func:`read_bytes` decoded as UTF-8 (a file that is not is refused, unquoted)."""
+    data = read_bytes(path, limit=limit)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise OutputError(f"cannot read {path}: it is not UTF-8 text (byte {exc.start})",
+                          hint=f"{path} is not a file adaptctl wrote") from None
+
+
+def read_json(path: str | os.PathLike, *, limit: int = 64 << 20):
+    """The JSON value in ``path`` (:func:`read_text`); malformed or absurdly nested JSON is
+    an :class:`OutputError` naming the file, the line and the column."""
+    text = read_text(path, limit=limit)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise OutputError(f"cannot read {path}: it is not valid JSON ({exc.msg} at line "
+                          f"{exc.lineno}, column {exc.colno})", hint=f"{path} is not a file adaptctl "
+                          "wrote; restore or delete it") from None
+    except RecursionError:
+        raise OutputError(f"cannot read {path}: it is nested too deeply to be a file "
+                          "adaptctl wrote",
+                          hint=f"restore or delete {path}") from None
 
 
 # (directory, thread) -> [fd, depth]: the lock is re-entrant within one thread, so the CLI
@@ -272,10 +484,7 @@ class DirectoryLock:
                 self._key = key
                 return self
         path = self.directory / LOCK_NAME
-        try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
-        except OSError as exc:
-            raise _write_failed(path, exc) from exc
+        fd = _open_lock(path)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
@@ -296,6 +505,12 @@ class DirectoryLock:
         with _HELD_GUARD:
             _HELD[key] = [fd, 1]
         self._key = key
+        try:  # ours alone now: nothing below follows a link, no temporary of a killed run
+            refuse_links(self.directory)
+            remove_stale_temporaries(self.directory)
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
         return self
 
     def __exit__(self, *exc) -> None:

@@ -27,6 +27,9 @@ import pytest
 
 import adaptctl
 
+#: every test runs adaptctl in subprocesses (numba reads its cache once per process): 1-5 s
+pytestmark = pytest.mark.slow
+
 SRC = Path(adaptctl.__file__).resolve().parent
 ROOT = os.geteuid() == 0
 OTHER = 12345  # a uid that is not ours

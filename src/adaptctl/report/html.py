@@ -22,8 +22,10 @@ page needs no other file and no network. Every string read from a file is escape
 from __future__ import annotations
 
 import html
+import io as _io
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -92,25 +94,53 @@ def _page(title: str, sections: list[str]) -> str:
 
 
 def _read_json(path: Path) -> dict:
+    from adaptctl import io
+
     try:
-        d = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise ParameterError(f"cannot read {path}: {exc}") from None
+        d = io.read_json(path)
+    except FileNotFoundError:
+        raise ParameterError(f"cannot read {path}: it does not exist") from None
     if not isinstance(d, dict):
         raise ParameterError(f"{path} does not hold a JSON object")
     return d
 
 
+#: Column names of a trajectory: letters, digits, ``_`` and ``.`` (the contract's names).
+_COLUMN = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]{0,99}$")
+
+
 def read_trajectory(path: Path) -> tuple[list[str], np.ndarray]:
-    """``trajectory.csv``'s header and data, shape (N, ncols); numbers only."""
+    """``trajectory.csv``'s header and data, shape (N, ncols); numbers only.
+
+    Read with :func:`adaptctl.io.read_text` (no link followed, regular files only). A
+    message about a malformed file names the file and the line, never what the line holds
+    (the file may not be a trajectory at all).
+    """
+    from adaptctl import io
+
+    hint = f"{path} is not a trajectory adaptctl wrote; delete it to have it simulated again"
     try:
-        with open(path, encoding="utf-8") as fh:
-            cols = fh.readline().strip().split(",")
-            data = np.loadtxt(fh, delimiter=",", ndmin=2)
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise ParameterError(f"cannot read {path}: {exc}") from None
-    if data.size and data.shape[1] != len(cols):
-        raise ParameterError(f"{path}: {len(cols)} column names but {data.shape[1]} columns")
+        text = io.read_text(path)
+    except FileNotFoundError:
+        raise ParameterError(f"cannot read {path}: it does not exist") from None
+    except AdaptctlError as exc:
+        raise ParameterError(exc.message, hint=hint) from None
+    head, _, body = text.partition("\n")
+    cols = head.strip().split(",")
+    if not all(_COLUMN.match(c) for c in cols):
+        raise ParameterError(f"{path}: line 1 is not a header of column names", hint=hint)
+    try:
+        data = np.loadtxt(_io.StringIO(body), delimiter=",", ndmin=2, dtype=float)
+    except ValueError as exc:  # its text quotes the line: only the row number is kept
+        m = re.search(r"row (\d+)", str(exc))
+        where = f"data row {m.group(1)}" if m else "a line"
+        raise ParameterError(f"{path}: {where} is not a row of {len(cols)} numbers",
+                             hint=hint) from None
+    if data.size == 0:
+        data = np.empty((0, len(cols)))
+    if data.shape[1] != len(cols):
+        raise ParameterError(f"{path}: {len(cols)} column names but {data.shape[1]} columns",
+                             hint=hint)
     return cols, data
 
 
@@ -299,12 +329,16 @@ def _run_page(out: Path) -> str:
                     f"{_e(summary.get('message', ''))}</p>")
     sections.append("<h2>The scenario's figure</h2>")
     fig_png = out / "figure.png"
-    if fig_png.is_file() and fig_png.read_bytes()[:8] == _PNG:
+    png = None
+    if fig_png.is_file():
+        from adaptctl import io
+
+        png = io.read_bytes(fig_png, limit=64 << 20)
+    if png is not None and png[:8] == _PNG:
         import base64
 
         sections.append('<p class="note">figure.png (adaptctl run --plot)</p>')
-        sections.append(_img(base64.b64encode(fig_png.read_bytes()).decode("ascii"),
-                             "the scenario's figure"))
+        sections.append(_img(base64.b64encode(png).decode("ascii"), "the scenario's figure"))
     else:
         cols, data = read_trajectory(out / "trajectory.csv")
         fig, note = _scenario_figure(name, summary, cols, data)
@@ -395,9 +429,14 @@ def write_report(directory, *, by: str | None = None, worst: int = 3) -> Path:
     """
     from adaptctl import io
 
+    if isinstance(directory, str) and not directory.strip():
+        raise ParameterError("the report's directory is empty", hint="give the --out DIR of "
+                             "adaptctl sweep or of adaptctl run")
     out = Path(directory)
     if isinstance(worst, bool) or not isinstance(worst, (int, np.integer)) or worst < 0:
         raise ParameterError(f"--worst {worst!r}: need a whole number >= 0")
+    io.refuse_links(out)  # nothing read or written here follows a link out of DIR
+    _remove_stale_reports(out)
     if (out / "study.json").is_file() and (out / "runs.parquet").is_dir():
         page = _study_page(out, by, int(worst))
     elif (out / "trajectory.csv").is_file() and (out / "summary.json").is_file():
@@ -408,6 +447,26 @@ def write_report(directory, *, by: str | None = None, worst: int = 3) -> Path:
                              "summary.json)", hint="give the --out DIR of adaptctl sweep "
                              "or of adaptctl run")
     return io.atomic_write_text(out / REPORT, page)
+
+
+def _remove_stale_reports(out: Path, age_s: float = 300.0) -> None:
+    """Delete ``.report.html.*.tmp`` left by a killed report (older than ``age_s``: a
+    report running beside this one keeps its own; reports take no lock)."""
+    import os
+    import stat
+    import time
+
+    if not out.is_dir():
+        return
+    now = time.time()
+    for e in os.scandir(out):
+        if e.name.startswith(".report.html.") and e.name.endswith(".tmp"):
+            try:
+                st = e.stat(follow_symlinks=False)
+                if stat.S_ISREG(st.st_mode) and now - st.st_mtime > age_s:
+                    os.unlink(e.path)
+            except OSError:
+                pass
 
 
 def main(args) -> int:

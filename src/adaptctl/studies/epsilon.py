@@ -348,9 +348,12 @@ def _run(scenario, base, eps_values, d_values, has_d, T, t_skip, overrides, out,
     written = 0  # rows of earlier calls, counted in the progress
     started = out is not None and any((out / "runs.parquet").glob("part-*.parquet"))
     if started:
-        import pyarrow.parquet as pq
+        from adaptctl.studies.sweep_store import read_runs
 
-        written = pq.read_table(out / "runs.parquet", columns=["run"]).num_rows
+        try:
+            written = read_runs(out).num_rows
+        except ParameterError:
+            written = 0  # the sweep itself refuses a damaged part, naming it
     new_rows: list[dict] = []
 
     def compute(point, t, traj, row):
@@ -392,10 +395,12 @@ def _run(scenario, base, eps_values, d_values, has_d, T, t_skip, overrides, out,
 
 
 def _is_sweep(meta: Path) -> bool:
+    from adaptctl import io
+
     try:
-        spec = json.loads(meta.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError):
-        return True  # the sweep reports a damaged file itself
+        spec = io.read_json(meta)
+    except (OSError, ParameterError):
+        return True  # the sweep reports a damaged (or special) file itself
     return not isinstance(spec, dict) or "format" in spec or "grids" in spec
 
 

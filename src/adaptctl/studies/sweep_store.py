@@ -45,28 +45,47 @@ def _schema(cols, text_cols):
     return pa.schema(fields)
 
 
-def _read_parts(parts_dir: Path, schema, definition: SweepDefinition, text_cols) -> list:
-    """The tables of the part files already written, checked against the definition."""
+def _read_part(path: Path, hint: str):
+    """One part file as a table; a damaged one (truncated, not Parquet, unreadable) is a
+    :class:`ParameterError` naming it."""
     import pyarrow.parquet as pq
 
+    from adaptctl import io
+
+    try:
+        data = io.read_bytes(path)  # a regular file, not through a link, non-blocking
+    except FileNotFoundError:
+        raise ParameterError(f"{path} disappeared while it was read", hint=hint) from None
+    except ParameterError as exc:
+        raise ParameterError(exc.message, hint=hint) from None
+    try:
+        return pq.read_table(_io.BytesIO(data))
+    except Exception as exc:  # noqa: BLE001 - pyarrow raises several kinds for a damaged file
+        raise ParameterError(f"cannot read {path}: it is not a complete Parquet file "
+                             f"({type(exc).__name__})", hint=hint) from None
+
+
+def _read_parts(parts_dir: Path, schema, definition: SweepDefinition, text_cols) -> list:
+    """The tables of the part files already written, checked against the definition."""
     hint = f"delete {parts_dir.parent} (or use another --out) to start the study over"
     tables, seen = [], set()
-    if not parts_dir.exists():
+    if not parts_dir.is_dir():
         return tables
     for tmp in parts_dir.glob(".part-*.tmp"):  # a write that SIGKILL interrupted
         tmp.unlink(missing_ok=True)
     for path in sorted(parts_dir.glob("part-*.parquet")):
-        try:
-            t = pq.read_table(path)
-        except Exception as exc:  # pyarrow raises several kinds for a damaged file
-            raise ParameterError(f"cannot read {path}: {exc}", hint=hint) from None
+        t = _read_part(path, hint)
         if t.schema.names != schema.names:
             raise ParameterError(f"{path} has the columns {t.schema.names}, not those of "
                                  "this study", hint=hint)
-        t = t.cast(schema)
+        try:
+            t = t.cast(schema)
+        except Exception as exc:  # noqa: BLE001 - ArrowInvalid, ArrowNotImplementedError
+            raise ParameterError(f"{path}: its columns do not have the types of this study "
+                                 f"({type(exc).__name__})", hint=hint) from None
         runs = t.column("run").to_pylist()
         for i, r in enumerate(runs):
-            if not 0 <= r < definition.n_runs:
+            if r is None or not 0 <= r < definition.n_runs:
                 raise ParameterError(f"{path}: run {r} is not a run of this study", hint=hint)
             if r in seen:
                 raise ParameterError(f"{path}: run {r} is already in another part", hint=hint)
@@ -102,10 +121,37 @@ def _next_part(parts: Path | None) -> int:
 
 
 def read_runs(out_dir: str | os.PathLike):
-    """The rows of a study directory's ``runs.parquet``, sorted by ``run`` (a pyarrow Table)."""
-    import pyarrow.parquet as pq
+    """The rows of a study directory's ``runs.parquet``, sorted by ``run`` (a pyarrow Table).
+
+    Each part is read on its own (:func:`_read_part`), so that a damaged or foreign one is
+    named in the message; every part must hold the columns ``run``, ``status`` and
+    ``message`` and the same columns as the others.
+    """
+    import pyarrow as pa
 
     path = Path(out_dir) / PARTS
     if not path.exists():
         raise ParameterError(f"{path} does not exist", hint="run adaptctl sweep ... --out DIR")
-    return pq.read_table(path).sort_by("run")
+    if path.is_symlink() or not path.is_dir():
+        raise ParameterError(f"{path} is not a directory of part files",
+                             hint=f"{path} was not written by adaptctl sweep")
+    hint = "delete or restore the part, or run the study again into another --out"
+    tables = []
+    for part in sorted(path.glob("part-*.parquet")):
+        t = _read_part(part, hint)
+        missing = [c for c in ("run", "status", "message") if c not in t.schema.names]
+        if missing:
+            raise ParameterError(f"{part} has no column {missing[0]!r}: it is not a part "
+                                 "of a study", hint=hint)
+        if tables and t.schema.names != tables[0].schema.names:
+            raise ParameterError(f"{part} has other columns than the parts before it",
+                                 hint=hint)
+        tables.append(t)
+    if not tables:
+        raise ParameterError(f"{path} holds no part files", hint="run adaptctl sweep ... --out DIR")
+    try:
+        table = pa.concat_tables(tables, promote_options="permissive")
+        return table.sort_by("run")
+    except Exception as exc:  # noqa: BLE001 - parts whose column types disagree
+        raise ParameterError(f"the parts in {path} do not fit together "
+                             f"({type(exc).__name__})", hint=hint) from None
