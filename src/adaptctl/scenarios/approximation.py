@@ -324,6 +324,9 @@ SESHAGIRI_KHALIL = Scenario(
     summary="robust adaptive approximation-based control with a high-gain observer (slides 53-61) "
             "of a pendulum with unknown friction and gravity; any approximator family",
     citation=CITATION_SK, params=SK_PARAMS, builder=_build_sk, figure=_figure,
-    metrics=metrics, loop_names=_loop_names())
+    # no loop names: with auto_eps = 1 (the default) the observer's eps is min(eps, the
+    # design's advice), so a sweep that wrote eps into observer.eps ran another eps than a
+    # single run with that value (4622 against 4613 steps at eps = 0.0011): eps rebuilds
+    metrics=metrics, loop_names={})
 
 __all__ = ["FARRELL_POLYCARPOU", "SESHAGIRI_KHALIL", "metrics"]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 
@@ -63,6 +64,35 @@ COMMON_LIMITS: dict[str, dict] = {
 
 #: Smallest positive sampling period a scenario accepts (s).
 MIN_TS = 1e-6
+
+#: Smallest positive step ``h`` a scenario accepts (s): below it an RK4 run of even 1 s
+#: takes more than 1e9 steps, and ``h = 1e-300`` was silently replaced by ``dt_save``.
+MIN_STEP = 1e-9
+
+#: The most fixed steps (``T / h`` for RK4) one run may take without ``--force``; the
+#: simulator's own step budget (``max_steps``) is the same number, reached only after
+#: minutes of work.
+MAX_STEPS = 10**9
+
+from adaptctl._limits import forced, forcing  # noqa: E402  (--force; re-exported)
+
+
+def check_cost(values: Mapping, step: float | None = None) -> None:
+    """Refuse a run whose fixed-step cost exceeds :data:`MAX_STEPS` (unless forced).
+
+    ``step``: the RK4 step the run takes (``h``, or the pole rule's step once the loop is
+    built); adaptive methods choose their own steps and are bounded by the simulator's
+    step budget instead.
+    """
+    if values.get("method") != "rk4" or forced():
+        return
+    h = step if step is not None else values.get("h") or 0.0
+    T = float(values.get("T", 0.0) or 0.0)
+    if h > 0 and T / h > MAX_STEPS:
+        raise ParameterError(f"an RK4 run of T = {T:g} s at h = {h:g} s takes {T / h:.3g} "
+                             f"steps, more than the limit of {MAX_STEPS:.0e}",
+                             hint="use a larger h, a shorter T or an adaptive method "
+                             "(--set method=rodas5p), or --force to run it anyway")
 
 
 #: Integration methods a scenario can be run with (``--set method=...``).
@@ -323,7 +353,7 @@ class Scenario:
             if k in LOOP_ALIASES and k not in by_name:
                 k = LOOP_ALIASES[k]
             if k not in by_name and isinstance(k, str) and "." in k:
-                values[k] = _loop_value(k, v)  # a loop parameter, checked by build()
+                values[k] = check_loop_value(k, v)  # a loop parameter (its name: by build())
                 continue
             if k not in by_name:
                 raise ParameterError(
@@ -336,6 +366,11 @@ class Scenario:
         for p in self.params:  # the defaults too: a scenario file's defaults are input
             if p.name not in given:
                 values[p.name] = p.check(values[p.name])
+        h = values.get("h")
+        if isinstance(h, (int, float)) and 0 < h < MIN_STEP:
+            raise ParameterError(f"h = {h:g} s is below {MIN_STEP:g} s (0 selects the pole "
+                                 "rule's step)", hint=f"use h = 0 or h >= {MIN_STEP:g}")
+        check_cost(values)
         return values
 
     def build(self, overrides=None, feedback: str = "output",
@@ -368,7 +403,13 @@ class Scenario:
         if values.get("Ts", 0.0) > 0:
             setup = sampled_setup(setup, values["Ts"])
         if loop_over:
-            setup = replace(setup, params=setup.loop.params(**loop_over))
+            p = setup.loop.params(**loop_over)
+            check_loop_params(setup.loop, p, loop_over)
+            setup = replace(setup, params=p)
+        if values.get("method") == "rk4" and setup.h is None:  # the pole rule's step
+            from adaptctl.sim.simulate import default_step
+
+            check_cost(values, default_step(setup.loop, setup.params))
         return setup, values
 
     def with_components(self, **components) -> Scenario:
@@ -488,6 +529,48 @@ def _loop_value(name: str, value) -> float:
         raise ParameterError(f"--set {name}={value!r}: need a finite number with |v| <= "
                              f"{MAX_ABS:g}")
     return v
+
+
+#: Limits of loop parameters set by name (``--set observer.eps=...``, a sweep over a loop
+#: name), which change the built loop's parameter array after the design and so bypass the
+#: components' own checks: ``observer.eps = -1``, ``noise.rate = 0`` (a hold of infinite
+#: length) and an empty Omega (``law.lo.a > law.hi.a``) were accepted.
+LOOP_LIMITS: tuple[tuple[re.Pattern, dict], ...] = (
+    (re.compile(r"(^|\.)eps$"), COMMON_LIMITS["eps"]),
+    (re.compile(r"^noise\.rate$"), {"positive": True, "hi": 1e6}),
+    (re.compile(r"^noise\.(std|bound)$"), {"lo": 0.0}),
+    (re.compile(r"^noise\.seed$"), {"lo": 0.0, "integer": True}),
+    (re.compile(r"^law\.(gamma|gamma_g|delta|delta_f|delta_g)(\.[^.]+)?$"), {"positive": True}),
+    (re.compile(r"^sampler\.Ts$"), {"lo": MIN_TS, "hi": 10.0}),
+    (re.compile(r"^disturbance\.gain$"), COMMON_LIMITS["d"]),
+)
+
+
+def check_loop_value(name: str, value) -> float:
+    """A loop parameter's value, checked against :data:`LOOP_LIMITS` (and finite)."""
+    v = _loop_value(name, value)
+    for pattern, limits in LOOP_LIMITS:
+        if pattern.search(name):
+            return float(Param(name, v, "a loop parameter", **limits).check(v))
+    return v
+
+
+def check_loop_params(loop, p, names) -> None:
+    """Refuse a parameter array whose entries ``names`` (those just set) break
+    :data:`LOOP_LIMITS`, or leave an empty box ``[P.lo.k, P.hi.k]`` (Omega)."""
+    pnames = list(loop.param_names)
+    index = {n: i for i, n in enumerate(pnames)}
+    for n in names:
+        if n in index:
+            check_loop_value(n, float(p[index[n]]))
+        m = re.match(r"^(.*)\.(lo|hi)\.([^.]+)$", n)
+        if m is None:
+            continue
+        lo, hi = f"{m.group(1)}.lo.{m.group(3)}", f"{m.group(1)}.hi.{m.group(3)}"
+        if lo in index and hi in index and not p[index[lo]] < p[index[hi]]:
+            raise ParameterError(f"{lo} = {p[index[lo]]:g} and {hi} = {p[index[hi]]:g} leave "
+                                 "an empty set: need lo < hi",
+                                 hint=f"adaptctl params SCENARIO --loop lists {lo} and {hi}")
 
 
 def parse_assignments(items: list[str]) -> dict[str, str]:

@@ -60,7 +60,6 @@ import json
 import math
 import os
 import signal
-import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from contextlib import contextmanager
@@ -79,6 +78,7 @@ from adaptctl.studies.sweep_spec import (
     Distribution,
     SweepDefinition,
     _differences,
+    check_size,
     parse_distribution,
     parse_grid,
     parse_random,
@@ -116,7 +116,7 @@ class _Swept:
 
 
 def _classify(sc, names, base_loop) -> dict[str, _Swept]:
-    from adaptctl.scenarios.base import LOOP_ALIASES, _loop_value
+    from adaptctl.scenarios.base import LOOP_ALIASES, check_loop_value
 
     by_name = {p.name: p for p in sc.params}
     loop_names = dict(getattr(sc, "loop_names", {}) or {})
@@ -131,7 +131,7 @@ def _classify(sc, names, base_loop) -> dict[str, _Swept]:
             continue
         dotted = LOOP_ALIASES.get(name, name)
         if dotted in pnames:
-            out[name] = _Swept(name, dotted, lambda v, n=name: _loop_value(n, v))
+            out[name] = _Swept(name, dotted, lambda v, n=name: check_loop_value(n, v))
             continue
         raise ParameterError(f"scenario {sc.name} has no parameter {name!r} to sweep",
                              hint="valid: " + ", ".join(sc.param_names)
@@ -168,6 +168,12 @@ class _Group:
     setup: object
     runs: list = field(default_factory=list)
     rows: list = field(default_factory=list)  # parameter arrays, one per run
+    #: what its runs are given beside the base settings (its reductions: their windows
+    #: follow its horizon and their labels its loop; sweep_backends.group_kw)
+    kw: dict = field(default_factory=dict)
+    #: estimate name -> index of its state in this group's loop (a swept N or
+    #: approximator changes the layout: every group reads its own by name)
+    est_cols: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -368,6 +374,10 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
                                  hint=f"use --grid {k}=...")
     gvals = [(k, tuple(_grid_value(swept[k], v) for v in vals)) for k, vals in grids]
     for k, vals in gvals:
+        if swept[k].loop_name == "sampler.Ts" and any(v == 0 for v in vals):
+            # Ts = 0 is the continuous-time loop, another loop than the sampled one
+            swept[k] = _Swept(k, None, swept[k].check, swept[k].text)
+    for k, vals in gvals:
         if len(set(vals)) != len(vals):
             raise ParameterError(f"--grid {k}: a value repeats", hint="give each value once")
     definition = SweepDefinition(
@@ -383,12 +393,22 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
     if isinstance(scenario, str) and scenario.endswith(".toml"):
         import hashlib
 
-        spec["scenario_file_sha256"] = hashlib.sha256(Path(scenario).read_bytes()).hexdigest()
+        from adaptctl import io
+
+        spec["scenario_file_sha256"] = hashlib.sha256(io.read_bytes(scenario)).hexdigest()
+        # the path, not only the name the file gives itself: `adaptctl report` simulates
+        # runs again from it (with the name alone it found no scenario: no trajectories)
+        spec["scenario_file"] = os.path.abspath(scenario)
     theta = list(base_setup.theta_true)
     red_names = [r.name for r in _reductions(base_setup.loop, T, sc,
                                              base_setup.theta_true, names)]
     text_cols = {k for k in names if swept[k].text}
     cols = columns(theta, names, red_names, post.columns if post else ())
+    from adaptctl._limits import forced
+
+    # before anything is planned or written: the runs' count and memory, from the inputs
+    check_size(definition.n_runs, len(cols), len(base_setup.loop.param_names),
+               forced=forced())
     schema = _schema(cols, text_cols)
     keep_runs = sorted({int(r) for r in keep_runs})
     if keep_runs or keep_worst:
@@ -416,11 +436,12 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
     with io.DirectoryLock(out, "sweep"):
         meta = out / "study.json"
         hint = f"use --resume to continue it, another --out, or delete {out}"
-        if meta.exists():
+        if os.path.lexists(meta):
             try:
-                old = json.loads(meta.read_text(encoding="utf-8"))
-            except (OSError, UnicodeDecodeError, ValueError) as exc:
-                raise ParameterError(f"cannot read {meta}: {exc}", hint=hint) from None
+                old = io.read_json(meta)
+            except AdaptctlError as exc:
+                raise ParameterError(exc.message, hint=f"restore or delete {meta}, or use "
+                                     "another --out") from None
             diffs = _differences(old if isinstance(old, dict) else {}, spec)
             started = (out / _PARTS).exists() and any((out / _PARTS).glob("part-*.parquet"))
             if not resume and started and not diffs:
@@ -442,8 +463,7 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
         if write_meta:
             io.atomic_write_text(meta, json.dumps({**spec, "format": 1,
                                                    "adaptctl": __version__}, indent=2) + "\n")
-        parts = out / _PARTS
-        parts.mkdir(exist_ok=True)
+        parts = io.ensure_subdir(out, _PARTS)
         done = _read_parts(parts, schema, definition, text_cols)
         res = _execute(sc, definition, base, base_setup, swept, theta, schema, done, parts,
                        workers, dask, backend, batch_size, flush_s, progress, note, post)
@@ -475,7 +495,7 @@ def _keep_trajectories(sc, definition, base, base_setup, swept, runs, table, whe
 
     note = note or (lambda s: None)
     status = dict(zip(table.column("run").to_pylist(), table.column("status").to_pylist()))
-    where.mkdir(exist_ok=True)
+    io.ensure_subdir(where.parent, where.name)
     groups: dict = {}
     written = []
     for r in runs:
@@ -522,15 +542,15 @@ def rerun(out_dir, runs: Sequence[int]) -> dict:
         ``study.json`` is unreadable, or its definition is not the one this adaptctl
         builds from it (a scenario file that changed, another version's parameters).
     """
+    from adaptctl import io
     from adaptctl.analysis.design_cache import reporting_to
-    from adaptctl.scenarios import get
 
     out = Path(out_dir)
     try:
-        spec = json.loads((out / "study.json").read_text(encoding="utf-8"))
+        spec = io.read_json(out / "study.json")
         grids = tuple((str(k), tuple(v)) for k, v in spec["grids"])
         randoms = tuple((str(k), parse_distribution(t)) for k, t in spec["random"])
-        sc, feedback = get(spec["scenario"]), spec["feedback"]
+        sc, feedback = _study_scenario(spec), spec["feedback"]
         params = dict(spec["parameters"])
         seed, n = int(spec["seed"]), int(spec["n"])
     except AdaptctlError:
@@ -548,7 +568,7 @@ def rerun(out_dir, runs: Sequence[int]) -> dict:
     # the file's hash and a study's trajectory metrics (TrajectoryMetrics) are not part of
     # what a run is: its values, loop and integrator
     diffs = _differences({k: v for k, v in spec.items()
-                          if k not in ("scenario_file_sha256", "post")},
+                          if k not in ("scenario_file_sha256", "scenario_file", "post")},
                          definition.to_json())
     if diffs:
         raise ParameterError(f"{out / 'study.json'} does not rebuild here ("
@@ -560,6 +580,29 @@ def rerun(out_dir, runs: Sequence[int]) -> dict:
                      definition.point(int(r)))
         done[int(r)] = plan if isinstance(plan, str) else _simulate_recorded(*plan)
     return done
+
+
+def _study_scenario(spec: dict):
+    """The scenario a stored study ran: by name, or from its scenario file (checked to be
+    the file the study ran, by its hash)."""
+    from adaptctl.scenarios import get
+
+    path = spec.get("scenario_file")
+    if not path:
+        return get(spec["scenario"])
+    import hashlib
+
+    from adaptctl import io
+
+    try:
+        data = io.read_bytes(path)
+    except FileNotFoundError:
+        raise ParameterError(f"the study's scenario file {path} is gone",
+                             hint="restore it to simulate the study's runs again") from None
+    if hashlib.sha256(data).hexdigest() != spec.get("scenario_file_sha256"):
+        raise ParameterError(f"the study's scenario file {path} changed since the study ran",
+                             hint="restore the file the study ran with")
+    return get(str(path))
 
 
 def _as_pairs(value, parse, option) -> list[tuple]:
@@ -643,6 +686,13 @@ def _plan(sc, definition, base, base_setup, swept, groups: dict, r: int, point: 
     over = {swept[k].loop_name: vals[k] for k in names if swept[k].loop_name is not None}
     p = (g.setup.loop.params(g.setup.params, **over) if over
          else g.setup.params if g.setup.params is not None else g.setup.loop.param_vector())
+    if over:
+        from adaptctl.scenarios.base import check_loop_params
+
+        try:  # the whole array: a swept bound against the other one (an empty Omega)
+            check_loop_params(g.setup.loop, p, over)
+        except AdaptctlError as exc:
+            return exc.message
     return g, p
 
 
@@ -658,7 +708,6 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
     todo = [r for r in range(definition.n_runs) if r not in done]
     if done:
         note(f"resuming: {len(done)} of {definition.n_runs} runs already in {parts}")
-    T = float(base["T"])
     design_names = [k for k in names if swept[k].loop_name is None]
     groups: dict[tuple, object] = {}
     invalid: list[dict] = []
@@ -689,14 +738,19 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
     for k in theta:
         ln = dict(sc.loop_names or {}).get(k)
         truth_name[k] = k if k in names else loop_of.get(ln)
-    state_names = list(base_setup.loop.state_names)
-    # the estimates' states by the loop's views (the law's role), whatever their names
-    est_label = _estimate_labels(base_setup.loop)
-    est_cols = {k: state_names.index(est_label[k]) for k in theta
-                if est_label.get(k) in state_names}
-    # the integrator settings come from each build group's own set-up
-    # (sweep_backends.group_kw): a swept rtol or method builds one group per value
-    kw = {"reductions": _reductions(base_setup.loop, T, sc, base_setup.theta_true, names)}
+    # each group runs its own set-up: its horizon, save interval and integrator settings
+    # (sweep_backends.group_kw: a swept T, dt_save, rtol or method builds one group per
+    # value), its reductions, and its estimates read by name from its own loop's layout
+    group_of: dict[int, _Group] = {}
+    for g in run_groups:
+        g.kw = {"reductions": _reductions(g.setup.loop, g.setup.t_final, sc,
+                                          g.setup.theta_true, names)}
+        state_names = list(g.setup.loop.state_names)
+        est_label = _estimate_labels(g.setup.loop)  # the law's role, whatever the names
+        g.est_cols = {k: state_names.index(est_label[k]) for k in theta
+                      if est_label.get(k) in state_names}
+        group_of.update((r, g) for r in g.runs)
+    kw = {}
     if post is not None:
         kw["record"] = tuple(post.record)
 
@@ -745,6 +799,9 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
         if bar is not None:
             bar.update(1)
 
+    red_columns = [c for c in schema.names if schema.field(c).type == pa.float64()
+                   and c not in names and not c.startswith(("theta_hat.", "theta_err."))
+                   and (post is None or c not in post.columns)]
     for row in invalid:
         add(row)
         tick()
@@ -753,14 +810,14 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
     ncores = workers or os.cpu_count() or 1
     if dask is not None:
         chunk = max(1, min(50, -(-total_new // 16) or 1))
-        stream = _backends.dask(run_groups, T, kw, dask, chunk)
+        stream = _backends.dask(run_groups, kw, dask, chunk)
         backend_used = "dask"
     elif backend == "processes":
         chunk = max(1, min(50, -(-total_new // (4 * ncores)) or 1))
-        stream = _backends.processes(run_groups, T, kw, ncores, chunk)
+        stream = _backends.processes(run_groups, kw, ncores, chunk)
         backend_used = "processes"
     else:
-        stream = _backends.threads(run_groups, T, kw, ncores, max(batch, 8 * ncores), tick)
+        stream = _backends.threads(run_groups, kw, ncores, max(batch, 8 * ncores), tick)
         backend_used = "threads"
     try:
         for runs, res in stream:
@@ -769,15 +826,19 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
                 if st in _NOT_WRITTEN:
                     continue
                 point = points[r]
+                g = group_of[r]
                 row = {"run": r, **point, "status": st,
                        "message": res["messages"][i], "steps": int(res["steps"][i])}
+                for c in red_columns:  # a group whose loop lacks one: NaN, not a stale value
+                    row[c] = math.nan
                 for rn, v in res["reductions"].items():
                     row[_RED_COLUMN.get(rn, rn)] = float(v[i])
                 fin = res["final"][i]
                 for k in theta:
-                    est = float(fin[est_cols[k]]) if k in est_cols else math.nan
+                    est = float(fin[g.est_cols[k]]) if k in g.est_cols else math.nan
                     tn = truth_name[k]
-                    true = float(point[tn]) if tn is not None else float(base_setup.theta_true[k])
+                    true = (float(point[tn]) if tn is not None else
+                            float(g.setup.theta_true.get(k, base_setup.theta_true[k])))
                     row[f"theta_hat.{k}"] = est
                     row[f"theta_err.{k}"] = est - true
                 if post is not None:
@@ -809,19 +870,25 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
 
 @contextmanager
 def _sigint_held():
-    """Hold a Ctrl-C (SIGINT) back until the block ends; yields a list that is non-empty
-    if one came. Only where Python's own handler would raise KeyboardInterrupt: in the main
-    thread, with SIGINT not ignored (elsewhere the block runs as it is)."""
+    """Hold a Ctrl-C (SIGINT), and a SIGTERM where the command line turns it into an
+    interrupt (:mod:`adaptctl._signals`), back until the block ends; yields a list that is
+    non-empty if one came. Only where the handler would raise: in the main thread, with the
+    signal not ignored (elsewhere the block runs as it is)."""
+    from adaptctl import _signals
+
     held: list = []
-    if (threading.current_thread() is not threading.main_thread()
-            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+    sigs = _signals.held_signals()
+    if not sigs:
         yield held
         return
-    old = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    old = {s: signal.signal(s, lambda signum, frame: held.append(signum)) for s in sigs}
     try:
         yield held
     finally:
-        signal.signal(signal.SIGINT, old)
+        for s, h in old.items():
+            signal.signal(s, h)
+        if signal.SIGTERM in held and signal.SIGTERM in old:
+            _signals.RECEIVED.append(signal.SIGTERM)
 
 
 class SweepInterrupted(KeyboardInterrupt):

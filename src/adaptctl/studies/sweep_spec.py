@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from dataclasses import dataclass, field
 
@@ -21,6 +22,47 @@ LAST = 10.0
 #: (``|theta_hat - theta|``), stored in ``study.json`` as ``metrics_tolerances``.
 SETTLING_BAND = 0.05
 THETA_TOL = 0.1
+
+#: The most runs one sweep may define without ``--force`` (the 1000-run Example 1 Monte
+#: Carlo takes seconds; a million runs takes hours on a laptop). Above it ``-n 10**12`` ran
+#: out of memory after two minutes, with a message about ``--set T=2``.
+MAX_RUNS = 10**6
+#: Bytes a run's row and bookkeeping take in memory during a sweep, beside 8 per column and
+#: 8 per loop parameter (its point, its parameter row, its row of the table), measured
+#: generously: the sweep refuses a study that would not fit in the memory available.
+ROW_OVERHEAD = 1024
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available now (``MemAvailable``), or None where it is not known."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def check_size(n_runs: int, n_columns: int, n_params: int, forced: bool = False) -> None:
+    """Refuse a sweep of ``n_runs`` above :data:`MAX_RUNS` (unless ``forced``) or whose
+    rows would not fit in the memory available (forced or not), with the estimate."""
+    need = n_runs * (8 * (n_columns + n_params) + ROW_OVERHEAD)
+    avail = available_memory()
+    if avail is not None and need > 0.8 * avail:
+        raise ParameterError(f"the sweep defines {n_runs:,} runs, which need about "
+                             f"{need / 1024**3:.3g} GiB of memory; {avail / 1024**3:.3g} GiB "
+                             "are available", hint="fewer runs (-n, --grid), or split the "
+                             "study into several --out directories")
+    if n_runs > MAX_RUNS and not forced:
+        raise ParameterError(f"the sweep defines {n_runs:,} runs, more than the limit of "
+                             f"{MAX_RUNS:,} (about {need / 1024**3:.3g} GiB of memory)",
+                             hint="fewer runs (-n, --grid), or --force to run them anyway")
+
 
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _DIST_RE = re.compile(rf"^\s*(uniform|normal)\s*\(\s*({_NUM})\s*,\s*({_NUM})\s*\)\s*$")
@@ -192,4 +234,4 @@ def differences(old: dict, new: dict, *, unordered=(), ignore=()) -> list[str]:
 
 def _differences(old: dict, new: dict) -> list[str]:
     """The stored definition against the current one (the version fields informational)."""
-    return differences(old, new, unordered=(), ignore=("adaptctl", "format"))
+    return differences(old, new, unordered=(), ignore=("adaptctl", "format", "scenario_file"))
