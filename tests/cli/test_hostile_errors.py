@@ -232,3 +232,28 @@ def test_report_of_a_scenario_file_sweep_shows_trajectories(tmp_path, capsys):
     assert main(["report", str(out), "--worst", "1"]) == 0
     page = (out / "report.html").read_text()
     assert "simulated again from study.json" in page and "No trajectory" not in page
+
+
+@pytest.mark.slow
+def test_a_cluster_without_workers_is_a_message_and_a_local_resume_finishes(tmp_path,
+                                                                            capsys):
+    """No worker (the last one died): a message, exit 2, not a traceback or a wait for
+    ever; the directory stays a valid study that a local --resume completes."""
+    import distributed
+
+    from adaptctl.studies import sweep_backends
+
+    out = tmp_path / "s"
+    with distributed.LocalCluster(n_workers=0, processes=False, protocol="tcp",
+                                  dashboard_address=None) \
+            as cluster:
+        err = _fails_cleanly(SWEEP + ["--out", str(out), "--dask",
+                                      cluster.scheduler_address], capsys)
+        assert "the Dask cluster at" in err and "--resume" in err
+        # tasks submitted and then left without a worker: given up after the patience
+        with distributed.Client(cluster) as client:
+            fut = client.submit(sum, [1, 2])
+            with pytest.raises(RuntimeError, match="no worker"):
+                list(sweep_backends._watched(client, [fut], poll=0.2, patience=0.5))
+    assert main(SWEEP + ["--out", str(out), "--resume"]) == 0
+    capsys.readouterr()
