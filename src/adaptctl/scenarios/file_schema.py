@@ -201,13 +201,42 @@ class _List:
         for i, x in enumerate(v):
             try:
                 self.item.check(x, f"{where}[{i}]", path)
+            except _BadName:
+                raise
             except ParameterError:
                 raise ParameterError(f"{path}: malformed entry {where} = {_short(v)}: expected "
                                      f"{self.desc} (entry {i + 1} is {_short(x)})") from None
 
 
+class _Ident(_Str):
+    """A name a scenario file declares (a state, an input): an ASCII identifier."""
+
+    desc = "a name of ASCII letters, digits and _"
+
+    def check(self, v, where, path):
+        super().check(v, where, path)
+        _check_identifier(v, where, path)
+
+
+class _BadName(ParameterError):
+    """A declared name that is not an ASCII identifier: reported as it is, not folded into
+    a "malformed entry" of the list or table holding it (the message names both
+    spellings)."""
+
+
+def _check_identifier(name, where, path):
+    from adaptctl.symbolic.safe_parse import identifier_problem
+
+    why = identifier_problem(name)
+    if why is not None:
+        raise _BadName(f"{path}: {where}: the name {why}",
+                             hint="names are ASCII letters, digits and _, e.g. theta_1")
+
+
 class _Map:
-    """A table of names to values of one kind (the names are checked where they are used)."""
+    """A table of names to values of one kind. The names are ASCII identifiers (a name in
+    another spelling would be read by Python as its NFKC form, another name); what they
+    must match is checked where they are used."""
 
     def __init__(self, item, lo=0, hi=MAX_ENTRIES):
         self.item, self.lo, self.hi = item, lo, hi
@@ -219,6 +248,7 @@ class _Map:
             raise ParameterError(f"{path}: malformed entry {where} = {_short(v)}: expected "
                                  f"{self.desc} ({size}at most {self.hi} entries)")
         for k, x in v.items():
+            _check_identifier(k, f"{where} key", path)
             self.item.check(x, f"{where}.{k}", path)
 
 
@@ -252,6 +282,8 @@ class _AnyOf:
             try:
                 kind.check(v, where, path)
                 return
+            except _BadName:
+                raise
             except ParameterError:
                 continue
         if not isinstance(v, (list, dict)):
@@ -298,9 +330,9 @@ SCHEMA: dict[str, object] = {
         "f": _Map(_EXPR, 1), "g0": _NUM, "g": _Map(_NUM), "params": _Map(_NUM),
         "description": _Text()}),
     "plant": _Section("plant", {
-        "states": _List(_Str(), 1), "rhs": _AnyOf(_Map(_EXPR, 1), _List(_EXPR, 1)),
+        "states": _List(_Ident(), 1), "rhs": _AnyOf(_Map(_EXPR, 1), _List(_EXPR, 1)),
         "output": _EXPR, "params": _Map(_NUM), "theta": _Map(_EXPR, 1), "x0": _NUMS,
-        "input": _Str()}),
+        "input": _Ident()}),
     "design": _Section("design", {
         "K": _List(_NUM, 1), "K_poly": _List(_NUM, 1), "Q": _List(_List(_NUM, 1), 1),
         "Omega": _Map(_PAIR, 1), "delta": _NUM_OR_NUMS, "gamma": _NUM_OR_NUMS,
@@ -321,7 +353,7 @@ SCHEMA: dict[str, object] = {
                                             "direction": _NUMS}),
     # the sliding observer-controller on an affine model (docs/sliding.md)
     "affine": _Section("affine", {
-        "states": _List(_Str(), 1, MAX_ORDER), "f": _AnyOf(_Map(_EXPR, 1), _List(_EXPR, 1)),
+        "states": _List(_Ident(), 1, MAX_ORDER), "f": _AnyOf(_Map(_EXPR, 1), _List(_EXPR, 1)),
         "g": _AnyOf(_Map(_EXPR, 1), _List(_EXPR, 1)), "h": _EXPR, "params": _Map(_NUM),
         "nominal": _Map(_NUM), "x0": _NUMS, "z0": _NUMS, "region": _Map(_PAIR, 1),
         "newton_start": _NUMS, "description": _Text()}),

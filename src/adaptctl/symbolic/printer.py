@@ -27,10 +27,14 @@ _PRINTER = PythonCodePrinter({"fully_qualified_modules": True, "standard": "pyth
 
 
 def check_name(name: str, what: str) -> str:
-    """A symbol name must be a Python identifier (it names CSV columns and kernel locals)."""
-    if not (isinstance(name, str) and name.isidentifier() and not keyword.iskeyword(name)):
-        raise ParameterError(f"{what} name {name!r} is not a valid identifier",
-                             hint="use letters, digits and underscores, e.g. theta_1")
+    """A symbol name must be an ASCII Python identifier (it names CSV columns and kernel
+    locals; a non-ASCII one is refused naming the spelling Python reads it as, see
+    :func:`adaptctl.symbolic.safe_parse.identifier_problem`)."""
+    safe_parse.check_identifier(name, what)
+    if keyword.iskeyword(name):
+        raise ParameterError(f"{what} name {name!r} is not a valid identifier (a Python "
+                             "keyword)", hint="use letters, digits and underscores, e.g. "
+                             "theta_1")
     return name
 
 

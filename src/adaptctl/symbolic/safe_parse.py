@@ -102,6 +102,43 @@ _NODE_WORDS = {
 }
 
 
+def _spelled(c: str) -> str:
+    return f"{c!r} (U+{ord(c):04X})"
+
+
+def identifier_problem(name) -> str | None:
+    """Why ``name`` cannot name a symbol, state or parameter, or None.
+
+    Names are ASCII identifiers. Python reads identifiers after NFKC normalisation
+    (``ast.parse("ｑ")`` is the name ``q``), so a name in another spelling either did not
+    match its own declaration (SymPy's lambdify raised a SyntaxError) or silently meant
+    another name (a fullwidth ``ｑ`` in an expression was the state ``q``). The message
+    names both spellings.
+    """
+    import unicodedata
+
+    if not isinstance(name, str):
+        return f"{name!r} is not a string"
+    if name.isascii():
+        return None if name.isidentifier() else (
+            f"{name!r} is not a valid identifier (letters, digits and _, not starting with "
+            "a digit)")
+    bad = next(c for c in name if not c.isascii())
+    nf = unicodedata.normalize("NFKC", name)
+    reads = (f"; Python reads it as {nf!r} (NFKC), another spelling of that name"
+             if nf != name and nf.isascii() and nf.isidentifier() else "")
+    return f"{name!r} is not an ASCII identifier (it contains {_spelled(bad)}){reads}"
+
+
+def check_identifier(name, what: str) -> str:
+    """``name`` if :func:`identifier_problem` finds nothing, else a :class:`ParameterError`."""
+    why = identifier_problem(name)
+    if why is not None:
+        raise ParameterError(f"{what} name {why}",
+                             hint="use ASCII letters, digits and underscores, e.g. theta_1")
+    return name
+
+
 def _short(text: str, limit: int = 60) -> str:
     return repr(text if len(text) <= limit else text[:limit] + "...")
 
@@ -143,6 +180,15 @@ def parse_expression(text: str, symbols: Mapping[str, sp.Symbol], what: str) -> 
     src = text.strip()
     if not src:
         raise ParameterError(f"{what}: the expression is empty", hint="write e.g. \"0\"")
+    if not src.isascii():  # identifiers are ASCII: see identifier_problem
+        import unicodedata
+
+        col, bad = next((i, c) for i, c in enumerate(src) if not c.isascii())
+        nf = unicodedata.normalize("NFKC", bad)
+        reads = f", which Python reads as {nf!r}" if nf != bad and nf.isascii() else ""
+        _refuse(what, f"the non-ASCII character {_spelled(bad)}{reads} at column {col + 1}",
+                hint="expressions are written in ASCII: names of ASCII letters, digits "
+                "and _, and the operators + - * / **")
     try:
         tree = ast.parse(src, mode="eval")
     except SyntaxError as exc:
