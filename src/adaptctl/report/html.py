@@ -154,6 +154,7 @@ def _study_page(out: Path, by: str | None, worst: int) -> str:
     from adaptctl.studies.sweep import _worst, read_runs, rerun
 
     spec = _read_json(out / "study.json")
+    _check_spec(spec, out / "study.json")
     title = f"Study of {spec.get('scenario', '?')}: {out.name}"
     parts = out / "runs.parquet"
     table = read_runs(out) if any(parts.glob("part-*.parquet")) else None
@@ -197,6 +198,32 @@ def _study_page(out: Path, by: str | None, worst: int) -> str:
         sections += _worst_runs(out, table, col, names, by, _worst(table, by, worst), rerun)
     sections += _failures(table, names, ok)
     return _page(title, sections)
+
+
+def _check_spec(spec: dict, path: Path) -> None:
+    """The shape of the fields the page reads from ``study.json`` (the file is input: any
+    JSON may be there); a study definition that does not have it is refused, naming the
+    field."""
+    def pairs(key, second):
+        v = spec.get(key, [])
+        return isinstance(v, list) and all(
+            isinstance(x, list) and len(x) == 2 and isinstance(x[0], str) and second(x[1])
+            for x in v)
+
+    def bad(field):
+        raise ParameterError(f"{path}: its field {field!r} is not that of a study definition",
+                             hint=f"{path} is not a file adaptctl sweep wrote; restore or "
+                             "delete it")
+
+    if not pairs("grids", lambda v: isinstance(v, list)):
+        bad("grids")
+    if not pairs("random", lambda v: isinstance(v, str)):
+        bad("random")
+    for key in ("parameters", "metrics_tolerances"):
+        if not isinstance(spec.get(key, {}), dict):
+            bad(key)
+    if not isinstance(spec.get("scenario", ""), str):
+        bad("scenario")
 
 
 #: Metrics drawn over the plane of two swept parameters: how long the run takes to settle

@@ -610,10 +610,26 @@ def _as_pairs(value, parse, option) -> list[tuple]:
         return []
     if isinstance(value, str):
         value = [value]
+    what = "grid" if option == "--grid" else "random"
     if isinstance(value, Mapping):
-        return [(str(k), (list(v) if option == "--grid" and not isinstance(v, str) else
-                          (v.split(",") if option == "--grid" else v)))
-                for k, v in value.items()]
+        out = []
+        for k, v in value.items():
+            if option == "--grid":
+                if isinstance(v, str):
+                    v = v.split(",")
+                elif isinstance(v, (list, tuple, range, np.ndarray)):
+                    v = list(v)
+                else:
+                    raise ParameterError(f"{what}={{{k!r}: ...}}: give a list of values, got "
+                                         f"{type(v).__name__}", hint="e.g. grid={'gamma': [5, 10]}")
+                if not v:
+                    raise ParameterError(f"{what}={{{k!r}: ...}}: no values")
+            out.append((str(k), v))
+        return out
+    if not isinstance(value, (list, tuple)):
+        raise ParameterError(f"{what}= takes a mapping of names or a list of \"NAME=...\" "
+                             f"texts, got {type(value).__name__}",
+                             hint="e.g. grid={'gamma': [5, 10]} or grid=['gamma=5,10']")
     return [parse(v) for v in value]
 
 
