@@ -623,6 +623,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "worst runs (default rms_error_last_10s)")
     p.add_argument("--worst", type=int, default=3, metavar="K",
                    help="show the K worst runs with their trajectories (default 3)")
+    p.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     p.set_defaults(func=_cmd_report)
     p = _subparser(sub, "sampling-study", "sweep the sampling period Ts for a few eps: "
                    "tracking error of the sampled-data loop against the continuous-time one "

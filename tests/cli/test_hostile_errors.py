@@ -33,7 +33,8 @@ STUDY = ["study", "khalil-ex1-known-c", "--eps", "0.01,0.02", "--set", "T=1", "-
 def _fails_cleanly(argv, capsys, rc=2) -> str:
     assert main(argv) == rc
     err = capsys.readouterr().err
-    assert "Traceback" not in err and err.startswith("error: "), err
+    assert "Traceback" not in err, err
+    assert [ln for ln in err.splitlines() if ln.startswith("error: ")], err  # one message
     return err
 
 
@@ -257,3 +258,20 @@ def test_a_cluster_without_workers_is_a_message_and_a_local_resume_finishes(tmp_
                 list(sweep_backends._watched(client, [fut], poll=0.2, patience=0.5))
     assert main(SWEEP + ["--out", str(out), "--resume"]) == 0
     capsys.readouterr()
+
+
+def test_a_large_study_report_says_what_it_does_and_draws_a_bounded_sample(
+        sweep_dir, tmp_path, capsys, monkeypatch):
+    """A report over 2,000,000 rows took minutes without a word (drawing every run as a
+    marker): it says what it is doing on stderr and draws at most MAX_POINTS runs in each
+    scatter figure, saying so on the page (here the limit is lowered to 1 for 2 runs)."""
+    from adaptctl.report import html
+
+    monkeypatch.setattr(html, "MAX_POINTS", 1)
+    out = _copy(sweep_dir, tmp_path)
+    assert main(["report", str(out), "--worst", "0"]) == 0
+    err = capsys.readouterr().err
+    assert "reading" in err and "the scatter figures draw 1 of them" in err
+    assert "1 of the 2 runs are drawn" in (out / "report.html").read_text()
+    assert main(["report", str(out), "--worst", "0", "--quiet"]) == 0
+    assert "reading" not in capsys.readouterr().err

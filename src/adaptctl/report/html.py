@@ -38,6 +38,16 @@ __all__ = ["write_report", "main"]
 REPORT = "report.html"
 #: How many failed runs the failures table lists (the count is always given).
 MAX_FAILURES = 200
+#: The most runs a scatter figure draws (evenly spaced by run index beyond it).
+MAX_POINTS = 50_000
+#: Where :func:`_say` tells what the report is doing (``None``: nowhere; the command line
+#: sets stderr, unless ``--quiet``).
+_PROGRESS: list = [None]
+
+
+def _say(text: str) -> None:
+    if _PROGRESS[0] is not None:
+        print(f"  {text}", file=_PROGRESS[0], flush=True)
 _PNG = b"\x89PNG\r\n\x1a\n"
 
 _STYLE = """
@@ -157,6 +167,7 @@ def _study_page(out: Path, by: str | None, worst: int) -> str:
     _check_spec(spec, out / "study.json")
     title = f"Study of {spec.get('scenario', '?')}: {out.name}"
     parts = out / "runs.parquet"
+    _say(f"reading {parts}")
     table = read_runs(out) if any(parts.glob("part-*.parquet")) else None
     sections = ["<h2>Study definition</h2>", _definition(spec)]
     if table is None or table.num_rows == 0:
@@ -178,14 +189,28 @@ def _study_page(out: Path, by: str | None, worst: int) -> str:
     sections.append("<h2>Distribution of each metric</h2>"
                     "<p class=\"note\">Histograms over the runs with status ok.</p>")
     if metrics:
+        _say(f"drawing the histograms of {len(metrics)} metrics over {R} runs")
         sections.append(_img(figures.png_base64(figures.histograms(values, ok)),
                              "histograms of the metrics"))
     sections.append("<h2>Each metric against each swept parameter</h2>")
+    # a scatter of millions of points costs minutes of drawing markers (2,000,000 rows:
+    # 35 s here, 6 min reported) and shows nothing more: at most MAX_POINTS of them,
+    # evenly spaced by run, are drawn, and the page says so (the histograms use every run)
+    pick = (np.linspace(0, R - 1, MAX_POINTS).astype(np.int64) if R > MAX_POINTS
+            else slice(None))
+    if R > MAX_POINTS:
+        _say(f"{R} runs: the scatter figures draw {MAX_POINTS} of them")
+        sections.append(f'<p class="note">{MAX_POINTS} of the {R} runs are drawn (every '
+                        f"{R / MAX_POINTS:.3g}th by run index); runs.parquet holds them "
+                        "all.</p>")
+    sub_col = {c: v[pick] for c, v in col.items()}
+    sub_values = {m: v[pick] for m, v in values.items()}
     for p in names:
         if p in col:
+            _say(f"drawing the metrics against {p}")
             sections.append(f"<h3>{_e(p)}</h3>")
-            sections.append(_img(figures.png_base64(figures.scatter(p, col[p], values, ok)),
-                                 f"metrics against {p}"))
+            sections.append(_img(figures.png_base64(figures.scatter(
+                p, sub_col[p], sub_values, ok[pick])), f"metrics against {p}"))
     if not names:
         sections.append("<p>No parameter is swept.</p>")
     by = by or ("rms_error_last_10s" if "rms_error_last_10s" in metrics
@@ -193,8 +218,9 @@ def _study_page(out: Path, by: str | None, worst: int) -> str:
     if by is not None and by not in metrics:
         raise ParameterError(f"--by {by!r} is not a metric column of this study",
                              hint="one of: " + ", ".join(metrics))
-    sections += _plane(names, col, values, ok, by)
+    sections += _plane(names, sub_col, sub_values, ok[pick], by)
     if by is not None and worst > 0:
+        _say(f"the {worst} worst runs by |{by}|")
         sections += _worst_runs(out, table, col, names, by, _worst(table, by, worst), rerun)
     sections += _failures(table, names, ok)
     return _page(title, sections)
@@ -499,6 +525,12 @@ def _remove_stale_reports(out: Path, age_s: float = 300.0) -> None:
 def main(args) -> int:
     """``adaptctl report DIR``: exit 0 once the page is written; bad input raises
     :class:`ParameterError` (the CLI's exit 2)."""
-    path = write_report(args.dir, by=args.by, worst=args.worst)
+    import sys
+
+    _PROGRESS[0] = None if getattr(args, "quiet", False) else sys.stderr
+    try:
+        path = write_report(args.dir, by=args.by, worst=args.worst)
+    finally:
+        _PROGRESS[0] = None
     print(f"wrote {path}")
     return 0
