@@ -400,7 +400,8 @@ def read_bytes(path: str | os.PathLike, *, limit: int = MAX_READ) -> bytes:
                               hint=f"remove or replace {p}")
         if st.st_size > limit:
             raise OutputError(f"cannot read {p}: it holds {st.st_size} bytes, more than the "
-                              f"{limit} that adaptctl reads", hint=f"{p} is not a file adaptctl wrote")
+                              f"{limit} that adaptctl reads",
+                              hint=f"{p} is not a file adaptctl wrote")
         chunks, total = [], 0
         while True:
             b = os.read(fd, 1 << 20)
@@ -436,7 +437,8 @@ def read_json(path: str | os.PathLike, *, limit: int = 64 << 20):
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise OutputError(f"cannot read {path}: it is not valid JSON ({exc.msg} at line "
-                          f"{exc.lineno}, column {exc.colno})", hint=f"{path} is not a file adaptctl "
+                          f"{exc.lineno}, column {exc.colno})",
+                          hint=f"{path} is not a file adaptctl "
                           "wrote; restore or delete it") from None
     except RecursionError:
         raise OutputError(f"cannot read {path}: it is nested too deeply to be a file "

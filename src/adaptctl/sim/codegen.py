@@ -94,7 +94,10 @@ def _read_own(path: Path) -> str | None:
         if _cache.discard(path):
             _cache.note(f"generated module {path} {why}; not used, written again")
             return None
-        raise OSError(f"generated module {path} {why} and cannot be removed")
+        from adaptctl.errors import ParameterError
+
+        raise ParameterError(f"generated module {path} {why} and cannot be removed",
+                             hint="remove it, or set ADAPTCTL_CACHE_DIR to another directory")
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | os.O_NONBLOCK
                      | getattr(os, "O_CLOEXEC", 0))
