@@ -58,7 +58,8 @@ def test_default_run_matches_a_converged_reference(name, make):
     cols = [c for c in loop.state_names if c.startswith("theta_hat")] + ["u"]
     res = sc.simulate(setup, record=cols)
     assert res.status == "ok", res.message
-    assert values["method"] in ("rodas4", "rodas5p", "dopri5")  # adaptive
+    # the default resolves to an adaptive method ("auto" picks dopri5 for smooth switching)
+    assert setup.method in ("rodas4", "rodas5p", "dopri5"), (values["method"], setup.method)
 
     spec = REFERENCE.get(name, DEFAULT_REFERENCE)
     (rt, at), (rt2, at2) = spec[:2]
