@@ -193,7 +193,7 @@ _targets = st.sampled_from(["study.json", "runs.parquet/part-00000.parquet",
 
 
 @pytest.mark.slow
-@_fuzz(30)
+@_fuzz(12)  # about 1.1 s a case (a report draws its figures); ADAPTCTL_FUZZ_EXAMPLES for more
 @given(st.lists(st.tuples(_targets, st.sampled_from(["write", "link", "dir", "truncate",
                                                      "fifo"]), _junk), min_size=1,
                 max_size=3),
@@ -307,7 +307,7 @@ def warm_cache(tmp_path_factory):
 
 
 @pytest.mark.slow
-@_fuzz(8)
+@_fuzz(5)  # about 2.4 s a case (a process that repairs and recompiles)
 @given(st.lists(st.tuples(st.sampled_from([".nbi", ".nbc", ".py", "__pycache__", ".lock"]),
                           st.sampled_from(["garbage", "empty", "0666", "dir", "link",
                                            "pickle"])), min_size=1, max_size=3))
