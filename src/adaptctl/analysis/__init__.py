@@ -16,6 +16,7 @@ _WHERE = {
     "DesignReport": "design_report", "Entry": "design_report", "khalil_design": "design_report",
     "ExcitationLevel": "excitation", "excitation_level": "excitation",
     "reference_bounds": "excitation", "regressor_along_reference": "excitation",
+    "TrajectoryMetrics": "metrics",
     "ZeroDynamicsReport": "zero_dynamics", "zero_dynamics_bound": "zero_dynamics",
 }
 
@@ -30,5 +31,6 @@ def __dir__():
     return sorted(list(globals()) + list(_WHERE))
 
 
-__all__ = ["DesignReport", "Entry", "ExcitationLevel", "ZeroDynamicsReport", "excitation_level",
+__all__ = ["DesignReport", "Entry", "ExcitationLevel", "TrajectoryMetrics", "ZeroDynamicsReport",
+           "excitation_level",
            "khalil_design", "reference_bounds", "regressor_along_reference", "zero_dynamics_bound"]

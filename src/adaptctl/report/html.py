@@ -26,6 +26,7 @@ import io as _io
 import json
 import math
 import re
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -40,14 +41,12 @@ REPORT = "report.html"
 MAX_FAILURES = 200
 #: The most runs a scatter figure draws (evenly spaced by run index beyond it).
 MAX_POINTS = 50_000
-#: Where :func:`_say` tells what the report is doing (``None``: nowhere; the command line
-#: sets stderr, unless ``--quiet``).
-_PROGRESS: list = [None]
 
 
-def _say(text: str) -> None:
-    if _PROGRESS[0] is not None:
-        print(f"  {text}", file=_PROGRESS[0], flush=True)
+def _silent(text: str) -> None:
+    """The default ``progress`` of :func:`write_report`: says nothing."""
+
+
 _PNG = b"\x89PNG\r\n\x1a\n"
 
 _STYLE = """
@@ -158,7 +157,7 @@ def read_trajectory(path: Path) -> tuple[list[str], np.ndarray]:
 # a sweep
 
 
-def _study_page(out: Path, by: str | None, worst: int) -> str:
+def _study_page(out: Path, by: str | None, worst: int, _say=_silent) -> str:
     import pyarrow as pa
 
     from adaptctl.studies.sweep import _worst, read_runs, rerun
@@ -462,7 +461,8 @@ def _scenario_figure(name, summary, cols, data):
 # the entry points
 
 
-def write_report(directory, *, by: str | None = None, worst: int = 3) -> Path:
+def write_report(directory, *, by: str | None = None, worst: int = 3,
+                 progress: Callable[[str], None] | None = None) -> Path:
     """Write ``DIR/report.html`` for a sweep or a run directory; returns its path.
 
     Parameters
@@ -474,6 +474,9 @@ def write_report(directory, *, by: str | None = None, worst: int = 3) -> Path:
         The metric that ranks the worst runs (default ``rms_error_last_10s``).
     worst : int
         How many worst runs to show with their trajectories.
+    progress : callable, optional
+        ``progress(text)`` is told each step of a large study's page (reading the parts,
+        drawing the figures); the command line prints it on stderr.
 
     Raises
     ------
@@ -491,7 +494,7 @@ def write_report(directory, *, by: str | None = None, worst: int = 3) -> Path:
     io.refuse_links(out)  # nothing read or written here follows a link out of DIR
     _remove_stale_reports(out)
     if (out / "study.json").is_file() and (out / "runs.parquet").is_dir():
-        page = _study_page(out, by, int(worst))
+        page = _study_page(out, by, int(worst), progress or _silent)
     elif (out / "trajectory.csv").is_file() and (out / "summary.json").is_file():
         page = _run_page(out)
     else:
@@ -520,17 +523,3 @@ def _remove_stale_reports(out: Path, age_s: float = 300.0) -> None:
                     os.unlink(e.path)
             except OSError:
                 pass
-
-
-def main(args) -> int:
-    """``adaptctl report DIR``: exit 0 once the page is written; bad input raises
-    :class:`ParameterError` (the CLI's exit 2)."""
-    import sys
-
-    _PROGRESS[0] = None if getattr(args, "quiet", False) else sys.stderr
-    try:
-        path = write_report(args.dir, by=args.by, worst=args.worst)
-    finally:
-        _PROGRESS[0] = None
-    print(f"wrote {path}")
-    return 0

@@ -304,7 +304,7 @@ class Scenario:
     sweep_metrics : callable(values: dict) -> TrajectoryMetrics, optional
         Columns a sweep of this scenario adds from each run's recorded trajectory, for
         measures no reduction inside the loop can compute (the sliding scenarios' chattering
-        of ``u``, :class:`adaptctl.studies.sweep.TrajectoryMetrics`).
+        of ``u``, :class:`adaptctl.analysis.metrics.TrajectoryMetrics`).
 
     Every scenario also takes ``Ts`` (:data:`TS_PARAM`, appended when its parameters do not
     name it): ``Ts = 0`` builds the loop its builder makes, unchanged; ``Ts > 0`` turns it

@@ -184,7 +184,7 @@ def sweep_metrics(values):
     """The chattering of ``u`` after 1 s (1 ms grid) as sweep columns: a measure on the
     recorded trajectory, so each run records ``u`` (:class:`TrajectoryMetrics`)."""
     from adaptctl.analysis.chattering import chattering
-    from adaptctl.studies.sweep import TrajectoryMetrics
+    from adaptctl.analysis.metrics import TrajectoryMetrics
 
     cols = tuple(f"chattering.{k}" for k in CHATTERING_COLUMNS)
 

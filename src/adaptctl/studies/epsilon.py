@@ -18,7 +18,7 @@ A.8-A.9), and output-feedback trajectories approach the state-feedback ones as
   none when a resumed study has nothing left to run);
 - each output-feedback run records ``y`` and ``y_r`` on the save grid, and the study's
   columns are computed from them and the reference as the runs come back
-  (:class:`~adaptctl.studies.sweep.TrajectoryMetrics`).
+  (:class:`~adaptctl.analysis.metrics.TrajectoryMetrics`).
 
 So the study keeps its rows exactly as a sweep does: ``DIR/study.json`` (the definition,
 with ``t_skip``) and ``DIR/runs.parquet/`` (atomic part files; a SIGKILL loses at most the

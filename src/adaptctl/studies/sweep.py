@@ -68,6 +68,7 @@ from pathlib import Path
 
 import numpy as np
 
+from adaptctl.analysis.metrics import TrajectoryMetrics
 from adaptctl.errors import AdaptctlError, ParameterError
 from adaptctl.sim import simulate
 from adaptctl.studies import sweep_backends as _backends
@@ -174,38 +175,6 @@ class _Group:
     #: estimate name -> index of its state in this group's loop (a swept N or
     #: approximator changes the layout: every group reads its own by name)
     est_cols: dict = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class TrajectoryMetrics:
-    """Metrics a study computes after each run from its recorded trajectories.
-
-    The sweep's own metrics are reductions inside the compiled loop; a study whose metrics
-    compare a run with something outside it (the epsilon study compares each
-    output-feedback run with the state-feedback run of the same ``d``) records the few
-    labels it needs on the save grid instead, and ``compute`` turns them into columns in
-    the main process as each chunk of runs comes back (locally or from Dask).
-
-    Attributes
-    ----------
-    columns : tuple of str
-        The float columns ``compute`` fills, after the sweep's metrics in ``runs.parquet``.
-    record : tuple of str
-        The labels recorded for every run (shape (R, N) per chunk in memory, never on disk).
-    compute : callable(point, t, traj, row) -> dict
-        ``point`` the run's swept values, ``t`` the save grid, ``traj`` label -> ndarray
-        (NaN after an early stop), ``row`` the row so far; returns the new columns and
-        optionally a replacement ``status`` (``row["wall_s"]`` is the run's seconds in the
-        compiled loop).
-    spec : dict
-        JSON-able settings of ``compute``, stored in ``study.json`` (a resumed study with
-        other settings is refused).
-    """
-
-    columns: tuple[str, ...]
-    record: tuple[str, ...]
-    compute: Callable
-    spec: dict = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------------------
@@ -913,65 +882,3 @@ class SweepInterrupted(KeyboardInterrupt):
     def __init__(self, result: SweepResult):
         super().__init__("sweep interrupted")
         self.result = result
-
-
-# ---------------------------------------------------------------------------------------
-# the command line (``adaptctl sweep``; its options are in adaptctl.cli)
-
-
-def main(args) -> int:
-    """``adaptctl sweep``: exit 0 if every run is ok, 1 if some diverged or were invalid
-    (the table is written), 130 on Ctrl-C (the finished runs are written); bad input raises
-    :class:`ParameterError` (the CLI's exit 2)."""
-    import sys
-
-    from adaptctl.scenarios import parse_assignments
-
-    def note(text):
-        if not args.quiet:
-            print(f"note: {text}", file=sys.stderr)
-
-    from adaptctl.cli import _components
-
-    scenario = args.scenario
-    comps = _components(getattr(args, "component", None))
-    if comps:
-        from adaptctl.scenarios import get
-
-        scenario = get(args.scenario).with_components(**comps)
-    try:
-        res = sweep(scenario, grid=args.grid, random=args.random, n=args.n,
-                    seed=args.seed, feedback=args.feedback,
-                    overrides=parse_assignments(args.set), out_dir=args.out,
-                    resume=args.resume, workers=args.workers, dask=args.dask,
-                    progress=not args.quiet, note=note,
-                    keep_runs=_run_list(args.keep_runs), keep_worst=args.keep_worst,
-                    by=args.by)
-    except SweepInterrupted as exc:
-        r = exc.result
-        print(f"interrupted: {r.out}/{_PARTS} keeps {r.table.num_rows} of "
-              f"{r.definition.n_runs} runs; run the same command with --resume to finish",
-              file=sys.stderr)
-        return 130
-    nfail = res.failures
-    rate = res.new_runs / res.wall_time if res.wall_time > 0 else math.nan
-    print(f"wrote {res.out}/study.json, {_PARTS}: {res.table.num_rows} runs "
-          f"({res.new_runs} new, {rate:.0f} runs/s on {res.backend}), {nfail} not ok")
-    if nfail:
-        st = res.table.column("status").to_pylist()
-        i = next(i for i, s in enumerate(st) if s != "ok")
-        print(f"error: {nfail} run(s) stopped early or were invalid (status column), e.g. run "
-              f"{res.table.column('run')[i].as_py()}: {st[i]}: "
-              f"{res.table.column('message')[i].as_py()}", file=sys.stderr)
-        return 1
-    return 0
-
-
-def _run_list(text: str | None) -> list[int]:
-    if not text:
-        return []
-    try:
-        return [int(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise ParameterError(f"--keep-runs expects comma-separated run indices, got {text!r}",
-                             hint="e.g. --keep-runs 0,17,512") from None

@@ -24,7 +24,7 @@ RED_COLUMN = {"rms_e": "rms_error_last_10s", "max_abs_e": "max_error_last_10s"}
 def columns(theta_names: Sequence[str], swept: Sequence[str], reductions: Sequence[str],
             extra: Sequence[str] = ()) -> tuple[str, ...]:
     """The column names of ``runs.parquet``, in order (see the module docstring); ``extra``
-    (a study's :class:`~adaptctl.studies.sweep.TrajectoryMetrics`) after the reductions."""
+    (a study's :class:`~adaptctl.analysis.metrics.TrajectoryMetrics`) after the reductions."""
     return (("run", *swept, "status", "message")
             + tuple(RED_COLUMN.get(r, r) for r in reductions) + tuple(extra)
             + tuple(f"theta_hat.{k}" for k in theta_names)

@@ -1,0 +1,111 @@
+"""``adaptctl run SCENARIO``: one simulation; ``--out DIR`` writes ``trajectory.csv``,
+``summary.json`` and, with ``--plot``, ``figure.png``."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from adaptctl.cli._common import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK,
+                                  SCENARIO_HELP, Progress, add_component, add_force, add_quiet,
+                                  add_set, components, output_dir, say, subparser, write_png)
+from adaptctl.errors import AdaptctlError, ParameterError
+
+
+def add_parser(sub) -> None:
+    p = subparser(sub, "run", "run a scenario")
+    p.add_argument("scenario", metavar="SCENARIO", help=SCENARIO_HELP)
+    p.add_argument("--feedback", choices=("output", "state"), default="output",
+                   help="output feedback (high-gain observer; default) or the explicit "
+                   "state-feedback comparison mode")
+    add_set(p)
+    p.add_argument("--out", metavar="DIR", help="write trajectory.csv and summary.json here "
+                   "(created if missing; checked before the run starts)")
+    p.add_argument("--plot", action="store_true", help="also write DIR/figure.png (needs --out)")
+    add_component(p)
+    add_force(p)
+    add_quiet(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from adaptctl.analysis.design_cache import reporting_to
+    from adaptctl.scenarios import get, parse_assignments
+
+    sc = get(args.scenario)
+    values = sc.resolve(parse_assignments(args.set))
+    if args.plot and not args.out:
+        raise ParameterError("--plot needs --out DIR: the figure is written beside the "
+                             "trajectory, and no default directory is overwritten silently",
+                             hint=f"e.g. --out results/{sc.name} --plot")
+    with output_dir(args.out, "run") as out:
+        if not args.quiet:
+            print(f"{sc.name} ({args.feedback} feedback): {sc.summary}", file=sys.stderr)
+        with reporting_to(say(args.quiet)):
+            # design errors (and a component that does not fill its role) surface here
+            setup, values = sc.build(values, args.feedback, **components(args.component))
+        if not args.quiet:
+            print("  compiling / loading kernels, then simulating ...", file=sys.stderr)
+        progress = Progress(args.quiet)
+        try:
+            res = sc.simulate(setup, progress=progress)
+        finally:
+            progress.end()
+        rc = (EXIT_INTERRUPTED if res.status == "interrupted"
+              else EXIT_OK if res.ok else EXIT_FAILED)
+        summary = summarize(sc, res, setup, values)
+        if out is not None:
+            try:
+                written = write(out, sc, res, setup, values, summary,
+                                plot=args.plot and rc != EXIT_INTERRUPTED)
+            except AdaptctlError as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                return rc or EXIT_BAD_INPUT
+            print(f"wrote {out}/" + ", ".join(written))
+        print_line(res, summary)
+    if rc == EXIT_INTERRUPTED:
+        print("interrupted (Ctrl-C): " + (f"the partial trajectory is written to {out}"
+              if out is not None else "nothing written (no --out)"), file=sys.stderr)
+    elif rc == EXIT_FAILED:
+        print(f"error: the run stopped early: {res.message}", file=sys.stderr)
+    return rc
+
+
+def summarize(sc, res, setup, values) -> dict:
+    """``summary.json``: the scenario's summary, its name and source, its own metrics."""
+    from adaptctl.scenarios import summarize as scenario_summary
+
+    summary = scenario_summary(res, setup, values)
+    summary["scenario"] = sc.name
+    summary["citation"] = sc.citation
+    if getattr(sc, "metrics", None) is not None:  # scenario-specific numbers (chattering, ...)
+        summary.update(sc.metrics(res, setup, values))
+    return summary
+
+
+def write(out: Path, sc, res, setup, values, summary, plot: bool) -> list[str]:
+    """Write the run's files (each atomically); returns their names."""
+    from adaptctl import io
+
+    io.write_trajectory(res, out / "trajectory.csv")
+    io.write_summary(summary, out / "summary.json")
+    written = ["trajectory.csv", "summary.json"]
+    if plot and sc.figure is not None:
+        write_png(lambda: sc.figure(res, setup, values), out / "figure.png")
+        written.append("figure.png")
+    return written
+
+
+def print_line(res, summary) -> None:
+    """The one-line result on stdout (and the sliding scenarios' second line)."""
+    est = ", ".join(f"{k}_hat = {v:.5g} (true {summary['true_parameters'][k]:g})"
+                    for k, v in summary["final_estimates"].items())
+    print(f"{res.message}: {est}; last 10 s: rms e = {summary['rms_error_last_10s']:.3g}, "
+          f"max |e| = {summary['max_error_last_10s']:.3g}; max |u| = {summary['max_abs_u']:.4g}; "
+          f"simulation {1e3 * res.wall_time:.1f} ms")
+    if summary.get("max_error_5_10s") is not None:  # the sliding scenarios' numbers
+        ch = summary.get("chattering_after_1s") or {}
+        print(f"max |e| on [5, 10] s = {summary['max_error_5_10s']:.3g}; u range (t > 1 s) = "
+              f"[{summary['u_range_after_1s'][0]:.4g}, {summary['u_range_after_1s'][1]:.4g}]; "
+              f"du/dt sign changes (1 ms grid, t > 1 s) = "
+              f"{ch.get('sign_changes_per_s', float('nan')):.4g}/s")
