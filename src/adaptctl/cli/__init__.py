@@ -118,9 +118,24 @@ def main(argv: list[str] | None = None) -> int:
     from adaptctl import _signals
 
     try:
+        return _run_main(argv, _signals)
+    finally:
+        _signals.forget_unhandled_interrupt()
+
+
+def _run_main(argv, _signals) -> int:
+    try:
         with _signals.handling_sigterm():
             del _signals.RECEIVED[:]
+            del _signals.SEEN[:]
             rc = _main(argv)
+            if _signals.SEEN and rc not in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+                # an interrupt that compiled code swallowed where no check re-raised it:
+                # the command finished, but the user did ask it to stop
+                print("interrupted: the signal landed inside compiled code, which dropped "
+                      "it; the command had finished, its files are complete",
+                      file=sys.stderr)
+                rc = EXIT_INTERRUPTED
             if rc == EXIT_INTERRUPTED and _signals.RECEIVED:
                 rc = EXIT_TERMINATED
             return rc

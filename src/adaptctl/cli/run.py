@@ -6,6 +6,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from adaptctl import _signals
 from adaptctl.cli._common import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK,
                                   SCENARIO_HELP, Progress, add_component, add_force, add_quiet,
                                   add_set, components, output_dir, say, subparser, write_png)
@@ -53,16 +54,28 @@ def run(args) -> int:
             progress.end()
         rc = (EXIT_INTERRUPTED if res.status == "interrupted"
               else EXIT_OK if res.ok else EXIT_FAILED)
-        summary = summarize(sc, res, setup, values)
+        # from here to the last data file a Ctrl-C (or SIGTERM) is held back: a run that
+        # has finished, or stopped at the first one, is written whole, then the command
+        # exits 130 (143); only the figure, drawn after, is given up to a late interrupt
+        with _signals.holding() as late:
+            summary = summarize(sc, res, setup, values)
+            if out is not None:
+                try:
+                    written = write(out, sc, res, setup, values, summary)
+                except AdaptctlError as exc:
+                    print(f"error: {exc}", file=sys.stderr)
+                    return rc or EXIT_BAD_INPUT
         if out is not None:
-            try:
-                written = write(out, sc, res, setup, values, summary,
-                                plot=args.plot and rc != EXIT_INTERRUPTED)
-            except AdaptctlError as exc:
-                print(f"error: {exc}", file=sys.stderr)
-                return rc or EXIT_BAD_INPUT
+            if args.plot and rc != EXIT_INTERRUPTED and not late and sc.figure is not None:
+                write_png(lambda: sc.figure(res, setup, values), out / "figure.png")
+                written.append("figure.png")
             print(f"wrote {out}/" + ", ".join(written))
         print_line(res, summary)
+    if late and rc != EXIT_INTERRUPTED:
+        print("interrupted (Ctrl-C) while the result was written: " + (
+              f"the complete result is in {out}" + (" (no figure)" if args.plot else "")
+              if out is not None else "nothing to write (no --out)"), file=sys.stderr)
+        return EXIT_INTERRUPTED
     if rc == EXIT_INTERRUPTED:
         print("interrupted (Ctrl-C): " + (f"the partial trajectory is written to {out}"
               if out is not None else "nothing written (no --out)"), file=sys.stderr)
@@ -83,17 +96,13 @@ def summarize(sc, res, setup, values) -> dict:
     return summary
 
 
-def write(out: Path, sc, res, setup, values, summary, plot: bool) -> list[str]:
-    """Write the run's files (each atomically); returns their names."""
+def write(out: Path, sc, res, setup, values, summary) -> list[str]:
+    """Write the run's data files (each atomically); returns their names."""
     from adaptctl import io
 
     io.write_trajectory(res, out / "trajectory.csv")
     io.write_summary(summary, out / "summary.json")
-    written = ["trajectory.csv", "summary.json"]
-    if plot and sc.figure is not None:
-        write_png(lambda: sc.figure(res, setup, values), out / "figure.png")
-        written.append("figure.png")
-    return written
+    return ["trajectory.csv", "summary.json"]
 
 
 def print_line(res, summary) -> None:

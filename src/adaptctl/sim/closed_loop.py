@@ -31,6 +31,7 @@ from adaptctl.sim import _driver, codegen
 from adaptctl.sim.contract import Component, Declaration
 from adaptctl.sim.plan import FEEDBACK_MODES, Plan, SignalSlot, _closest, build_plan
 from adaptctl.sim.printers import numba_glue
+from adaptctl import _signals
 from adaptctl.sim.ticker import ticking
 
 __all__ = ["FEEDBACK_MODES", "ClosedLoop", "CompiledLoop", "SignalSlot"]
@@ -471,7 +472,8 @@ class ClosedLoop:
         plan = self.plan
         what = (f"the loop's glue ({plan.nx} states, {len(plan.calls) + len(plan.sample_calls)}"
                 " kernel calls)")
-        with ticking(what):
+        # a Ctrl-C that numba's callbacks swallow here is raised again after the block
+        with _signals.unswallowed(), ticking(what):
             try:
                 mod, cb = codegen.load_glue(key, src)
             except Exception as exc:  # numba's TypingError and friends: trace them to a call

@@ -23,6 +23,7 @@ from adaptctl.sim.options import _number as _positive
 from adaptctl.sim.recording import Reduction, compile_reductions, resolve_record
 from adaptctl.sim.result import SimulationResult
 from adaptctl.sim.tableaus import METHODS, pi_exponents
+from adaptctl import _signals
 from adaptctl.sim.ticker import ticking
 
 _STATUS = {D.DONE: "ok", D.NONFINITE: "nonfinite", D.BOUND: "bound",
@@ -75,7 +76,7 @@ def warm_up() -> None:
                        np.zeros(0))
     rec = D.Record(np.zeros((1, 1)), np.zeros((1, 1)), z, z, True, False)
     # k = k1 = 0: nothing is integrated and the callbacks (address 0) are never called
-    with ticking("the integration driver (once per installation)"):
+    with _signals.unswallowed(), ticking("the integration driver (once per installation)"):
         D._segment(0.0, np.zeros(1), 1e-3, np.array([0.0, 1.0]), 0, 0, np.zeros(1),
                    np.full(1, np.inf), method_data(METHODS[DEFAULT_METHOD]),
                    glue, D.Tolerances(1e-6, 1e-9, np.inf, 1), rec, red, np.zeros(STATS_SIZE),
