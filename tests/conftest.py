@@ -185,6 +185,9 @@ SLOW_TESTS = {
     "tests/unit/test_spawn.py": (
         "test_pickled_loop_simulates_identically_in_a_spawned_process",
     ),
+    "tests/unit/test_sweep_cases.py": (
+        "test_cases_run_in_order_with_unset_parameters_at_their_resolved_values",
+    ),
     "tests/unit/test_sweep.py": (
         "test_a_1000_run_sweep_agrees_with_every_run_done_one_by_one",
         "test_a_sliding_sweep_adds_the_chattering_of_each_run",

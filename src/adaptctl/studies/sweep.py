@@ -11,7 +11,9 @@ The runs
     grid varies fastest); each grid point is run with ``n`` random draws. Run ``r`` is
     grid point ``r // n``, draw ``r % n``. The random values of run ``r`` are drawn, in the
     order the distributions were given, from ``numpy.random.default_rng([seed, r])``: a run
-    is reproducible from the seed and its index alone, whatever else ran.
+    is reproducible from the seed and its index alone, whatever else ran. Instead of grids
+    a list of explicit points (``cases``: the sliding study's rows, each setting some
+    parameters, ``method`` or ``observer_mode`` included) runs in the order given.
 
 One compile
     A swept parameter that is a plain entry of the loop's parameter array (a dotted loop
@@ -42,7 +44,8 @@ Columns of ``runs.parquet`` (a contract, see :func:`columns`)::
     for the sliding scenarios,] theta_hat.<name>..., theta_err.<name>..., steps
 
 ``rms_error_last_10s`` and ``max_error_last_10s`` are the RMS and the maximum of
-``|y - y_r|`` over the last 10 s of the horizon, ``max_abs_u`` the peak of ``|u|``,
+``|y - y_r|`` over the last 10 s of the horizon (``window=W``: ``rms_error_last_<W>s``
+over the last ``W`` s), ``max_abs_u`` the peak of ``|u|``,
 ``time_saturated`` the time with ``psi != psi^s`` (the summary of ``adaptctl run``),
 then over the run the IAE, the peak error, the settling time to the band
 ``SETTLING_BAND``, ``int u^2 dt``, the observer's peaks and the time each estimate takes to
@@ -86,13 +89,13 @@ from adaptctl.studies.sweep_spec import (
 )
 from adaptctl.studies.sweep_store import (
     PARTS as _PARTS,
-    RED_COLUMN as _RED_COLUMN,
     _next_part,
     _read_parts,
     _schema,
     _write_part,
     columns,
     read_runs,
+    red_column,
 )
 
 __all__ = ["Distribution", "SweepDefinition", "SweepInterrupted", "SweepResult",
@@ -242,7 +245,9 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
           batch_size: int | None = None, flush_s: float = 5.0, progress=True,
           note: Callable[[str], None] | None = None, keep_runs: Sequence[int] = (),
           keep_worst: int = 0, by: str = "rms_error_last_10s",
-          post: TrajectoryMetrics | None = None) -> SweepResult:
+          post: TrajectoryMetrics | None = None,
+          cases: Sequence[Mapping[str, object]] | None = None,
+          window: float | None = None) -> SweepResult:
     """Run a scenario over grids and random draws (see the module docstring).
 
     Parameters
@@ -290,6 +295,16 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
         Extra columns computed from each run's recorded trajectories (the epsilon study's
         comparison with state feedback, :mod:`adaptctl.studies.epsilon`); default the
         scenario's ``sweep_metrics`` (the sliding scenarios' chattering of ``u``).
+    cases : sequence of mapping name -> value, optional
+        Explicit points instead of ``grid``: run ``r`` is case ``r // n``, in the order
+        given (the sliding study's rows). A case sets some parameters (scenario parameters,
+        structural ones such as ``method`` or ``observer_mode`` included, or loop
+        parameters); the others keep their resolved values, which are stored with the case
+        (``"cases"`` in ``study.json``). Every case once.
+    window : float, optional
+        The error window [s] of ``rms_e`` and ``max_abs_e`` (default 10: the columns
+        ``rms_error_last_10s`` and ``max_error_last_10s``; over a 2 s window they are
+        ``rms_error_last_2s`` and ``max_error_last_2s``); ``0 < window <= T``.
 
     Returns
     -------
@@ -314,7 +329,12 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
     grids = _as_pairs(grid, parse_grid, "--grid")
     randoms = [(k, parse_distribution(v)) for k, v in _as_pairs(random, parse_random,
                                                                  "--random")]
-    names = [k for k, _ in grids] + [k for k, _ in randoms]
+    case_list = _as_cases(cases)
+    if case_list and grids:
+        raise ParameterError("give grids or cases, not both",
+                             hint="a case list names every point it runs")
+    case_names = list(dict.fromkeys(k for c in case_list for k in c))
+    names = [k for k, _ in grids] + case_names + [k for k, _ in randoms]
     if len(set(names)) != len(names):
         raise ParameterError("a parameter is swept twice: " + ", ".join(
             sorted({x for x in names if names.count(x) > 1})), hint="give each name once")
@@ -332,6 +352,13 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
                              f"{clash[0]}", hint="sweep it or set it, not both")
     base = sc.resolve(overrides)
     T = float(base["T"])
+    if window is None:
+        window = LAST
+    else:
+        window = float(window)
+        if not (math.isfinite(window) and 0 < window <= T):
+            raise ParameterError(f"the error window {window:g} s must lie in (0, T = {T:g}]",
+                                 hint="e.g. window=10")
     from adaptctl.analysis.design_cache import reporting_to
 
     with reporting_to(None):
@@ -342,10 +369,13 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
             raise ParameterError(f"--random {k}: {k} takes a name, not a number",
                                  hint=f"use --grid {k}=...")
     gvals = [(k, tuple(_grid_value(swept[k], v) for v in vals)) for k, vals in grids]
+    cvals = _case_values(case_list, case_names, swept, base, base_setup)
+    gvals += [(k, tuple(c[i][1] for c in cvals)) for i, k in enumerate(case_names)]
     for k, vals in gvals:
         if swept[k].loop_name == "sampler.Ts" and any(v == 0 for v in vals):
             # Ts = 0 is the continuous-time loop, another loop than the sampled one
             swept[k] = _Swept(k, None, swept[k].check, swept[k].text)
+    gvals = gvals[:len(grids)]  # the case values are points, not grids
     for k, vals in gvals:
         if len(set(vals)) != len(vals):
             raise ParameterError(f"--grid {k}: a value repeats", hint="give each value once")
@@ -353,7 +383,8 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
         scenario=sc.name, feedback=feedback, seed=int(seed), n=int(n), grids=tuple(gvals),
         randoms=tuple(randoms),
         parameters={k: v for k, v in base.items() if k not in names
-                    and not (k == "Ts" and v == 0)})
+                    and not (k == "Ts" and v == 0)},
+        cases=tuple(cvals), window=window)
     spec = definition.to_json()
     if post is None and getattr(sc, "sweep_metrics", None) is not None:
         post = sc.sweep_metrics(base)  # the scenario's measures on recorded trajectories
@@ -370,9 +401,9 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
         spec["scenario_file"] = os.path.abspath(scenario)
     theta = list(base_setup.theta_true)
     red_names = [r.name for r in _reductions(base_setup.loop, T, sc,
-                                             base_setup.theta_true, names)]
+                                             base_setup.theta_true, names, window)]
     text_cols = {k for k in names if swept[k].text}
-    cols = columns(theta, names, red_names, post.columns if post else ())
+    cols = columns(theta, names, red_names, post.columns if post else (), window)
     from adaptctl._limits import forced
 
     # before anything is planned or written: the runs' count and memory, from the inputs
@@ -522,6 +553,8 @@ def rerun(out_dir, runs: Sequence[int]) -> dict:
         sc, feedback = _study_scenario(spec), spec["feedback"]
         params = dict(spec["parameters"])
         seed, n = int(spec["seed"]), int(spec["n"])
+        cases = tuple(tuple((str(k), v) for k, v in c.items()) for c in spec.get("cases", ()))
+        window = float(spec.get("metrics_window_s", LAST))
     except AdaptctlError:
         raise
     except (OSError, ValueError, KeyError, TypeError) as exc:
@@ -530,10 +563,12 @@ def rerun(out_dir, runs: Sequence[int]) -> dict:
     base = sc.resolve(params)
     with reporting_to(None):
         base_setup, _ = sc.build(base, feedback)
-    names = [k for k, _ in grids] + [k for k, _ in randoms]
+    names = ([k for k, _ in grids] + ([k for k, _ in cases[0]] if cases else [])
+             + [k for k, _ in randoms])
     swept = _classify(sc, names, base_setup.loop)
     definition = SweepDefinition(scenario=sc.name, feedback=feedback, seed=seed, n=n,
-                                 grids=grids, randoms=randoms, parameters=params)
+                                 grids=grids, randoms=randoms, parameters=params,
+                                 cases=cases, window=window)
     # the file's hash and a study's trajectory metrics (TrajectoryMetrics) are not part of
     # what a run is: its values, loop and integrator
     diffs = _differences({k: v for k, v in spec.items()
@@ -574,6 +609,54 @@ def _study_scenario(spec: dict):
     return get(str(path))
 
 
+def _as_cases(cases) -> list[dict]:
+    """``cases`` as a list of dicts (name -> value); None: no cases."""
+    if cases is None:
+        return []
+    if isinstance(cases, (str, Mapping)) or not isinstance(cases, Sequence):
+        raise ParameterError(f"cases= takes a list of mappings name -> value, got "
+                             f"{type(cases).__name__}", hint="e.g. cases=[{}, {'k_o': 100}]")
+    if not cases:
+        raise ParameterError("cases=[]: no cases", hint="give at least one, e.g. cases=[{}]")
+    out = []
+    for i, c in enumerate(cases):
+        if not isinstance(c, Mapping):
+            raise ParameterError(f"case {i}: a mapping name -> value, got {type(c).__name__}")
+        out.append({str(k): v for k, v in c.items()})
+    return out
+
+
+def _case_values(case_list, case_names, swept, base, base_setup) -> list[tuple]:
+    """Each case as ``((name, checked value), ...)`` over every case name, a name a case
+    does not give at its resolved value (the scenario's, or the loop's own entry)."""
+    if not case_list:
+        return []
+    loop_default = {}
+    for k in case_names:
+        if k not in base:  # a loop parameter: its value in the base loop's array
+            p = (base_setup.params if base_setup.params is not None
+                 else base_setup.loop.param_vector())
+            loop_default[k] = float(p[list(base_setup.loop.param_names).index(
+                swept[k].loop_name)])
+    out, seen = [], {}
+    for i, c in enumerate(case_list):
+        vals = []
+        for k in case_names:
+            v = c[k] if k in c else base.get(k, loop_default.get(k))
+            try:
+                vals.append((k, _grid_value(swept[k], v)))
+            except ParameterError as exc:
+                raise ParameterError(f"case {i}: {exc.message.replace('--grid ', '')}",
+                                     hint=exc.hint) from None
+        key = tuple(vals)
+        if key in seen:
+            raise ParameterError(f"cases {seen[key]} and {i} are the same point",
+                                 hint="give each case once")
+        seen[key] = i
+        out.append(key)
+    return out
+
+
 def _as_pairs(value, parse, option) -> list[tuple]:
     if value is None:
         return []
@@ -602,7 +685,7 @@ def _as_pairs(value, parse, option) -> list[tuple]:
     return [parse(v) for v in value]
 
 
-def _reductions(loop, T, sc=None, theta_true=None, names=()):
+def _reductions(loop, T, sc=None, theta_true=None, names=(), window=LAST):
     """The loop's summary reductions, then ``theta_converge_time.<k>`` for each estimate.
 
     ``theta_converge_time.<k>`` is the last save time with ``|theta_hat.k - theta_k| >
@@ -615,9 +698,9 @@ def _reductions(loop, T, sc=None, theta_true=None, names=()):
 
     fn = getattr(loop, "summary_reductions", None)
     if fn is not None:
-        reds = tuple(fn(T, LAST, SETTLING_BAND))
+        reds = tuple(fn(T, window, SETTLING_BAND))
     else:
-        reds = tracking_reductions(loop, T, LAST, SETTLING_BAND)
+        reds = tracking_reductions(loop, T, window, SETTLING_BAND)
     if sc is None:
         return reds
     loop_names = dict(getattr(sc, "loop_names", {}) or {})
@@ -729,7 +812,7 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
     group_of: dict[int, _Group] = {}
     for g in run_groups:
         g.kw = {"reductions": _reductions(g.setup.loop, g.setup.t_final, sc,
-                                          g.setup.theta_true, names)}
+                                          g.setup.theta_true, names, definition.window)}
         state_names = list(g.setup.loop.state_names)
         est_label = _estimate_labels(g.setup.loop)  # the law's role, whatever the names
         g.est_cols = {k: state_names.index(est_label[k]) for k in theta
@@ -817,7 +900,7 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
                 for c in red_columns:  # a group whose loop lacks one: NaN, not a stale value
                     row[c] = math.nan
                 for rn, v in res["reductions"].items():
-                    row[_RED_COLUMN.get(rn, rn)] = float(v[i])
+                    row[red_column(rn, definition.window)] = float(v[i])
                 fin = res["final"][i]
                 for k in theta:
                     est = float(fin[g.est_cols[k]]) if k in g.est_cols else math.nan

@@ -159,6 +159,15 @@ class SweepDefinition:
     randoms : tuple of (name, Distribution)
     parameters : dict
         The resolved scenario parameters that are not swept (``--set`` included).
+    cases : tuple of tuple of (name, value)
+        Explicit points run in the order given, instead of ``grids`` (empty: the grids'
+        product). Every case names the same parameters, each with its value (a value a
+        case did not give is the parameter's resolved one); stored as ``"cases"`` only when
+        there are some, so a grid study's ``study.json`` is unchanged.
+    window : float
+        The error window [s]: ``rms_e`` and ``max_abs_e`` are over the last ``window``
+        seconds of the horizon (``metrics_window_s``; default :data:`LAST`), and name their
+        columns (:func:`adaptctl.studies.sweep_store.red_column`).
     """
 
     scenario: str
@@ -168,13 +177,18 @@ class SweepDefinition:
     grids: tuple
     randoms: tuple
     parameters: dict = field(default_factory=dict)
+    cases: tuple = ()
+    window: float = LAST
 
     @property
     def names(self) -> tuple[str, ...]:
-        return tuple(g[0] for g in self.grids) + tuple(r[0] for r in self.randoms)
+        fixed = tuple(k for k, _ in self.cases[0]) if self.cases else ()
+        return tuple(g[0] for g in self.grids) + fixed + tuple(r[0] for r in self.randoms)
 
     @property
     def n_points(self) -> int:
+        if self.cases:
+            return len(self.cases)
         return math.prod(len(g[1]) for g in self.grids)
 
     @property
@@ -183,8 +197,15 @@ class SweepDefinition:
 
     def point(self, run: int) -> dict:
         """The swept values of run ``run`` (grid values, then draws from ``[seed, run]``)."""
-        out = {}
         g = run // self.n
+        if self.cases:
+            out = dict(self.cases[g])
+            if self.randoms:
+                rng = np.random.default_rng([self.seed, run])
+                for name, dist in self.randoms:
+                    out[name] = dist.draw(rng)
+            return out
+        out = {}
         for name, vals in reversed(self.grids):  # the last grid varies fastest
             out[name] = vals[g % len(vals)]
             g //= len(vals)
@@ -196,14 +217,17 @@ class SweepDefinition:
         return out
 
     def to_json(self) -> dict:
-        return json.loads(json.dumps({
+        spec = {
             "scenario": self.scenario, "feedback": self.feedback, "seed": self.seed,
             "n": self.n, "runs": self.n_runs,
             "grids": [[k, list(v)] for k, v in self.grids],
             "random": [[k, d.text] for k, d in self.randoms],
-            "metrics_window_s": LAST,
+            "metrics_window_s": self.window,
             "metrics_tolerances": {"settling_band": SETTLING_BAND, "theta_tol": THETA_TOL},
-            "parameters": self.parameters}))
+            "parameters": self.parameters}
+        if self.cases:
+            spec["cases"] = [dict(c) for c in self.cases]
+        return json.loads(json.dumps(spec))
 
 
 def differences(old: dict, new: dict, *, unordered=(), ignore=()) -> list[str]:

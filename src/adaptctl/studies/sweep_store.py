@@ -17,16 +17,27 @@ from adaptctl.errors import ParameterError
 from adaptctl.studies.sweep_spec import SweepDefinition
 
 PARTS = "runs.parquet"
-#: Reduction names of ``summary_reductions`` -> the column names of ``summary.json``.
+#: Reduction names of ``summary_reductions`` -> the column names of ``summary.json`` (the
+#: default 10 s window; :func:`red_column` names them for another window).
 RED_COLUMN = {"rms_e": "rms_error_last_10s", "max_abs_e": "max_error_last_10s"}
 
 
+def red_column(reduction: str, window: float = 10.0) -> str:
+    """The ``runs.parquet`` column of a reduction: ``rms_e`` -> ``rms_error_last_10s`` over
+    the default 10 s window, ``rms_error_last_2s`` over a 2 s one (``window`` by ``%g``);
+    any other reduction keeps its name."""
+    if reduction not in RED_COLUMN:
+        return reduction
+    return RED_COLUMN[reduction].replace("_10s", f"_{float(window):g}s")
+
+
 def columns(theta_names: Sequence[str], swept: Sequence[str], reductions: Sequence[str],
-            extra: Sequence[str] = ()) -> tuple[str, ...]:
+            extra: Sequence[str] = (), window: float = 10.0) -> tuple[str, ...]:
     """The column names of ``runs.parquet``, in order (see the module docstring); ``extra``
-    (a study's :class:`~adaptctl.analysis.metrics.TrajectoryMetrics`) after the reductions."""
+    (a study's :class:`~adaptctl.analysis.metrics.TrajectoryMetrics`) after the reductions;
+    ``window`` the error window that names ``rms_error_last_<window>s`` and its maximum."""
     return (("run", *swept, "status", "message")
-            + tuple(RED_COLUMN.get(r, r) for r in reductions) + tuple(extra)
+            + tuple(red_column(r, window) for r in reductions) + tuple(extra)
             + tuple(f"theta_hat.{k}" for k in theta_names)
             + tuple(f"theta_err.{k}" for k in theta_names) + ("steps",))
 
