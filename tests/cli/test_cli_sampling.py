@@ -102,3 +102,120 @@ def test_sampled_data_example_runs(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "held between samples: e_hat.1" in r.stdout and "Ts = 0.02 (Ts/eps = 2)" in r.stdout
     assert (tmp_path / "results" / "sampled_data.png").exists()
+
+
+# --- on the sweep engine: resume, a changed definition refused, the numbers --------------
+
+from adaptctl.studies import sampling as smp  # noqa: E402
+
+S_ARGS = ["sampling-study", "khalil-ex1-unknown", "--eps", "0.01,0.005", "--Ts",
+          "0.001,0.005", "--set", "T=3", "--last", "2", "--quiet"]
+S_NUMERIC = [c for c in SAMPLING_COLUMNS if c not in ("status", "wall_s")]
+
+
+def _s_table(out):
+    with open(out / "sampling.csv", newline="") as fh:
+        return [([float(r[c]) for c in S_NUMERIC], r["status"]) for r in csv.DictReader(fh)]
+
+
+@pytest.fixture(scope="module")
+def s_reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sref") / "s"
+    assert main(S_ARGS + ["--out", str(out)]) == 0
+    return _s_table(out)
+
+
+def test_sampling_rows_equal_runs_done_one_by_one(s_reference):
+    # each point rebuilt and simulated on its own (sc.run, fully recorded), the continuous
+    # reference by simulate with REFERENCE; the numbers recomputed here with numpy
+    from adaptctl.sim import simulate
+    from adaptctl.sim.options import SolverOptions
+
+    from adaptctl.scenarios import get
+
+    sc = get("khalil-ex1-unknown")
+    want = []
+    for eps in (0.01, 0.005):
+        setup, _ = sc.build(sc.resolve({"T": "3", "eps": str(eps)}))
+        rc = simulate(setup.loop, setup.t_final, options=SolverOptions(**smp.REFERENCE),
+                      dt_save=setup.dt_save, params=setup.params)
+        for Ts in (0.001, 0.005):
+            rs, _, _ = sc.run({"T": "3", "eps": str(eps), "Ts": str(Ts)})
+            assert rs.status == rc.status == "ok" and np.array_equal(rs.t, rc.t)
+
+            def stats(res):
+                e = (res.signal("y") - res.signal("yr"))[res.t >= 1.0]
+                return np.sqrt(np.mean(e ** 2)), np.max(np.abs(e))
+
+            (rms, mx), (rms_c, mx_c) = stats(rs), stats(rc)
+            dev = np.max(np.abs(rs.signal("y") - rc.signal("y")))
+            want.append([eps, Ts, Ts / eps, rms, mx, rms_c, mx_c, rms / rms_c, dev])
+    got = [g for g, st in s_reference]
+    assert all(st == "ok" for _, st in s_reference)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=0)
+
+
+def test_sampling_ctrl_c_then_resume_loses_and_duplicates_nothing(s_reference, tmp_path,
+                                                                  monkeypatch, capsys):
+    import pyarrow.parquet as pq
+
+    out = tmp_path / "s"
+    calls = []
+    orig = smp._post
+
+    def interrupted(*a):
+        calls.append(1)
+        if len(calls) == 3:  # while the third row's numbers are computed
+            raise KeyboardInterrupt
+        return orig(*a)
+
+    monkeypatch.setattr(smp, "_post", interrupted)
+    assert main(S_ARGS + ["--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "resume" in err and "Traceback" not in err
+    kept = _s_table(out)
+    assert len(kept) == 2 and all(r in s_reference for r in kept)  # every row written true
+    monkeypatch.undo()
+    assert main(S_ARGS + ["--out", str(out)]) == 0
+    assert _s_table(out) == s_reference
+    runs = pq.read_table(out / "runs.parquet").column("run").to_pylist()
+    assert sorted(runs) == [0, 1, 2, 3]
+    assert json.loads((out / "sampling.json").read_text())["last"] == 2.0
+
+
+def test_sampling_second_call_runs_nothing_and_a_changed_setting_is_refused(
+        s_reference, tmp_path, monkeypatch, capsys):
+    out = tmp_path / "s"
+    assert main(S_ARGS + ["--out", str(out)]) == 0
+    stored = (out / "sampling.csv").read_bytes()
+    (out / "sampling.csv").unlink()  # only a view of runs.parquet: rewritten
+    runs, refs = [], []
+    orig, orig_ref = smp._post, smp._reference
+    monkeypatch.setattr(smp, "_post", lambda *a: runs.append(1) or orig(*a))
+    monkeypatch.setattr(smp, "_reference", lambda *a: refs.append(1) or orig_ref(*a))
+    assert main(S_ARGS + ["--out", str(out)]) == 0
+    assert runs == [] and refs == [] and (out / "sampling.csv").read_bytes() == stored
+    settings = (out / "sampling.json").read_bytes()
+    for change, needle in [(["--last", "1"], "metrics_window_s: stored 2.0, now 1.0"),
+                           (["--set", "gamma=20"], "gamma: stored 10.0, now 20.0"),
+                           (["--Ts", "0.001"], "grids: stored")]:
+        argv = list(S_ARGS)
+        if change[0] in argv:
+            i = argv.index(change[0])
+            argv[i + 1] = change[1]
+        else:
+            argv += change
+        capsys.readouterr()
+        assert main(argv + ["--out", str(out)]) == 2, change
+        err = capsys.readouterr().err
+        assert "another definition" in err and needle in err and "Traceback" not in err, err
+    assert (out / "sampling.csv").read_bytes() == stored
+    assert (out / "sampling.json").read_bytes() == settings
+
+
+def test_sampling_refuses_a_directory_of_an_earlier_version(tmp_path, capsys):
+    out = tmp_path / "s"
+    out.mkdir()
+    (out / "sampling.csv").write_text(",".join(SAMPLING_COLUMNS) + "\n")
+    assert main(S_ARGS + ["--out", str(out)]) == 2
+    assert "earlier adaptctl" in capsys.readouterr().err

@@ -1,5 +1,5 @@
 """``adaptctl sampling-study SCENARIO --eps ... --Ts ...``: the sampled-data loop's tracking
-error against the continuous-time loop's, over a grid of sampling periods."""
+error against the continuous-time loop's, over a grid of sampling periods; resumable."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from adaptctl.cli._common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, SCENARIO_HELP,
-                                  add_quiet, add_set, floats, subparser, write_png)
+                                  add_quiet, add_set, floats, note, subparser, write_png)
 
 
 def add_parser(sub) -> None:
@@ -20,8 +20,8 @@ def add_parser(sub) -> None:
     p.add_argument("--last", type=float, default=10.0,
                    help="the error window: the last LAST seconds of the horizon (default 10)")
     add_set(p)
-    p.add_argument("--out", metavar="DIR", help="default results/SCENARIO-sampling; the "
-                   "rows are written as they finish (a new call computes them again)")
+    p.add_argument("--out", metavar="DIR", help="default results/SCENARIO-sampling; a study "
+                   "there with the same settings is resumed, one with other settings refused")
     p.add_argument("--plot", action="store_true", help="also write DIR/sampling.png")
     add_quiet(p)
     p.set_defaults(func=run)
@@ -52,13 +52,14 @@ def run(args) -> int:
     with io.DirectoryLock(out, "sampling study"):
         if not args.quiet:
             print(f"{sc.name}: {len(eps)} x {len(Ts)} sampled-data runs and {len(eps)} "
-                  f"continuous-time runs -> {out}/sampling.csv", file=sys.stderr)
+                  f"continuous-time runs -> {out}/sampling.csv, runs.parquet/ (resumes if "
+                  "interrupted)", file=sys.stderr)
         try:
             st = sampling_study(sc, eps, Ts, overrides=overrides, last=args.last,
-                                out_dir=out, progress=progress)
+                                out_dir=out, progress=progress, note=note)
         except KeyboardInterrupt:
-            print(f"interrupted: {out}/sampling.csv keeps the {len(done)} finished rows",
-                  file=sys.stderr)
+            print(f"interrupted: {out}/sampling.csv keeps every finished row ({len(done)} in "
+                  "this call); run the same command again to resume", file=sys.stderr)
             return EXIT_INTERRUPTED
         for e in sorted({r["eps"] for r in st.rows}):
             on = st.onset(e)
