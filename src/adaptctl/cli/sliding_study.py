@@ -1,13 +1,14 @@
 """``adaptctl sliding-study``: the sliding paper's comparisons on the flexible-joint robot
-(relay against k tanh, constant against adaptive gains, k_o against k_c, lambda, vartheta)."""
+(relay against k tanh, constant against adaptive gains, k_o against k_c, lambda, vartheta);
+resumable."""
 
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
-from adaptctl.cli._common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, add_quiet, subparser,
-                                  write_png)
+from adaptctl.cli._common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, add_quiet, note,
+                                  subparser, write_png)
 
 
 def add_parser(sub) -> None:
@@ -17,8 +18,8 @@ def add_parser(sub) -> None:
     p.add_argument("--scenario", action="append", choices=("sliding-flexjoint-nominal",
                    "sliding-flexjoint-uncertain"), help="run only this scenario (repeatable; "
                    "default both)")
-    p.add_argument("--out", metavar="DIR", help="default results/sliding-study; the rows are "
-                   "written as they finish (a new call computes them again)")
+    p.add_argument("--out", metavar="DIR", help="default results/sliding-study; a study "
+                   "there with the same rows is resumed (DIR/SCENARIO/runs.parquet/)")
     p.add_argument("--plot", action="store_true", help="also write DIR/sliding_study.png")
     add_quiet(p)
     p.set_defaults(func=run)
@@ -26,18 +27,15 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from adaptctl import io
-    from adaptctl.studies.sliding import SCENARIOS, plot_sliding_study, sliding_study, to_csv
+    from adaptctl.studies.sliding import SCENARIOS, plot_sliding_study, sliding_study
 
     names = tuple(args.scenario) if args.scenario else SCENARIOS
     out = io.prepare_output_dir(Path(args.out) if args.out
                                 else Path("results") / "sliding-study")
     done: list[dict] = []
 
-    def write(rows):
-        done[:] = rows
-        io.atomic_write_text(out / "sliding_study.csv", to_csv(rows))
-
     def progress(k, total, row):
+        done.append(row)
         if not args.quiet:
             extra = (f"max |e| [5, 10] s = {row['max_abs_e_5_10s']:.3g}, du/dt sign changes "
                      f"{row['sign_changes_per_s']:.3g}/s" if row["status"] == "ok"
@@ -47,10 +45,10 @@ def run(args) -> int:
 
     with io.DirectoryLock(out, "sliding study"):
         try:
-            rows = sliding_study(names, progress=progress, write=write)
+            rows = sliding_study(names, out_dir=out, progress=progress, note=note)
         except KeyboardInterrupt:
-            print(f"interrupted: {out}/sliding_study.csv keeps the {len(done)} finished rows",
-                  file=sys.stderr)
+            print(f"interrupted: {out}/sliding_study.csv keeps every finished row ({len(done)} "
+                  "in this call); run the same command again to resume", file=sys.stderr)
             return EXIT_INTERRUPTED
         if args.plot:
             write_png(lambda: plot_sliding_study(rows), out / "sliding_study.png")
