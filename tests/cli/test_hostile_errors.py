@@ -172,7 +172,7 @@ def test_signal_while_the_parser_is_built(sig, rc):
 @pytest.mark.parametrize("argv,needle", [
     (["--set", "method=rk4", "--set", "h=1e-300"], "below 1e-09 s"),
     (["--set", "method=rk4", "--set", "h=1e-8", "--set", "T=100"], "takes 1e+10 steps"),
-    (["--set", "observer.eps=-1"], "observer.eps >= 1e-06"),
+    (["--set", "observer.eps=-1"], "observer.eps >= 1e-12"),
     (["--set", "noise_rate=0"], "noise.rate > 0"),
     (["--set", "noise.std=-1"], "noise.std >= 0"),
 ])

@@ -174,8 +174,13 @@ def test_noise_reaches_the_sampled_observer(ex1):
 def test_zero_period_and_bad_periods_are_refused(ex1):
     setup, loop = ex1
     for bad in (0.0, -1e-3):
+        # by name: the sampler's declared range refuses it at once
+        with pytest.raises(ParameterError, match=r"sampler.Ts = .* need sampler.Ts > 0"):
+            loop.params(**{"sampler.Ts": bad})
+        p = loop.param_vector()  # an array written by hand: the simulator refuses it
+        p[loop.param_index("sampler.Ts")] = bad
         with pytest.raises(ParameterError, match="sampling period sampler.Ts"):
-            simulate(loop, 1.0, params=loop.params(**{"sampler.Ts": bad}))
+            simulate(loop, 1.0, params=p)
     with pytest.raises(ParameterError, match="Ts"):
         setup.loop.sampled(-1.0)
     with pytest.raises(ParameterError, match="Ts"):
@@ -196,8 +201,10 @@ def test_batch_runs_periods_of_one_compiled_loop(ex1):
     one = simulate(loop, 5.0, params=P[1], method="rk4", record="none", reductions=red)
     assert list(got.status) == ["ok", "ok"]
     assert got.reductions["rms_e"][1] == one.reductions["rms_e"]
+    zero = P[0].copy()  # written by hand: loop.params refuses Ts = 0 by name
+    zero[loop.param_index("sampler.Ts")] = 0.0
     with pytest.raises(ParameterError, match="params row 1: sampling period sampler.Ts = 0"):
-        simulate_batch(loop, 5.0, params=np.stack([P[0], loop.params(**{"sampler.Ts": 0})]))
+        simulate_batch(loop, 5.0, params=np.stack([P[0], zero]))
 
 
 def test_held_states_escape_the_global_bound(ex1):

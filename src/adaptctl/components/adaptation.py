@@ -32,7 +32,7 @@ from adaptctl._jit import kernel
 from adaptctl.components._base import as_tuple, finite_array
 from adaptctl.design.sets import Box
 from adaptctl.errors import ParameterError
-from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal, Switches
+from adaptctl.sim.contract import POSITIVE, Call, Component, Declaration, ParamGroup, Signal, Switches
 
 
 @kernel
@@ -151,7 +151,11 @@ class ProjectionLaw(Component):
     def declare(self, context: Mapping) -> Declaration:
         return Declaration(
             states=self.states, x0=self.x0,
-            params=(ParamGroup("", self.param_names, tuple(self.param_vector())),),
+            params=(ParamGroup(
+                "", self.param_names, tuple(self.param_vector()),
+                # Gamma > 0 and delta > 0 (slide 12); Omega a box lo < hi
+                ranges={f"{k}.{n}": POSITIVE for k in ("gamma", "delta") for n in self.names},
+                ordered=tuple((f"lo.{n}", f"hi.{n}") for n in self.names)),),
             signals=(Signal("theta_hat", shape=self.p, source="x"),),
             calls=(Call(_proj_rhs, ("x", "phi_s", "p", "dx")),),
             switches=Switches(_proj_switches, ("x", "phi_s", "p"), 3 * self.p))

@@ -52,7 +52,8 @@ from adaptctl._jit import kernel
 from adaptctl.components._base import as_tuple, finite_array, kernel_ref
 from adaptctl.components.controller import _clip, _integrator_chain  # slide 53's z chain
 from adaptctl.errors import ParameterError
-from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
+from adaptctl.sim.contract import (NONNEGATIVE, POSITIVE, Call, Component, Declaration,
+                                   ParamGroup, ParamRange, Signal)
 
 #: entries of the controller's output vector ``ac``
 OUTPUTS = ("u", "F_hat", "G_hat", "ePB", "v1", "rho")
@@ -277,8 +278,14 @@ class ApproximationController(Component):
             calls.append(Call(_integrator_chain, ("x", "v", "dx")))
         return Declaration(
             states=self.states, x0=self.z0,
-            params=(ParamGroup("ctrl", self.param_names, tuple(self.param_vector())),
-                    ParamGroup("sat", tuple(f"e_sat.{i + 1}" for i in range(n)), self.e_sat),
+            # k0, mu > 0; lambda, u_max >= 0 (0: no limit); robust a flag; e_sat >= 0
+            # (0: no saturation) (slides 53-56)
+            params=(ParamGroup("ctrl", self.param_names, tuple(self.param_vector()),
+                               ranges={"k0": POSITIVE, "mu": POSITIVE, "lam": NONNEGATIVE,
+                                       "u_max": NONNEGATIVE,
+                                       "robust": ParamRange(lo=0.0, hi=1.0, integer=True)}),
+                    ParamGroup("sat", tuple(f"e_sat.{i + 1}" for i in range(n)), self.e_sat,
+                               ranges={f"e_sat.{i + 1}": NONNEGATIVE for i in range(n)}),
                     ParamGroup("nominal", nominal, nominal_v)),
             signals=tuple(signals), calls=tuple(calls),
             state_feedback={"e_hat": "e"})

@@ -34,7 +34,7 @@ import numpy as np
 from adaptctl._jit import kernel
 from adaptctl.components._base import finite_array
 from adaptctl.errors import ParameterError
-from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
+from adaptctl.sim.contract import POSITIVE, Call, Component, Declaration, ParamGroup, Signal
 
 
 @kernel
@@ -130,9 +130,14 @@ class ApproximationLaw(Component):
                         + self.lo + self.hi, dtype=float)
 
     def declare(self, context: Mapping) -> Declaration:
+        idx = [str(i + 1) for i in range(self.N)] + ["g"]
         return Declaration(
             states=self.states, x0=self.theta0,
-            params=(ParamGroup("", self.param_names, tuple(self.param_vector())),),
+            # gains and margins > 0; Theta a box lo < hi (slide 13)
+            params=(ParamGroup("", self.param_names, tuple(self.param_vector()),
+                               ranges={k: POSITIVE for k in ("gamma", "gamma_g", "delta_f",
+                                                             "delta_g")},
+                               ordered=tuple((f"lo.{i}", f"hi.{i}") for i in idx)),),
             signals=(Signal("theta_w", shape=self.N + 1, source="x"),),
             calls=(Call(_approx_law, ("x", "phi_f", "v", "ePB", "p", "dx")),))
 

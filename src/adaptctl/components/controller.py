@@ -39,7 +39,8 @@ from adaptctl.components._base import as_tuple, finite_array
 from adaptctl.components.model import IOModel
 from adaptctl.design.polynomials import chain_matrices
 from adaptctl.errors import ParameterError
-from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal, Switches
+from adaptctl.sim.contract import (POSITIVE, Call, Component, Declaration, ParamGroup,
+                                   ParamRange, Signal, Switches)
 
 #: The certainty-equivalence kernel's output block, in order; ``q`` entries each for phi.
 OUTPUT_LAYOUT = ("psi", "psi_s", "phi", "phi_s")
@@ -186,6 +187,11 @@ class CertaintyEquivalenceController(Component):
         return (tuple(f"K_{i + 1}" for i in range(n)) + tuple(f"Pb2_{i + 1}" for i in range(n))
                 + ("g0",) + tuple(f"g.{t}" for t in th) + ("S",) + tuple(f"S.{t}" for t in th))
 
+    @property
+    def param_ranges(self) -> dict[str, ParamRange]:
+        """The saturation levels ``S``, ``S.<theta>`` are > 0 (slide 16)."""
+        return {n: POSITIVE for n in self.param_names if n == "S" or n.startswith("S.")}
+
     def declare(self, context: Mapping) -> Declaration:
         mdl = self.model
         n, m, th = mdl.n, mdl.m, mdl.theta_names
@@ -223,7 +229,8 @@ class CertaintyEquivalenceController(Component):
         return Declaration(
             states=self.states, x0=self.z0,
             params=(ParamGroup("model", model_names, tuple(mdl.param_vector())),
-                    ParamGroup("ctrl", self.param_names, tuple(self.param_vector()))),
+                    ParamGroup("ctrl", self.param_names, tuple(self.param_vector()),
+                               ranges=self.param_ranges)),
             signals=tuple(signals), calls=tuple(calls),
             state_feedback={"e_hat": "e"},
             switches=Switches(_ce_switches, ("ce", "p.ctrl"), 1 + q))

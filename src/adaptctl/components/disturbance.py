@@ -26,7 +26,7 @@ from adaptctl._jit import kernel
 from adaptctl.components._base import as_tuple, finite_array, finite_number
 from adaptctl.components.reference import SineCommand
 from adaptctl.errors import ParameterError
-from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
+from adaptctl.sim.contract import NONNEGATIVE, Call, Component, Declaration, ParamGroup, Signal
 
 
 @kernel
@@ -94,7 +94,9 @@ class Disturbance(Component):
         names = tuple(getattr(sig, "param_names", ())) or tuple(
             f"p{i}" for i in range(sig.param_vector().size))
         return Declaration(
-            params=(ParamGroup("gain", ("gain",), (float(self.gain),)),
+            # the gain is the bound d1 of |d(t)| (slides 46-47): not negative
+            params=(ParamGroup("gain", ("gain",), (float(self.gain),),
+                               ranges={"gain": NONNEGATIVE}),
                     ParamGroup("signal", tuple(f"signal.{k}" for k in names),
                                tuple(sig.param_vector())),
                     ParamGroup("direction", tuple(f"direction_{i + 1}"

@@ -30,7 +30,8 @@ import numpy as np
 from adaptctl._jit import kernel
 from adaptctl.components._base import finite_number
 from adaptctl.errors import ParameterError
-from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal, TimeEvents
+from adaptctl.sim.contract import (NONNEGATIVE, POSITIVE, Call, Component, Declaration,
+                                   ParamGroup, ParamRange, Signal, TimeEvents)
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -121,7 +122,11 @@ class MeasurementNoise(Component):
     def declare(self, context: Mapping) -> Declaration:
         return Declaration(
             params=(ParamGroup("", ("std", "bound", "rate", "seed"),
-                               (self.std, self.bound, self.rate, float(self.seed))),),
+                               (self.std, self.bound, self.rate, float(self.seed)),
+                               ranges={"std": NONNEGATIVE, "bound": NONNEGATIVE,
+                                       "rate": POSITIVE,
+                                       "seed": ParamRange(lo=0.0, hi=2.0**31, hi_open=True,
+                                                          integer=True)}),),
             signals=(Signal("y_meas"),),
             calls=(Call(_measure, ("t", "y", "p"), returns="y_meas"),),
             # y_meas jumps at every hold instant: adaptive steps stop there (while noise is on)

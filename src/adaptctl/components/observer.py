@@ -27,7 +27,7 @@ from adaptctl._jit import kernel
 from adaptctl.components._base import as_tuple, finite_array, finite_number
 from adaptctl.design.polynomials import fastest_pole, observer_gains
 from adaptctl.errors import ParameterError
-from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
+from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, ParamRange, Signal
 
 
 @kernel
@@ -45,6 +45,14 @@ def _hgo_rhs(xh, e1, p, dx):
 @kernel
 def _hgo_tracking_rhs(xh, y, yr, p, dx):
     _hgo_rhs(xh, y - yr, p, dx)
+
+
+def observer_ranges(n: int) -> dict[str, ParamRange]:
+    """The declared ranges of a high-gain observer's ``eps`` and ``alpha_1 .. alpha_n``."""
+    out = {"eps": ParamRange(lo=1e-12, why="the gains alpha_i/eps^i overflow below 1e-12")}
+    out.update({f"alpha_{i + 1}": ParamRange(lo=0.0, lo_open=True, why="s^n + alpha_1 "
+                "s^(n-1) + ... + alpha_n must be Hurwitz") for i in range(n)})
+    return out
 
 
 @dataclass(frozen=True)
@@ -108,6 +116,12 @@ class HighGainObserver(Component):
     def param_names(self) -> tuple[str, ...]:
         return ("eps",) + tuple(f"alpha_{i + 1}" for i in range(self.n))
 
+    @property
+    def param_ranges(self) -> dict[str, ParamRange]:
+        """``eps >= 1e-12`` (below, the gains ``alpha_i / eps^i`` overflow; the constructor's
+        floor) and ``alpha_i > 0`` (a Hurwitz polynomial has positive coefficients, slide 21)."""
+        return observer_ranges(self.n)
+
     def discretized(self, Ts: float):
         """This observer's discrete-time form for a sampled-data loop: the bilinear
         discretisation of slide 21 (:class:`~adaptctl.components.DiscreteHighGainObserver`;
@@ -119,7 +133,8 @@ class HighGainObserver(Component):
     def declare(self, context: Mapping) -> Declaration:
         return Declaration(
             states=self.states, x0=self.x0,
-            params=(ParamGroup("", self.param_names, tuple(self.param_vector())),),
+            params=(ParamGroup("", self.param_names, tuple(self.param_vector()),
+                               ranges=self.param_ranges),),
             signals=(Signal("e_hat", shape=self.n, source="x"),),
             calls=(Call(_hgo_tracking_rhs, ("x", self.measurement, "yr", "p", "dx")),))
 

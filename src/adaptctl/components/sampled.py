@@ -71,9 +71,9 @@ from adaptctl.components.controller import (
     _state_estimate,
     output_slices,
 )
-from adaptctl.components.observer import HighGainObserver
+from adaptctl.components.observer import HighGainObserver, observer_ranges
 from adaptctl.errors import ParameterError
-from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
+from adaptctl.sim.contract import POSITIVE, Call, Component, Declaration, ParamGroup, Signal
 
 
 @kernel
@@ -153,7 +153,8 @@ class Sampler(Component):
         return f"{self.name}.Ts"
 
     def declare(self, context: Mapping) -> Declaration:
-        return Declaration(params=(ParamGroup("", ("Ts",), (float(self.Ts),)),))
+        return Declaration(params=(ParamGroup("", ("Ts",), (float(self.Ts),),
+                                              ranges={"Ts": POSITIVE}),))
 
 
 @dataclass(frozen=True)
@@ -215,7 +216,8 @@ class DiscreteHighGainObserver(Component):
         n = self.n
         return Declaration(
             states=self.states, x0=self.x0 + (self.x0[0],),
-            params=(ParamGroup("", self.param_names, tuple(self.param_vector())),),
+            params=(ParamGroup("", self.param_names, tuple(self.param_vector()),
+                               ranges=observer_ranges(self.n)),),
             signals=(Signal("e_hat", shape=n, source=f"x[0:{n}]"),
                      Signal("e1_sample", source=f"x[{n}]")),
             calls=(Call(_dhgo_update, ("x", self.measurement, "yr", "p", "Ts"), at="sample"),))
@@ -320,7 +322,8 @@ class SampledController(Component):
         return Declaration(
             states=base.states + held, x0=base.z0 + (0.0,) * len(held),
             params=(ParamGroup("model", model_names, tuple(mdl.param_vector())),
-                    ParamGroup("ctrl", base.param_names, tuple(base.param_vector()))),
+                    ParamGroup("ctrl", base.param_names, tuple(base.param_vector()),
+                               ranges=base.param_ranges)),
             signals=tuple(signals), calls=tuple(calls),
             state_feedback={"e_hat": "e"})
 

@@ -36,7 +36,8 @@ from adaptctl._jit import kernel
 from adaptctl.components._base import finite_array, finite_number
 from adaptctl.design.polynomials import check_hurwitz
 from adaptctl.errors import ParameterError
-from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
+from adaptctl.sim.contract import (NONNEGATIVE, POSITIVE, Call, Component, Declaration,
+                                   ParamGroup, ParamRange, Signal)
 
 
 @kernel
@@ -134,13 +135,26 @@ class SlidingController(Component):
         return (("rho", "phi", "k_c", "u_max", "lambda_c", "vartheta_c", "adaptive", "relay")
                 + tuple(f"xi_{i + 1}" for i in range(self.rho - 1)))
 
+    @property
+    def param_ranges(self) -> dict[str, ParamRange]:
+        """``phi``, ``k_c`` > 0; ``lambda_c``, ``vartheta_c``, ``u_max`` >= 0 (0: no limit);
+        the flags 0 or 1; ``rho`` is fixed by the loop's layout."""
+        flag = ParamRange(lo=0.0, hi=1.0, integer=True, why="a mode flag")
+        rho = float(self.rho)
+        return {"rho": ParamRange(lo=rho, hi=rho, why="the surface's order is fixed when "
+                                  "the loop is built"),
+                "phi": POSITIVE, "k_c": POSITIVE, "lambda_c": NONNEGATIVE,
+                "vartheta_c": NONNEGATIVE, "u_max": NONNEGATIVE, "adaptive": flag,
+                "relay": flag}
+
     def declare(self, context: Mapping) -> Declaration:
         n = int(context.get("n", self.rho))
         if self.rho > n:
             raise ParameterError(f"relative degree {self.rho} exceeds the model order {n}")
         return Declaration(
             states=("eta",), x0=(self.eta0,),
-            params=(ParamGroup("", self.param_names, tuple(self.param_vector())),),
+            params=(ParamGroup("", self.param_names, tuple(self.param_vector()),
+                               ranges=self.param_ranges),),
             signals=(Signal("ctrl", shape=3, labels=("u", "S_c", "u_unlimited")),
                      Signal("u", source="ctrl[0]"), Signal("S_c", source="ctrl[1]"),
                      Signal("u_unlimited", source="ctrl[2]")),

@@ -40,7 +40,8 @@ import numpy as np
 from adaptctl._jit import kernel
 from adaptctl.components._base import finite_array, finite_number, kernel_ref
 from adaptctl.errors import ParameterError
-from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
+from adaptctl.sim.contract import (NONNEGATIVE, POSITIVE, Call, Component, Declaration,
+                                   ParamGroup, ParamRange, Signal)
 
 #: observer modes: (adaptive, relay)
 MODES = {"adaptive": (1.0, 0.0), "constant": (0.0, 0.0), "relay": (0.0, 1.0),
@@ -155,6 +156,16 @@ class SlidingObserver(Component):
                 + tuple(f"lambda_{i + 1}" for i in range(n))
                 + tuple(f"vartheta_{i + 1}" for i in range(n)))
 
+    @property
+    def param_ranges(self) -> dict[str, ParamRange]:
+        """``k_o > 0``; the lambda-modification rates and ``vartheta_i`` >= 0 (32); the mode
+        flags ``adaptive``, ``relay`` 0 or 1."""
+        flag = ParamRange(lo=0.0, hi=1.0, integer=True, why="a mode flag")
+        out = {"k_o": POSITIVE, "adaptive": flag, "relay": flag}
+        out.update({n: NONNEGATIVE for n in self.param_names
+                    if n.startswith(("lambda_", "vartheta_"))})
+        return out
+
     def declare(self, context: Mapping) -> Declaration:
         n = self.n
         nom = tuple(f"nom.{k}" for k in self.nominal)
@@ -162,7 +173,8 @@ class SlidingObserver(Component):
             states=tuple(f"z_hat.{i + 1}" for i in range(n))
             + tuple(f"theta_o.{i + 1}" for i in range(n)),
             x0=self.z0 + self.theta0,
-            params=(ParamGroup("obs", self.param_names, tuple(self.param_vector())),
+            params=(ParamGroup("obs", self.param_names, tuple(self.param_vector()),
+                               ranges=self.param_ranges),
                     ParamGroup("model", nom, tuple(self.nominal.values()))),
             signals=(Signal("z_hat", shape=n, source=f"x[0:{n}]"),
                      Signal("theta_o", shape=n, source=f"x[{n}:{2 * n}]"),

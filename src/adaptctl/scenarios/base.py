@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import numbers
-import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 
@@ -403,7 +402,7 @@ class Scenario:
         if values.get("Ts", 0.0) > 0:
             setup = sampled_setup(setup, values["Ts"])
         if loop_over:
-            p = setup.loop.params(**loop_over)
+            p = setup.loop.params(**loop_over)  # checks the components' declared ranges
             check_loop_params(setup.loop, p, loop_over)
             setup = replace(setup, params=p)
         if values.get("method") == "rk4" and setup.h is None:  # the pole rule's step
@@ -531,46 +530,36 @@ def _loop_value(name: str, value) -> float:
     return v
 
 
-#: Limits of loop parameters set by name (``--set observer.eps=...``, a sweep over a loop
-#: name), which change the built loop's parameter array after the design and so bypass the
-#: components' own checks: ``observer.eps = -1``, ``noise.rate = 0`` (a hold of infinite
-#: length) and an empty Omega (``law.lo.a > law.hi.a``) were accepted.
-LOOP_LIMITS: tuple[tuple[re.Pattern, dict], ...] = (
-    (re.compile(r"(^|\.)eps$"), COMMON_LIMITS["eps"]),
-    (re.compile(r"^noise\.rate$"), {"positive": True, "hi": 1e6}),
-    (re.compile(r"^noise\.(std|bound)$"), {"lo": 0.0}),
-    (re.compile(r"^noise\.seed$"), {"lo": 0.0, "integer": True}),
-    (re.compile(r"^law\.(gamma|gamma_g|delta|delta_f|delta_g)(\.[^.]+)?$"), {"positive": True}),
-    (re.compile(r"^sampler\.Ts$"), {"lo": MIN_TS, "hi": 10.0}),
-    (re.compile(r"^disturbance\.gain$"), COMMON_LIMITS["d"]),
-)
+def check_loop_value(name: str, value, loop=None) -> float:
+    """A loop parameter's value (``observer.eps``), finite, and with ``loop`` also in the
+    range its component declared (:class:`~adaptctl.sim.contract.ParamRange`).
 
-
-def check_loop_value(name: str, value) -> float:
-    """A loop parameter's value, checked against :data:`LOOP_LIMITS` (and finite)."""
+    Raises
+    ------
+    ParameterError
+        For a value that is not a finite number, or one outside the declared range (the
+        message names the parameter, the value and the range).
+    """
     v = _loop_value(name, value)
-    for pattern, limits in LOOP_LIMITS:
-        if pattern.search(name):
-            return float(Param(name, v, "a loop parameter", **limits).check(v))
+    if loop is not None:
+        r = loop.param_range(name)
+        if r is not None:
+            r.check(name, v, where=f"the loop's {name.split('.')[0]}")
     return v
 
 
 def check_loop_params(loop, p, names) -> None:
-    """Refuse a parameter array whose entries ``names`` (those just set) break
-    :data:`LOOP_LIMITS`, or leave an empty box ``[P.lo.k, P.hi.k]`` (Omega)."""
-    pnames = list(loop.param_names)
-    index = {n: i for i, n in enumerate(pnames)}
-    for n in names:
-        if n in index:
-            check_loop_value(n, float(p[index[n]]))
-        m = re.match(r"^(.*)\.(lo|hi)\.([^.]+)$", n)
-        if m is None:
-            continue
-        lo, hi = f"{m.group(1)}.lo.{m.group(3)}", f"{m.group(1)}.hi.{m.group(3)}"
-        if lo in index and hi in index and not p[index[lo]] < p[index[hi]]:
-            raise ParameterError(f"{lo} = {p[index[lo]]:g} and {hi} = {p[index[hi]]:g} leave "
-                                 "an empty set: need lo < hi",
-                                 hint=f"adaptctl params SCENARIO --loop lists {lo} and {hi}")
+    """Refuse a parameter array whose entries ``names`` (those just set) break the ranges
+    their components declared, or leave an ordered pair unordered (an empty box
+    ``[law.lo.k, law.hi.k]``, Omega); and a sampling period below :data:`MIN_TS`."""
+    loop.check_param_values(p, [n for n in names if n in loop.param_names])
+    period = getattr(getattr(loop, "engine", loop), "period", None)
+    if period is not None and period in names:
+        Ts = float(p[loop.param_index(period)])
+        if not Ts >= MIN_TS:
+            raise ParameterError(f"{period} = {Ts:g} s is below {MIN_TS:g} s (a 50 s run "
+                                 f"would take {50 / Ts:.3g} samples)",
+                                 hint=f"use {period} >= {MIN_TS:g}")
 
 
 def parse_assignments(items: list[str]) -> dict[str, str]:

@@ -6,8 +6,8 @@ component declares, :class:`ClosedLoop` wires the declarations, :func:`simulate`
 
 from adaptctl.sim.batch import BatchResult, simulate_batch
 from adaptctl.sim.closed_loop import ClosedLoop
-from adaptctl.sim.contract import (Call, Component, Declaration, ParamGroup, Signal, Switches,
-                                   TimeEvents)
+from adaptctl.sim.contract import (Call, Component, Declaration, ParamGroup, ParamRange, Signal,
+                                   Switches, TimeEvents)
 from adaptctl.sim.options import SolverOptions
 from adaptctl.sim.recording import Reduction
 from adaptctl.sim.result import SimulationResult
@@ -15,5 +15,5 @@ from adaptctl.sim.simulate import default_step, make_grid, simulate
 from adaptctl.sim.tableaus import DOPRI5, RK4, ButcherTableau
 
 __all__ = ["DOPRI5", "RK4", "BatchResult", "ButcherTableau", "Call", "ClosedLoop", "Component", "Declaration",
-           "ParamGroup", "Reduction", "Signal", "Switches", "TimeEvents", "SimulationResult", "default_step", "make_grid",
+           "ParamGroup", "ParamRange", "Reduction", "Signal", "Switches", "TimeEvents", "SimulationResult", "default_step", "make_grid",
            "SolverOptions", "simulate", "simulate_batch"]

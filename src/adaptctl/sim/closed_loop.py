@@ -28,7 +28,7 @@ import numpy as np
 
 from adaptctl.errors import ParameterError
 from adaptctl.sim import _driver, codegen
-from adaptctl.sim.contract import Component, Declaration
+from adaptctl.sim.contract import Component, Declaration, ParamRange
 from adaptctl.sim.plan import FEEDBACK_MODES, Plan, SignalSlot, _closest, build_plan
 from adaptctl.sim.printers import numba_glue
 from adaptctl.sim.ticker import ticking
@@ -268,6 +268,17 @@ class ClosedLoop:
     def params(self, base: np.ndarray | None = None, **values: float) -> np.ndarray:
         """A new parameter array: ``base`` (default: the defaults) with named entries replaced.
 
+        Each value given is checked against the range its component declared
+        (:class:`~adaptctl.sim.contract.ParamRange`) and against the ordered pairs it is part
+        of (``law.lo.a < law.hi.a``), since a value set here bypasses the component's own
+        checks.
+
+        Raises
+        ------
+        ParameterError
+            For an unknown name, a value that is not a finite number, or one outside its
+            declared range (the message names the parameter, the value and the range).
+
         Examples
         --------
         >>> p = loop.params(**{"observer.eps": 1e-3, "plant.a": 0.5})   # doctest: +SKIP
@@ -281,7 +292,54 @@ class ClosedLoop:
             if not np.isfinite(fv):
                 raise ParameterError(f"parameter {k} must be finite, got {v!r}")
             p[self.param_index(k)] = fv
+        self.check_param_values(p, values)
         return p
+
+    def param_range(self, name: str) -> ParamRange | None:
+        """The range the component of ``name`` declared for it (``None``: any finite value)."""
+        self.param_index(name)
+        return self._param_checks()[0].get(name)
+
+    def param_pairs(self) -> tuple[tuple[str, str], ...]:
+        """The declared ordered pairs ``(a, b)``, public names, that need ``a < b``."""
+        return self._param_checks()[1]
+
+    def check_param_values(self, p, names) -> None:
+        """Refuse ``p`` if an entry of ``names`` breaks its declared range, or an ordered
+        pair one of them belongs to is not ordered.
+
+        Raises
+        ------
+        ParameterError
+            Naming the parameter, its value, the range and the component that declared it.
+        """
+        ranges, pairs = self._param_checks()
+        index = self.plan.param_names.index
+        names = set(names)
+        for n in names:
+            r = ranges.get(n)
+            if r is not None:
+                comp = self.component(n.split(".", 1)[0])
+                r.check(n, p[index(n)], where=f"{comp.name} ({type(comp).__name__})")
+        for a, b in pairs:
+            if a in names or b in names:
+                va, vb = float(p[index(a)]), float(p[index(b)])
+                if not va < vb:
+                    raise ParameterError(f"{a} = {va:g} and {b} = {vb:g} leave an empty set: "
+                                         f"need {a} < {b}",
+                                         hint=f"set both, or see adaptctl params SCENARIO "
+                                         f"for {a} and {b}")
+
+    def _param_checks(self):
+        def compute():
+            ranges, pairs = {}, []
+            for c in self.components:
+                for g in self._cache_decls[c.name].params:
+                    ranges.update({f"{c.name}.{n}": r for n, r in g.ranges})
+                    pairs += [(f"{c.name}.{a}", f"{c.name}.{b}") for a, b in g.ordered]
+            return ranges, tuple(pairs)
+
+        return self._memo(("param_checks",), compute)
 
     def check_params(self, params) -> np.ndarray:
         p = np.asarray(params, dtype=float)

@@ -18,6 +18,9 @@ Implementer's checklist (one line per item; checked when the loop is built)
 4. ``Declaration.params``: :class:`ParamGroup` blocks. A parameter's public name is
    ``<component name>.<local name>`` (``observer.eps``); local names are unique in a
    component. Values are floats; the loop concatenates all blocks into one flat array.
+   Declare each entry's range (``ranges={"eps": POSITIVE}``, :class:`ParamRange`) and the
+   pairs that must be ordered (``ordered=(("lo.a", "hi.a"),)``): a value set by name after
+   the build (``loop.params``, ``--set observer.eps=...``) is checked against them.
 5. ``Declaration.signals``: the :class:`Signal` s the component writes, each a scalar
    (``shape=None``) or a vector (``shape=k``), either in the loop's signal buffer or a *view*
    (``source``) of the component's own state (``"x"``, ``"x[i]"``, ``"x[i:j]"``) or of another
@@ -142,6 +145,79 @@ class Signal:
 
 
 @dataclass(frozen=True)
+class ParamRange:
+    """The values one parameter may take: bounds (inclusive, or strict), a whole number.
+
+    Every value is also finite. A loop checks the range whenever the parameter is set by
+    name after the components were built (``loop.params(**{"observer.eps": ...})``,
+    ``--set observer.eps=...``, a sweep over it), since such a value bypasses the
+    component's own checks.
+
+    Parameters
+    ----------
+    lo, hi : float, optional
+        Bounds; ``None``: unbounded on that side.
+    lo_open, hi_open : bool
+        The bound itself is excluded (``lo = 0, lo_open = True``: ``> 0``).
+    integer : bool
+        The value must be a whole number.
+    why : str
+        What the range protects, shown with a refusal (``"Omega's edges"``).
+    """
+
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    integer: bool = False
+    why: str = ""
+
+    def text(self, name: str = "x") -> str:
+        """The range in words: ``"observer.eps >= 1e-12"``, ``"0 <= noise.seed < 2.147e+09,
+        a whole number"``; ``"NAME finite"`` when unbounded."""
+        lo_op, hi_op = ("<" if self.lo_open else "<="), ("<" if self.hi_open else "<=")
+        if self.lo is not None and self.hi is not None:
+            out = f"{self.lo:g} {lo_op} {name} {hi_op} {self.hi:g}"
+        elif self.lo is not None:
+            out = f"{name} {lo_op.replace('<', '>')} {self.lo:g}"
+        elif self.hi is not None:
+            out = f"{name} {hi_op} {self.hi:g}"
+        else:
+            out = f"{name} finite"
+        return out + (", a whole number" if self.integer else "")
+
+    def contains(self, value: float) -> bool:
+        v = float(value)
+        if not math.isfinite(v):
+            return False
+        if self.lo is not None and not (v > self.lo if self.lo_open else v >= self.lo):
+            return False
+        if self.hi is not None and not (v < self.hi if self.hi_open else v <= self.hi):
+            return False
+        return not self.integer or v == math.floor(v)
+
+    def check(self, name: str, value: float, where: str = "") -> float:
+        """``float(value)`` if it lies in the range.
+
+        Raises
+        ------
+        ParameterError
+            Naming the parameter, the value and the range (``where``: who declared it).
+        """
+        v = float(value)
+        if not self.contains(v):
+            why = f" ({self.why})" if self.why else ""
+            raise ParameterError(f"{name} = {v:g} is out of range: need {self.text(name)}{why}",
+                                 hint=f"declared by {where}" if where else "")
+        return v
+
+
+#: Common ranges: ``> 0``, ``>= 0``.
+POSITIVE = ParamRange(lo=0.0, lo_open=True)
+NONNEGATIVE = ParamRange(lo=0.0)
+
+
+@dataclass(frozen=True)
 class ParamGroup:
     """A block of a component's parameters.
 
@@ -154,11 +230,19 @@ class ParamGroup:
         Local parameter names (unique within the component).
     values : tuple of float
         Default values, same length.
+    ranges : mapping local name -> ParamRange, optional
+        The values each entry may take (entries not named: any finite value). Stored as a
+        tuple of ``(name, range)`` pairs.
+    ordered : tuple of (str, str), optional
+        Pairs ``(a, b)`` of local names of this group that must satisfy ``a < b`` (a set's
+        lower and upper edges).
     """
 
     name: str
     names: tuple[str, ...]
     values: tuple[float, ...]
+    ranges: Mapping[str, ParamRange] | tuple = ()
+    ordered: tuple[tuple[str, str], ...] = ()
 
     def __post_init__(self):
         names = tuple(self.names)
@@ -169,8 +253,25 @@ class ParamGroup:
         for n in names:
             if not (isinstance(n, str) and _LOCAL.match(n)):
                 raise ParameterError(f"parameter name {n!r} is not a dotted identifier")
+        ranges = tuple(dict(self.ranges).items())
+        ordered = tuple((str(a), str(b)) for a, b in self.ordered)
+        for n, r in ranges:
+            if n not in names or not isinstance(r, ParamRange):
+                raise ParameterError(f"parameter group {self.name!r}: range for {n!r} must "
+                                     "name one of its parameters and be a ParamRange",
+                                     hint="names: " + ", ".join(names))
+        for pair in ordered:
+            if any(n not in names for n in pair):
+                raise ParameterError(f"parameter group {self.name!r}: ordered pair {pair} "
+                                     "must name two of its parameters")
         object.__setattr__(self, "names", names)
         object.__setattr__(self, "values", tuple(float(v) for v in vals))
+        object.__setattr__(self, "ranges", ranges)
+        object.__setattr__(self, "ordered", ordered)
+
+    def range_of(self, name: str) -> ParamRange | None:
+        """The declared range of the local name ``name`` (``None``: any finite value)."""
+        return dict(self.ranges).get(name)
 
 
 @dataclass(frozen=True)

@@ -132,7 +132,9 @@ def _classify(sc, names, base_loop) -> dict[str, _Swept]:
             continue
         dotted = LOOP_ALIASES.get(name, name)
         if dotted in pnames:
-            out[name] = _Swept(name, dotted, lambda v, n=name: check_loop_value(n, v))
+            # the range its component declared (observer.eps >= 1e-12, noise.rate > 0)
+            out[name] = _Swept(name, dotted,
+                               lambda v, d=dotted: check_loop_value(d, v, base_loop))
             continue
         raise ParameterError(f"scenario {sc.name} has no parameter {name!r} to sweep",
                              hint="valid: " + ", ".join(sc.param_names)
@@ -669,15 +671,16 @@ def _plan(sc, definition, base, base_setup, swept, groups: dict, r: int, point: 
         except AdaptctlError as exc:
             return exc.message
     over = {swept[k].loop_name: vals[k] for k in names if swept[k].loop_name is not None}
-    p = (g.setup.loop.params(g.setup.params, **over) if over
-         else g.setup.params if g.setup.params is not None else g.setup.loop.param_vector())
-    if over:
-        from adaptctl.scenarios.base import check_loop_params
+    if not over:
+        return g, (g.setup.params if g.setup.params is not None
+                   else g.setup.loop.param_vector())
+    from adaptctl.scenarios.base import check_loop_params
 
-        try:  # the whole array: a swept bound against the other one (an empty Omega)
-            check_loop_params(g.setup.loop, p, over)
-        except AdaptctlError as exc:
-            return exc.message
+    try:  # the whole array: a swept bound against the other one (an empty Omega)
+        p = g.setup.loop.params(g.setup.params, **over)
+        check_loop_params(g.setup.loop, p, over)
+    except AdaptctlError as exc:
+        return exc.message
     return g, p
 
 
