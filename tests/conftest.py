@@ -46,6 +46,11 @@ def scenario_setup():
 # tier, in under a minute; the full suite runs all. A new test that is slow goes here (or
 # gets @pytest.mark.slow); tests/unit/test_test_tiers.py checks every name exists.
 SLOW_TESTS = {
+    "tests/unit/test_param_ranges.py": (
+        "test_params_lists_exactly_what_set_accepts",
+        "test_every_scenarios_defaults_lie_in_their_declared_ranges",
+        "test_sweep_refuses_a_dotted_value_out_of_range",
+    ),
     "tests/cli/test_documented_commands.py": (
         "test_every_documented_command_runs",
     ),
