@@ -50,6 +50,7 @@ SLOW_TESTS = {
         "test_params_lists_exactly_what_set_accepts",
         "test_every_scenarios_defaults_lie_in_their_declared_ranges",
         "test_sweep_refuses_a_dotted_value_out_of_range",
+        "test_initial_error_outside_e0_warns_with_the_numbers",
     ),
     "tests/cli/test_documented_commands.py": (
         "test_every_documented_command_runs",

@@ -158,3 +158,51 @@ def test_sweep_refuses_a_dotted_value_out_of_range():
     assert [r["status"] for r in rows][1] == "invalid" and rows[0]["status"] == "ok"
     assert "empty set" in rows[1]["message"]
     assert np.isclose(rows[0]["law.lo.a"], -1.9)
+
+
+# -- initial states outside the design's sets (issue 27, item 4.3) ----------------------
+
+def _outside_file(tmp_path) -> str:
+    text = Path(PENDULUM).read_text()
+    # the pendulum at rest with the reference: e(0) = (0.3 - 0, 0 - y_r'(0)); y_r'(0) = 1.72
+    text = text.replace("E0 = [0.5, 0.5]", "E0 = [0.1, 2.0]")
+    path = tmp_path / "outside.toml"
+    path.write_text(text)
+    return str(path)
+
+
+def test_initial_error_outside_e0_warns_with_the_numbers(tmp_path, capsys):
+    from adaptctl.scenarios.initial import initial_findings
+
+    path = _outside_file(tmp_path)
+    setup, _ = get(path).build({"T": "0.01"})
+    (f,) = initial_findings(setup)
+    # e(0) = (q(0) - y_r(0), q'(0) - y_r'(0)) = (0.3, -(0.8 * 1 + 0.4 * 2.3))
+    assert np.allclose(f.value, (0.3, -1.72)) and f.what == "e(0)"
+    assert main(["run", path, "--quiet", "--set", "T=0.01"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: initial tracking error e(0) = [0.3, -1.72]" in err
+    assert "E0 = {|e_i| <= [0.1, 2]}" in err and "|e_1(0)| = 0.3 > 0.1" in err
+    assert main(["run", path, "--quiet", "--strict", "--set", "T=0.01"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: initial tracking error e(0) = [0.3, -1.72]")
+    assert main(["sweep", path, "--quiet", "--strict", "--set", "T=0.01", "--grid", "eps=0.01",
+                 "--out", str(tmp_path / "s")]) == 2
+    assert not (tmp_path / "s" / "study.json").exists()
+
+
+def test_initial_estimate_outside_omega_warns(capsys):
+    argv = ["run", "khalil-ex1-unknown", "--quiet", "--set", "T=0.01", "--set", "law.lo.a=0.5"]
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert ("warning: initial estimate theta_hat.a(0) = 0 lies outside Omega: "
+            "[law.lo.a, law.hi.a] = [0.5, 1.9]") in err
+    assert main(argv + ["--strict"]) == 2
+
+
+def test_a_builtin_scenarios_defaults_start_inside(capsys):
+    from adaptctl.scenarios.initial import initial_findings
+
+    assert initial_findings(get("khalil-ex1-unknown").build({})[0]) == []
+    assert main(["run", "khalil-ex1-unknown", "--quiet", "--strict", "--set", "T=0.01"]) == 0
+    assert "warning" not in capsys.readouterr().err

@@ -188,3 +188,19 @@ def write_png(draw, path) -> None:
     from adaptctl import io
 
     io.write_figure(draw(), path, dpi=110)
+
+
+STRICT_HELP = ("refuse (exit 2) a start outside the design's sets (the initial tracking error "
+               "outside E0, an initial estimate outside Omega) instead of warning")
+
+
+def add_strict(p) -> None:
+    p.add_argument("--strict", action="store_true", help=STRICT_HELP)
+
+
+def check_start(setup, strict: bool) -> None:
+    """Warn on stderr about initial values outside the design's sets, or, with ``strict``,
+    raise :class:`ParameterError` (exit 2); :mod:`adaptctl.scenarios.initial`."""
+    from adaptctl.scenarios.initial import check_initial
+
+    check_initial(setup, strict, warn=lambda m: print(f"warning: {m}", file=sys.stderr))

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from adaptctl.cli._common import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK,
                                   SCENARIO_HELP, Progress, add_component, add_force, add_quiet,
+                                  add_strict, check_start,
                                   add_set, components, output_dir, say, subparser, write_png)
 from adaptctl.errors import AdaptctlError, ParameterError
 
@@ -24,6 +25,7 @@ def add_parser(sub) -> None:
     p.add_argument("--plot", action="store_true", help="also write DIR/figure.png (needs --out)")
     add_component(p)
     add_force(p)
+    add_strict(p)
     add_quiet(p)
     p.set_defaults(func=run)
 
@@ -44,6 +46,7 @@ def run(args) -> int:
         with reporting_to(say(args.quiet)):
             # design errors (and a component that does not fill its role) surface here
             setup, values = sc.build(values, args.feedback, **components(args.component))
+        check_start(setup, args.strict)
         if not args.quiet:
             print("  compiling / loading kernels, then simulating ...", file=sys.stderr)
         progress = Progress(args.quiet)

@@ -7,8 +7,8 @@ import math
 import sys
 
 from adaptctl.cli._common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, WORKERS_HELP,
-                                  add_component, add_force, add_quiet, add_set, components,
-                                  subparser)
+                                  add_component, add_force, add_quiet, add_set, add_strict,
+                                  check_start, components, subparser)
 from adaptctl.errors import ParameterError
 
 
@@ -51,6 +51,7 @@ def add_parser(sub) -> None:
                    "rms_error_last_10s)")
     add_component(p)
     add_force(p)
+    add_strict(p)
     add_quiet(p)
     p.set_defaults(func=run)
 
@@ -71,6 +72,9 @@ def run(args) -> int:
     comps = components(args.component)
     if comps:
         scenario = get(args.scenario).with_components(**comps)
+    # the base point (defaults and --set); the swept values are not checked run by run
+    sc = get(scenario) if isinstance(scenario, str) else scenario
+    check_start(sc.build(parse_assignments(args.set), args.feedback)[0], args.strict)
     try:
         res = sweep(scenario, grid=args.grid, random=args.random, n=args.n,
                     seed=args.seed, feedback=args.feedback,

@@ -398,6 +398,10 @@ def _load(path: Path) -> Scenario:
         return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"],
                      options=solver_options(v, h), theta_true=dict(zip(theta_names, th.tolist())),
                      design={"K": K.tolist(), "P": P.tolist(), "feedback": feedback,
+                             # the file's E0 (a box, or c1), checked against e(0)
+                             "E0": ({"box": list(de["E0"])} if de.get("E0") is not None
+                                    else {"c1": float(de["c1"]), "P": P.tolist()}
+                                    if de.get("c1") is not None else None),
                              "saturation": {"S": S, **{f"S{i + 1}": x for i, x in enumerate(S_phi)}}})
 
     return Scenario(name=str(doc.get("name", path.stem)),

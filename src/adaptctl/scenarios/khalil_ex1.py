@@ -234,6 +234,7 @@ def _build(values: dict, feedback: str, known_c: bool) -> Setup:
         "observer_poles": [[z.real, z.imag] for z in observer_poles(obs.alpha, obs.eps)],
         "step": h if h is not None else default_step(loop),
         "feedback": feedback,
+        "E0": {"box": [v["e0"], v["e0"]]},  # checked against e(0) (scenarios/initial.py)
     }
     return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], options=solver_options(v, h),
                  theta_true=theta_true, design=info)

@@ -190,7 +190,7 @@ def _build(values: dict, feedback: str) -> Setup:
             "c1": rep["c1"], "c2": rep["c2"], "c4": rep["c4"],
             "observer_poles": [[z.real, z.imag] for z in observer_poles(obs.alpha, obs.eps)],
             "step": h if h is not None else default_step(loop), "feedback": feedback,
-            "disturbance_bound": abs(v["d"])}
+            "disturbance_bound": abs(v["d"]), "E0": {"box": [v["e0"]] * 4}}
     return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], options=solver_options(v, h),
                  theta_true=dict(zip(THETA_NAMES, th.tolist())), design=info)
 
