@@ -76,7 +76,8 @@ def test_run_header_states_the_feedback_mode(tmp_path, capsys):
 def test_file_parameters_are_tagged_by_where_they_come_from(tmp_path, capsys):
     text = EXAMPLE.read_text()
     assert main(["params", str(EXAMPLE)]) == 0
-    rows = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()[3:]}
+    rows = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()[3:]
+            if line.strip() and not line.rstrip().endswith(":")}  # the groups' headings
     assert "[U: given in the scenario file]" in rows["eps"]        # [observer] eps
     assert "[U: given in the scenario file]" in rows["a0"]         # [plant] params
     assert "[disturbance]" not in text and not re.search(r"^h\s*=", text, re.M)

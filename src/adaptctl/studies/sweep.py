@@ -62,15 +62,14 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
 import time
 from collections.abc import Callable, Mapping, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from adaptctl import _signals
 from adaptctl.analysis.metrics import TrajectoryMetrics
 from adaptctl.errors import AdaptctlError, ParameterError
 from adaptctl.sim import simulate
@@ -845,7 +844,7 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
         # True when a Ctrl-C was held back; raised as KeyboardInterrupt unless ``final``
         if not buffer:
             return False
-        with _sigint_held() as held:
+        with _signals.holding() as held:
             buffer.sort(key=lambda row: row["run"])
             if parts is not None:
                 _write_part(parts, part_index[0], buffer, schema)
@@ -937,29 +936,6 @@ def _execute(sc, definition, base, base_setup, swept, theta, schema, done_tables
     if interrupted:
         raise SweepInterrupted(result)
     return result
-
-
-@contextmanager
-def _sigint_held():
-    """Hold a Ctrl-C (SIGINT), and a SIGTERM where the command line turns it into an
-    interrupt (:mod:`adaptctl._signals`), back until the block ends; yields a list that is
-    non-empty if one came. Only where the handler would raise: in the main thread, with the
-    signal not ignored (elsewhere the block runs as it is)."""
-    from adaptctl import _signals
-
-    held: list = []
-    sigs = _signals.held_signals()
-    if not sigs:
-        yield held
-        return
-    old = {s: signal.signal(s, lambda signum, frame: held.append(signum)) for s in sigs}
-    try:
-        yield held
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-        if signal.SIGTERM in held and signal.SIGTERM in old:
-            _signals.RECEIVED.append(signal.SIGTERM)
 
 
 class SweepInterrupted(KeyboardInterrupt):
