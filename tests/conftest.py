@@ -77,6 +77,11 @@ SLOW_TESTS = {
         "test_ctrl_c_then_sigkill_then_resume_loses_and_duplicates_nothing",
         "test_the_monte_carlo_example_runs",
     ),
+    "tests/cli/test_compile_progress.py": (
+        "test_a_long_compile_in_a_run_reports_its_elapsed_time_every_2_s",
+        "test_quiet_run_says_nothing_about_a_long_compile",
+        "test_a_new_loop_in_a_fresh_cache_reports_its_compile_as_separate_lines",
+    ),
     "tests/cli/test_first_minutes.py": (
         "test_design_report_shows_the_zero_dynamics_method_not_a_placeholder",
         "test_run_header_states_the_feedback_mode",

@@ -148,6 +148,71 @@ class Progress:
             self._shown = False
 
 
+class CompileProgress:
+    """The compile steps' lines (:mod:`adaptctl.sim.ticker`) on stderr.
+
+    Called as ``progress(line, final)``. On a terminal the step's line is rewritten in
+    place (``\\r``, the rest of a longer earlier line blanked) and finished with a newline
+    on ``final``; to a file or a pipe each update is a line of its own, with no ``\\r``.
+    While a tqdm bar is open on the stream (a sweep's), each line is written above it
+    (``tqdm.write``), so that neither overwrites the other.
+    """
+
+    def __init__(self, stream=None):
+        self.stream = sys.stderr if stream is None else stream
+        isatty = getattr(self.stream, "isatty", None)
+        self.tty = bool(isatty and isatty())
+        self._width = 0
+
+    def __call__(self, line: str, final: bool) -> None:
+        text = f"  {line}"
+        bars = self._bars()
+        if bars is not None:  # a progress bar (a sweep's) on the line: printed above it
+            bars.write(text, file=self.stream)
+        elif self.tty:
+            pad = " " * max(0, self._width - len(text))
+            print(f"\r{text}{pad}", end="\n" if final else "", file=self.stream, flush=True)
+            self._width = 0 if final else len(text)
+        else:
+            print(text, file=self.stream, flush=True)
+
+    def _bars(self):
+        """tqdm's class while one of its bars is open on this stream, else ``None``."""
+        tqdm = getattr(sys.modules.get("tqdm"), "tqdm", None)  # never imported for this
+        instances = getattr(tqdm, "_instances", ())
+        return tqdm if any(getattr(b, "fp", None) is not None and not b.disable
+                           and _same_stream(b.fp, self.stream) for b in list(instances)) \
+            else None
+
+
+def _same_stream(wrapped, stream) -> bool:
+    # tqdm keeps its file wrapped (DisableOnWriteError, with the file as ``_wrapped``)
+    return wrapped is stream or getattr(wrapped, "_wrapped", None) is stream
+
+
+@contextlib.contextmanager
+def compile_progress(quiet: bool, stream=None):
+    """Within the block, a compile that takes longer than a second says what it compiles
+    and its elapsed time, every 2 s, on stderr (:class:`CompileProgress`); nothing under
+    ``--quiet``."""
+    from adaptctl.sim.ticker import reporting_to
+
+    with reporting_to(None if quiet else CompileProgress(stream)):
+        yield
+
+
+def reports_compiles(run):
+    """A command's ``run(args)`` with :func:`compile_progress` installed (``args.quiet``)."""
+    import functools
+
+    @functools.wraps(run)
+    def wrapped(args):
+        with compile_progress(getattr(args, "quiet", False)):
+            return run(args)
+
+    return wrapped
+
+
 @contextlib.contextmanager
 def output_dir(path, what: str):
     """``--out``: checked, created and locked for the whole command (``None``: no output)."""

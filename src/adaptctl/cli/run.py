@@ -9,6 +9,7 @@ from pathlib import Path
 from adaptctl.cli._common import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK,
                                   SCENARIO_HELP, Progress, add_component, add_force, add_quiet,
                                   add_set, components, output_dir, say, subparser, write_png)
+from adaptctl.cli._common import reports_compiles
 from adaptctl.errors import AdaptctlError, ParameterError
 
 
@@ -28,6 +29,7 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+@reports_compiles
 def run(args) -> int:
     from adaptctl.analysis.design_cache import reporting_to
     from adaptctl.scenarios import get, parse_assignments
@@ -45,7 +47,7 @@ def run(args) -> int:
             # design errors (and a component that does not fill its role) surface here
             setup, values = sc.build(values, args.feedback, **components(args.component))
         if not args.quiet:
-            print("  compiling / loading kernels, then simulating ...", file=sys.stderr)
+            print("  loading or compiling the loop, then simulating ...", file=sys.stderr)
         progress = Progress(args.quiet)
         try:
             res = sc.simulate(setup, progress=progress)

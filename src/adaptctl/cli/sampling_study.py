@@ -8,6 +8,7 @@ from pathlib import Path
 
 from adaptctl.cli._common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, SCENARIO_HELP,
                                   add_quiet, add_set, floats, subparser, write_png)
+from adaptctl.cli._common import reports_compiles
 
 
 def add_parser(sub) -> None:
@@ -27,6 +28,7 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+@reports_compiles
 def run(args) -> int:
     from adaptctl import io
     from adaptctl.scenarios import get, parse_assignments

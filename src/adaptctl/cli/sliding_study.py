@@ -8,6 +8,7 @@ from pathlib import Path
 
 from adaptctl.cli._common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, add_quiet, subparser,
                                   write_png)
+from adaptctl.cli._common import reports_compiles
 
 
 def add_parser(sub) -> None:
@@ -24,6 +25,7 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+@reports_compiles
 def run(args) -> int:
     from adaptctl import io
     from adaptctl.studies.sliding import SCENARIOS, plot_sliding_study, sliding_study, to_csv

@@ -9,6 +9,7 @@ import sys
 from adaptctl.cli._common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, WORKERS_HELP,
                                   add_component, add_force, add_quiet, add_set, components,
                                   subparser)
+from adaptctl.cli._common import reports_compiles
 from adaptctl.errors import ParameterError
 
 
@@ -55,6 +56,7 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+@reports_compiles
 def run(args) -> int:
     """Exit 0 if every run is ok, 1 if some diverged or were invalid (the table is written),
     130 on Ctrl-C (the finished runs are written); bad input raises
