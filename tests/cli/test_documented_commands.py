@@ -71,7 +71,7 @@ def test_the_documents_show_commands():
     assert len(COMMANDS) > 30
     assert {a.split()[1] for _, a in COMMANDS} >= {"list", "params", "run", "design", "study",
                                                    "sweep", "report", "sampling-study",
-                                                   "sliding-study"}
+                                                   "sliding-study", "warm"}
 
 
 @pytest.mark.parametrize("doc,line", COMMANDS, ids=[f"{d}: {c[:60]}" for d, c in COMMANDS])
