@@ -82,6 +82,9 @@ SLOW_TESTS = {
         "test_quiet_run_says_nothing_about_a_long_compile",
         "test_a_new_loop_in_a_fresh_cache_reports_its_compile_as_separate_lines",
     ),
+    "tests/cli/test_lock_file.py": (
+        "test_no_lock_file_remains_after_a_command",
+    ),
     "tests/cli/test_warm.py": (
         "test_warm_compiles_once_then_finds_it_cached_and_a_run_only_loads",
     ),

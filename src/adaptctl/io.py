@@ -28,7 +28,8 @@ Why the machinery below:
   ``DIR/.adaptctl.lock`` for a whole command (``run --out``, ``design --out``, ``study``),
   so a second command on the same directory is refused at once with the first one's pid,
   instead of both computing and then overwriting (or, for a study, appending every row
-  twice). The kernel drops the lock when the process ends, however it ends.
+  twice). The kernel drops the lock when the process ends, however it ends; the lock file
+  is removed when the command ends normally (one left by a crash is reused).
 - **Paths checked before work.** :func:`prepare_output_dir` refuses an ``--out`` that is a
   file, a device, read-only or empty (``--out ''`` would be the current directory) before
   anything is compiled or simulated.
@@ -268,15 +269,30 @@ def _refuse_link(path: Path) -> None:
         raise _link_error(path)
 
 
+#: Attempts at taking a directory's lock while its holders keep releasing it (each release
+#: removes the file that a waiting process may have opened; see :func:`_take_lock`).
+LOCK_TRIES = 100
+
+
 def _open_lock(path: Path) -> int:
     """The lock file's descriptor: created new (``O_EXCL``), or the existing regular file,
-    never through a link (``O_NOFOLLOW``) and without blocking (a FIFO in its place)."""
+    never through a link (``O_NOFOLLOW``) and without blocking (a FIFO in its place).
+    A file that its releasing holder removes between the two attempts is created anew."""
     flags = os.O_RDWR | _CLOEXEC | _NOFOLLOW | _NONBLOCK
     try:
-        try:
-            fd = os.open(path, flags | os.O_CREAT | os.O_EXCL, 0o666)
-        except FileExistsError:
-            fd = os.open(path, flags)
+        for _ in range(LOCK_TRIES):
+            try:
+                fd = os.open(path, flags | os.O_CREAT | os.O_EXCL, 0o666)
+                break
+            except FileExistsError:
+                pass
+            try:
+                fd = os.open(path, flags)
+                break
+            except FileNotFoundError:
+                continue  # removed by its releasing holder in between: create it
+        else:
+            raise OSError(errno.EAGAIN, "it keeps being removed and created")
     except OSError as exc:
         if exc.errno == errno.ELOOP or os.path.islink(path):
             raise _link_error(path) from None
@@ -446,9 +462,9 @@ def read_json(path: str | os.PathLike, *, limit: int = 64 << 20):
                           hint=f"restore or delete {path}") from None
 
 
-# (directory, thread) -> [fd, depth]: the lock is re-entrant within one thread, so the CLI
-# and the library function it calls (epsilon_study) can both take it
-_HELD: dict[tuple[str, int], list[int]] = {}
+# (directory, thread) -> [fd, depth, path]: the lock is re-entrant within one thread, so
+# the CLI and the library function it calls (epsilon_study) can both take it
+_HELD: dict[tuple[str, int], list] = {}
 _HELD_GUARD = threading.Lock()
 
 
@@ -459,9 +475,12 @@ class DirectoryLock:
     ``out/.adaptctl.lock`` and writes the holder's pid, start time and command line into
     it. If another process (or another thread) holds it, :class:`OutputError` is raised at
     once with the holder's pid and command. The lock is re-entrant within one thread. The
-    lock file stays (removing it would race with a process that has just opened it); the
-    kernel releases the lock when the holder exits, even on a crash. On platforms without
-    ``fcntl`` the lock does nothing.
+    holder removes the lock file when it releases the lock, while it still holds it; a
+    process that opened the file just before, and so locks a removed file, sees that the
+    file at the path is no longer its own and starts again (:func:`_take_lock`), so that
+    no two processes ever hold the directory at once. The kernel releases the lock when
+    the holder exits, even on a crash (the file then stays, and the next holder reuses and
+    removes it). On platforms without ``fcntl`` the lock does nothing.
 
     Parameters
     ----------
@@ -486,16 +505,7 @@ class DirectoryLock:
                 self._key = key
                 return self
         path = self.directory / LOCK_NAME
-        fd = _open_lock(path)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            holder = _read_holder(fd)
-            os.close(fd)
-            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise _write_failed(path, exc) from exc
-            raise OutputError(f"another adaptctl process ({holder}) is writing to {self.directory}",
-                              hint="wait for it or use another --out") from None
+        fd = _take_lock(path, self.directory)
         try:
             info = {"pid": os.getpid(), "started": time.strftime("%Y-%m-%d %H:%M:%S"),
                     "what": self.what, "command": " ".join(["adaptctl"] + sys.argv[1:])}
@@ -505,7 +515,7 @@ class DirectoryLock:
             os.close(fd)
             raise _write_failed(path, exc) from exc
         with _HELD_GUARD:
-            _HELD[key] = [fd, 1]
+            _HELD[key] = [fd, 1, path]
         self._key = key
         try:  # ours alone now: nothing below follows a link, no temporary of a killed run
             refuse_links(self.directory)
@@ -526,10 +536,57 @@ class DirectoryLock:
                 return
             del _HELD[self._key]
         self._key = None
-        fd = entry[0]
+        fd, path = entry[0], entry[2]
         with contextlib.suppress(OSError):
             os.ftruncate(fd, 0)  # still locked: nobody reads a stale holder
+        with contextlib.suppress(OSError):
+            if _is_file_at(fd, path):  # removed while still locked: see _take_lock
+                os.unlink(path)
         os.close(fd)  # releases the flock
+
+
+def _is_file_at(fd: int, path: Path) -> bool:
+    """Whether ``path`` (not followed if a link) is the file open as ``fd``."""
+    try:
+        at = os.lstat(path)
+    except FileNotFoundError:
+        return False
+    mine = os.fstat(fd)
+    return (at.st_dev, at.st_ino) == (mine.st_dev, mine.st_ino)
+
+
+def _take_lock(path: Path, directory: Path) -> int:
+    """The descriptor of the lock file ``path``, locked (``flock``, exclusive, without
+    waiting), that is still the file at ``path``.
+
+    A holder removes the file when it releases the lock, before it closes it. A process
+    that opened the file just before the removal gets its lock once the holder closes it,
+    but on a file no longer in the directory, while a third process may have created and
+    locked a new one: so after locking, the file at ``path`` is compared with the locked
+    one (device and inode) and, if it is gone or another, the descriptor is closed and the
+    lock taken again, on the file now there or a new one (``O_EXCL``). A holder is refused
+    at once with :class:`OutputError` naming its pid and command.
+    """
+    for _ in range(LOCK_TRIES):
+        fd = _open_lock(path)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            holder = _read_holder(fd)
+            os.close(fd)
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise _write_failed(path, exc) from exc
+            raise OutputError(f"another adaptctl process ({holder}) is writing to {directory}",
+                              hint="wait for it or use another --out") from None
+        try:
+            if _is_file_at(fd, path):
+                return fd
+        except OSError as exc:
+            os.close(fd)
+            raise _write_failed(path, exc) from exc
+        os.close(fd)  # a released holder's removed file: start again
+    raise OutputError(f"cannot take the lock {path}: other adaptctl processes keep taking "
+                      f"and releasing it", hint="wait for them or use another --out")
 
 
 def _read_holder(fd: int) -> str:
