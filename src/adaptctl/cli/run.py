@@ -11,6 +11,7 @@ from adaptctl.cli._common import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED,
                                   SCENARIO_HELP, Progress, add_component, add_force, add_quiet,
                                   add_strict, check_start,
                                   add_set, components, output_dir, say, subparser, write_png)
+from adaptctl.cli._common import reports_compiles
 from adaptctl.errors import AdaptctlError, ParameterError
 
 
@@ -31,6 +32,7 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+@reports_compiles
 def run(args) -> int:
     from adaptctl.analysis.design_cache import reporting_to
     from adaptctl.scenarios import get, parse_assignments
@@ -49,7 +51,7 @@ def run(args) -> int:
             setup, values = sc.build(values, args.feedback, **components(args.component))
         check_start(setup, args.strict)
         if not args.quiet:
-            print("  compiling / loading kernels, then simulating ...", file=sys.stderr)
+            print("  loading or compiling the loop, then simulating ...", file=sys.stderr)
         progress = Progress(args.quiet)
         try:
             res = sc.simulate(setup, progress=progress)

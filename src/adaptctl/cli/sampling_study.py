@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 
 from adaptctl.cli._common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, SCENARIO_HELP,
-                                  add_quiet, add_set, floats, note, subparser, write_png)
+                                  add_quiet, add_set, floats, note, reports_compiles,
+                                  subparser, write_png)
 
 
 def add_parser(sub) -> None:
@@ -27,6 +28,7 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+@reports_compiles
 def run(args) -> int:
     from adaptctl import io
     from adaptctl.scenarios import get, parse_assignments

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from adaptctl.cli._common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, add_quiet, note,
-                                  subparser, write_png)
+                                  reports_compiles, subparser, write_png)
 
 
 def add_parser(sub) -> None:
@@ -25,6 +25,7 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+@reports_compiles
 def run(args) -> int:
     from adaptctl import io
     from adaptctl.studies.sliding import SCENARIOS, plot_sliding_study, sliding_study
