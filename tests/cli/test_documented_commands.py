@@ -22,13 +22,30 @@ SYNOPSIS = re.compile(r"\[|\]|\.\.\.|\b(SCENARIO|DIR|FILE|METRIC|NAME|ADDR|N|K)\
 HORIZON = {"run", "study", "sampling-study", "sweep"}
 
 
+def _shell_blocks(text: str) -> list[list[str]]:
+    """The lines of each fenced block whose language is a shell's (or none), read fence by
+    fence: a regular expression over the whole text paired the closing fence of a
+    ```python block with the next opening one, and skipped the commands in between."""
+    blocks, current, shell = [], None, False
+    for line in text.splitlines():
+        fence = re.match(r"\s*```\s*(\S*)", line)
+        if fence and current is None:
+            current, shell = [], fence.group(1) in ("", "sh", "bash", "console", "shell")
+        elif fence:
+            if shell:
+                blocks.append(current)
+            current = None
+        elif current is not None:
+            current.append(line)
+    return blocks
+
+
 def _commands():
     out = []
     for doc in DOCS:
-        text = doc.read_text()
-        for block in re.findall(r"```(?:sh|bash|console|shell)?\n(.*?)```", text, re.S):
+        for block in _shell_blocks(doc.read_text()):
             lines, cont = [], ""
-            for raw in block.splitlines():
+            for raw in block:
                 line = cont + raw.strip()
                 if line.endswith("\\"):
                     cont = line[:-1] + " "
@@ -46,14 +63,18 @@ COMMANDS = _commands()
 
 
 def _shorten(args: list[str], tmp: Path) -> list[str]:
-    args = [str(tmp / a) if a.startswith("results/") else a for a in args]
+    # the commands run in tmp (their default and relative --out folders land there); the
+    # repository's files they name (examples/...) are given by their absolute paths
+    args = [str(tmp / a) if a.startswith("results/")
+            else str(ROOT / a) if "/" in a and (ROOT / a).exists() else a for a in args]
     if args[0] in HORIZON:
         out, skip = [], False
         for i, a in enumerate(args):
             if skip:
                 skip = False
                 continue
-            if a == "--set" and i + 1 < len(args) and args[i + 1].startswith("T="):
+            if (a == "--set" and i + 1 < len(args) and args[i + 1].startswith("T=")
+                    or a == "--t-skip"):  # the error window, set for the full horizon
                 skip = True
                 continue
             if a == "-n" and i + 1 < len(args):
@@ -77,7 +98,7 @@ def test_the_documents_show_commands():
 @pytest.mark.parametrize("doc,line", COMMANDS, ids=[f"{d}: {c[:60]}" for d, c in COMMANDS])
 def test_every_documented_command_runs(doc, line, tmp_path_factory, monkeypatch, capsys):
     args = shlex.split(line)[1:]
-    monkeypatch.chdir(ROOT)  # the documents' relative paths (examples/...)
+    monkeypatch.syspath_prepend(str(ROOT))  # --component MODULE:NAME from the repository
     if SYNOPSIS.search(line):  # a synopsis: its command's help
         with pytest.raises(SystemExit) as info:
             main([args[0], "--help"])
@@ -85,6 +106,7 @@ def test_every_documented_command_runs(doc, line, tmp_path_factory, monkeypatch,
         return
     tmp = tmp_path_factory.getbasetemp() / "documented" / doc  # shared by one document
     tmp.mkdir(parents=True, exist_ok=True)
+    monkeypatch.chdir(tmp)
     if args[0] == "report":  # needs what the document's earlier command wrote
         target = Path(_shorten(args, tmp)[1])
         if not target.exists():
