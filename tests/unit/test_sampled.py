@@ -377,3 +377,19 @@ def test_sampler_parameter_is_a_loop_parameter():
     loop = _loop(Held("a", (Call(_count, ("x",), at="sample"),)))
     assert loop.param_names == ("sampler.Ts",) and loop.sampled
     assert loop.params(**{"sampler.Ts": 0.05})[0] == 0.05
+
+
+@pytest.mark.parametrize("method", ["rodas5p", "rodas4"])
+def test_a_step_that_rounds_onto_a_sampling_instant_takes_its_samples(method):
+    # khalil-ex1-known-c at Ts = 1e-3: a step with h just below the distance to the instant
+    # t = 0.009 ended on it in floating point without the sample calls; the next step had
+    # length 0 and the run stopped with "step size underflow". The independent reference
+    # is the explicit method, which never took that step sequence.
+    sc = get("khalil-ex1-known-c")
+    runs = {}
+    for m in (method, "dopri5"):
+        setup, _ = sc.build({"T": "0.05", "Ts": "1e-3", "method": m})
+        runs[m] = sc.simulate(setup)
+    assert runs[method].status == "ok", runs[method].message
+    assert runs[method].stats["steps"] >= 50  # every sampling instant is a stop
+    assert np.allclose(runs[method].states, runs["dopri5"].states, rtol=1e-5, atol=1e-7)

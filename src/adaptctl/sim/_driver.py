@@ -821,7 +821,10 @@ def _integrate(t, x, h, tg, k, k1, p, bounds, method, glue, tol, rec, red, stats
             # a step ends on the chunk's end, a sampling instant or a time event, never beyond
             t_lim, at_sample = _sample_stop(t, t_stop, t0s, Ts, ks, ts_index)
             t_lim, at_sample, at_event = _event_stop(t_lim, at_sample, erate, ke)
-            hit = h >= t_lim - t
+            # t + h can round onto t_lim although h < t_lim - t: that step is the hit (else
+            # it ended on a sampling instant without its sample calls, and the next step had
+            # length 0: "step size underflow", khalil-ex1-known-c at Ts = 1e-3, t = 0.009)
+            hit = h >= t_lim - t or t + h >= t_lim
             hh = t_lim - t if hit else h
             t_end = t_lim if hit else t + hh
         event_now = at_event and hit
