@@ -123,16 +123,21 @@ class Progress:
         self.quiet = quiet
         isatty = getattr(self.stream, "isatty", None)
         self.tty = bool(isatty and isatty())
-        self._shown = False
+        self._bar = None
         self._last = -math.inf
         self._next = 0.1
 
     def __call__(self, t: float, tf: float) -> None:
         if self.quiet or not tf > 0:
             return
-        if self.tty:
-            print(f"\r  t = {t:8.3f} / {tf:g} s", end="", file=self.stream, flush=True)
-            self._shown = True
+        if self.tty:  # a tqdm bar over the simulated time (adaptctl._progress)
+            if self._bar is None:
+                from adaptctl._progress import bar
+
+                self._bar = bar(tf, desc="  t", unit="s", stream=self.stream, leave=True,
+                                bar_format="{desc} = {n:.3f} / {total:g} s |{bar}| "
+                                "{elapsed}<{remaining}")
+            self._bar.update(t - self._bar.n)
             return
         now, frac = time.monotonic(), t / tf
         if (frac >= 1.0 or (frac >= self._next and now - self._last >= 1.0)
@@ -142,10 +147,45 @@ class Progress:
             self._next = math.floor(frac * 10 + 1e-9) / 10 + 0.1
 
     def end(self) -> None:
-        """Finish the in-place line on a terminal."""
-        if self._shown:
-            print("", file=self.stream)
-            self._shown = False
+        """Close the bar on a terminal."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
+class RowProgress:
+    """A study's rows on stderr as they finish (``progress(k, total, text)``), the way every
+    command reports (:mod:`adaptctl._progress`): on a terminal a tqdm bar counts the rows
+    and each row's line is printed above it; in a file or a pipe the row lines alone, each
+    one saying ``[k/total]``. Nothing under ``--quiet``."""
+
+    def __init__(self, desc: str, quiet: bool, stream=None):
+        from adaptctl._progress import is_terminal
+
+        self.desc, self.quiet = desc, quiet
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = is_terminal(self.stream)
+        self._bar = None
+
+    def __call__(self, k: int, total: int, text: str) -> None:
+        if self.quiet:
+            return
+        line = f"  [{k}/{total}] {text}"
+        if not self.tty:
+            print(line, file=self.stream, flush=True)
+            return
+        if self._bar is None:
+            from adaptctl._progress import bar
+
+            self._bar = bar(total, desc=self.desc, unit="run", initial=k - 1,
+                            stream=self.stream, leave=False)
+        self._bar.write(line, file=self.stream)
+        self._bar.update(k - self._bar.n)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
 
 
 class CompileProgress:

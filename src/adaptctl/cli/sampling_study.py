@@ -7,8 +7,8 @@ import sys
 from pathlib import Path
 
 from adaptctl.cli._common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, SCENARIO_HELP,
-                                  add_quiet, add_set, floats, note, reports_compiles,
-                                  subparser, write_png)
+                                  RowProgress, add_quiet, add_set, floats, note,
+                                  reports_compiles, subparser, write_png)
 
 
 def add_parser(sub) -> None:
@@ -43,13 +43,15 @@ def run(args) -> int:
                                 else Path("results") / f"{sc.name}-sampling")
     done = []
 
+    rows_seen = RowProgress("sampling study", args.quiet)
+
     def progress(k, total, row):
         done.append(row)
         if not args.quiet:
-            print(f"  [{k}/{total}] eps = {row['eps']:g}, Ts = {row['Ts']:g} (Ts/eps = "
+            rows_seen(k, total, f"eps = {row['eps']:g}, Ts = {row['Ts']:g} (Ts/eps = "
                   f"{row['Ts_over_eps']:.3g}): rms e = {row['rms_e']:.3g} (continuous "
                   f"{row['rms_e_cont']:.3g}), max |e| = {row['max_abs_e']:.3g} "
-                  f"({row['status']}, {row['wall_s']:.2f} s)", file=sys.stderr, flush=True)
+                  f"({row['status']}, {row['wall_s']:.2f} s)")
 
     with io.DirectoryLock(out, "sampling study"):
         if not args.quiet:
@@ -60,9 +62,11 @@ def run(args) -> int:
             st = sampling_study(sc, eps, Ts, overrides=overrides, last=args.last,
                                 out_dir=out, progress=progress, note=note)
         except KeyboardInterrupt:
+            rows_seen.close()
             print(f"interrupted: {out}/sampling.csv keeps every finished row ({len(done)} in "
                   "this call); run the same command again to resume", file=sys.stderr)
             return EXIT_INTERRUPTED
+        rows_seen.close()
         for e in sorted({r["eps"] for r in st.rows}):
             on = st.onset(e)
             rows = sorted((x for x in st.rows if x["eps"] == e), key=lambda x: x["Ts"])

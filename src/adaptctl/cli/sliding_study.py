@@ -7,8 +7,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from adaptctl.cli._common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, add_quiet, note,
-                                  reports_compiles, subparser, write_png)
+from adaptctl.cli._common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, RowProgress,
+                                  add_quiet, note, reports_compiles, subparser, write_png)
 
 
 def add_parser(sub) -> None:
@@ -35,22 +35,26 @@ def run(args) -> int:
                                 else Path("results") / "sliding-study")
     done: list[dict] = []
 
+    rows_seen = RowProgress("sliding study", args.quiet)
+
     def progress(k, total, row):
         done.append(row)
         if not args.quiet:
             extra = (f"max |e| [5, 10] s = {row['max_abs_e_5_10s']:.3g}, du/dt sign changes "
                      f"{row['sign_changes_per_s']:.3g}/s" if row["status"] == "ok"
                      else row["status"])
-            print(f"  [{k}/{total}] {row['scenario']}: {row['change']}: {extra} "
-                  f"({row['wall_s']:.2f} s)", file=sys.stderr, flush=True)
+            rows_seen(k, total, f"{row['scenario']}: {row['change']}: {extra} "
+                      f"({row['wall_s']:.2f} s)")
 
     with io.DirectoryLock(out, "sliding study"):
         try:
             rows = sliding_study(names, out_dir=out, progress=progress, note=note)
         except KeyboardInterrupt:
+            rows_seen.close()
             print(f"interrupted: {out}/sliding_study.csv keeps every finished row ({len(done)} "
                   "in this call); run the same command again to resume", file=sys.stderr)
             return EXIT_INTERRUPTED
+        rows_seen.close()
         if args.plot:
             write_png(lambda: plot_sliding_study(rows), out / "sliding_study.png")
         print(f"wrote {out}/sliding_study.csv" + (", sliding_study.png" if args.plot else ""))

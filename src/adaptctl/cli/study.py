@@ -7,9 +7,8 @@ import sys
 from pathlib import Path
 
 from adaptctl.cli._common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, SCENARIO_HELP,
-                                  WORKERS_HELP, add_quiet, add_set, floats, note, subparser,
-                                  write_png)
-from adaptctl.cli._common import reports_compiles
+                                  WORKERS_HELP, RowProgress, add_quiet, add_set, floats, note,
+                                  reports_compiles, subparser, write_png)
 
 
 def add_parser(sub) -> None:
@@ -46,12 +45,14 @@ def run(args) -> int:
     out = io.prepare_output_dir(Path(args.out) if args.out else Path("results") / f"{sc.name}-study")
     done = []
 
+    rows_seen = RowProgress("study", args.quiet)
+
     def progress(k, total, row):
         done.append(row)
         if not args.quiet:
-            print(f"  [{k}/{total}] eps = {row['eps']:g}, d = {row['d']:g}: mean e^2 = "
+            rows_seen(k, total, f"eps = {row['eps']:g}, d = {row['d']:g}: mean e^2 = "
                   f"{row['mse']:.3g}, sup|y_of - y_sf| = {row['sup_dev_y']:.3g} "
-                  f"({row['status']}, {row['wall_s']:.1f} s)", file=sys.stderr)
+                  f"({row['status']}, {row['wall_s']:.1f} s)")
 
     with io.DirectoryLock(out, "study"):
         if not args.quiet:
@@ -64,9 +65,11 @@ def run(args) -> int:
                                out_dir=out, progress=progress, note=note,
                                workers=args.workers, dask=args.dask)
         except KeyboardInterrupt:
+            rows_seen.close()
             print(f"interrupted: {out}/study.csv keeps every finished row ({len(done)} in "
                   "this call); run the same command again to resume", file=sys.stderr)
             return EXIT_INTERRUPTED
+        rows_seen.close()
         for d in sorted({r["d"] for r in st.rows}):
             print(f"d = {d:g}: slopes vs log(eps): mean e^2 {st.slope(d):.2f}, sup|y_of - y_sf| "
                   f"{st.slope(d, 'sup_dev_y'):.2f}; mean e^2 "

@@ -69,10 +69,11 @@ def run(args) -> int:
 
 
 def _bar(total: int, quiet: bool):
-    from tqdm import tqdm
+    from adaptctl._progress import bar
 
-    return tqdm(total=total, unit="loop", file=sys.stderr, disable=quiet, leave=False,
-                dynamic_ncols=True, bar_format="{desc}: {n}/{total} {bar} {elapsed}{postfix}")
+    # a tqdm bar on a terminal, separate lines in a file or a pipe (adaptctl._progress)
+    return bar(total, desc="warm", unit="loops", disable=quiet, leave=False,
+               bar_format="{desc}: {n}/{total} {bar} {elapsed}{postfix}")
 
 
 def _step(bar, label: str, work) -> str:
@@ -81,9 +82,16 @@ def _step(bar, label: str, work) -> str:
 
     bar.set_description_str(f"compiling {label}", refresh=True)
     t0 = time.perf_counter()
-    # the compile steps' own lines would break the bar: their elapsed time goes into it
-    with reporting_to(lambda line, final: None if final else bar.set_postfix_str(
-            line.removeprefix("compiling ").replace(" ...", ""), refresh=True)):
+    from adaptctl._progress import Lines
+
+    if isinstance(bar, Lines):  # a file or a pipe: the compile steps' own lines
+        say = (None if bar.disable else lambda line, final: bar.write(f"  {line}"))
+    else:  # their lines would break the bar: their elapsed time goes into it
+        def say(line, final):
+            if not final:
+                bar.set_postfix_str(line.removeprefix("compiling ").replace(" ...", ""),
+                                    refresh=True)
+    with reporting_to(say):
         state = work()
     seconds = time.perf_counter() - t0
     bar.set_postfix_str("", refresh=False)

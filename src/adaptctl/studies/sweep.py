@@ -227,14 +227,10 @@ class SweepResult:
 def _progress_bar(total: int, initial: int, enabled):
     if not enabled:
         return None
-    from tqdm import tqdm
+    from adaptctl._progress import bar
 
-    import sys
-
-    tty = bool(getattr(sys.stderr, "isatty", None) and sys.stderr.isatty())
-    # to a file or a pipe, every refresh is kept: one every 10 s instead of 2 a second
-    return tqdm(total=total, initial=initial, unit="run", file=sys.stderr, smoothing=0.1,
-                dynamic_ncols=True, mininterval=0.5 if tty else 10.0, desc="sweep")
+    # a tqdm bar on a terminal; separate lines (a tenth of the runs, or 10 s) in a file
+    return bar(total, desc="sweep", unit="run", initial=initial)
 
 
 def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = None,
