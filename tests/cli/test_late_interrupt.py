@@ -189,3 +189,19 @@ def test_a_command_whose_interrupt_was_swallowed_exits_130(monkeypatch, tmp_path
     err = capsys.readouterr().err
     assert "landed inside compiled code" in err
     assert _files(tmp_path / "r") == ["summary.json", "trajectory.csv"]
+
+
+def test_ctrl_c_between_the_design_files_writes_both(tmp_path, monkeypatch, capsys):
+    real = io.atomic_write_text
+
+    def write(path, text, *a, **kw):  # the signal lands as design.json is written
+        if str(path).endswith("design.json"):
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(path, text, *a, **kw)
+
+    monkeypatch.setattr(io, "atomic_write_text", write)
+    out = tmp_path / "d"
+    assert main(["design", "khalil-ex1-known-c", "--quiet", "--out", str(out)]) == 130
+    assert "both files are complete" in capsys.readouterr().err
+    assert _files(out) == ["design.json", "design.txt"]
+    assert json.loads((out / "design.json").read_text())

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import sys
 
-from adaptctl.cli._common import (EXIT_OK, SCENARIO_HELP, add_quiet, add_set, output_dir, say,
-                                  subparser)
+from adaptctl import _signals
+from adaptctl.cli._common import (EXIT_INTERRUPTED, EXIT_OK, SCENARIO_HELP, add_quiet, add_set,
+                                  output_dir, say, subparser)
 
 
 def add_parser(sub) -> None:
@@ -36,7 +37,13 @@ def run(args) -> int:
         text = rep.to_text()
         print(text)
         if out is not None:
-            io.atomic_write_text(out / "design.json", rep.to_json() + "\n")
-            io.atomic_write_text(out / "design.txt", text + "\n")
+            # the two files are written together: a Ctrl-C between them is held back
+            with _signals.holding() as late:
+                io.atomic_write_text(out / "design.json", rep.to_json() + "\n")
+                io.atomic_write_text(out / "design.txt", text + "\n")
             print(f"wrote {out}/design.json, design.txt")
+            if late:
+                print("interrupted (Ctrl-C) while the design was written: both files are "
+                      "complete", file=sys.stderr)
+                return EXIT_INTERRUPTED
     return EXIT_OK
