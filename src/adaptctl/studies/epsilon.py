@@ -345,15 +345,9 @@ def _run(scenario, base, eps_values, d_values, has_d, T, t_skip, overrides, out,
     sf_built: dict = {}
     refs: dict = {}
     total = len(eps_values) * len(d_values)
-    written = 0  # rows of earlier calls, counted in the progress
-    started = out is not None and any((out / "runs.parquet").glob("part-*.parquet"))
-    if started:
-        from adaptctl.studies.sweep_store import read_runs
+    from adaptctl.studies.sweep_store import finished_rows
 
-        try:
-            written = read_runs(out).num_rows
-        except ParameterError:
-            written = 0  # the sweep itself refuses a damaged part, naming it
+    started, written = finished_rows(out)  # rows of earlier calls, counted in the progress
     new_rows: list[dict] = []
 
     def compute(point, t, traj, row):

@@ -255,7 +255,7 @@ def _run(scenario, base, eps_values, Ts_values, T, last, overrides, settings, pr
     from adaptctl.analysis.design_cache import reporting_to
     from adaptctl.analysis.metrics import TrajectoryMetrics
     from adaptctl.studies.sweep import SweepInterrupted, sweep
-    from adaptctl.studies.sweep_store import read_runs, red_column
+    from adaptctl.studies.sweep_store import finished_rows, red_column
 
     loop_names = dict(getattr(scenario, "loop_names", {}) or {})
     k_eps = loop_names.get("eps", "observer.eps")
@@ -263,13 +263,7 @@ def _run(scenario, base, eps_values, Ts_values, T, last, overrides, settings, pr
     cont: list = []  # the continuous-time loop, built on the first reference
     refs: dict = {}
     total = len(eps_values) * len(Ts_values)
-    started = out is not None and any((out / "runs.parquet").glob("part-*.parquet"))
-    written = 0
-    if started:
-        try:
-            written = read_runs(out).num_rows
-        except ParameterError:
-            written = 0  # the sweep itself refuses a damaged part, naming it
+    started, written = finished_rows(out)
     new = [0]
 
     def compute(point, t, traj, row):

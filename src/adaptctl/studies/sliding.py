@@ -178,20 +178,14 @@ def _run(scenarios, rows, out, progress, note, workers) -> list[dict]:
     from adaptctl.analysis.metrics import TrajectoryMetrics
     from adaptctl.scenarios import get
     from adaptctl.studies.sweep import SweepInterrupted, sweep
-    from adaptctl.studies.sweep_store import read_runs
+    from adaptctl.studies.sweep_store import finished_rows
 
     total = len(scenarios) * len(rows)
     done: list[dict] = []
     interrupted = False
     for name in scenarios:
         where = out / name if out is not None else None
-        started = where is not None and any((where / "runs.parquet").glob("part-*.parquet"))
-        written = 0
-        if started:
-            try:
-                written = read_runs(where).num_rows
-            except ParameterError:
-                written = 0  # the sweep itself refuses a damaged part, naming it
+        started, written = finished_rows(where)
         new = [0]
 
         def compute(point, t, traj, row, name=name, written=written, new=new):

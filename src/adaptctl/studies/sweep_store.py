@@ -166,3 +166,15 @@ def read_runs(out_dir: str | os.PathLike):
     except Exception as exc:  # noqa: BLE001 - parts whose column types disagree
         raise ParameterError(f"the parts in {path} do not fit together "
                              f"({type(exc).__name__})", hint=hint) from None
+
+
+def finished_rows(out_dir) -> tuple[bool, int]:
+    """Whether ``out_dir`` (``None``: no directory) holds part files, and how many rows they
+    hold: what a study resumes from and counts in its progress. A damaged part counts 0
+    here; the sweep refuses it itself, naming it."""
+    if out_dir is None or not any((Path(out_dir) / PARTS).glob("part-*.parquet")):
+        return False, 0
+    try:
+        return True, read_runs(out_dir).num_rows
+    except ParameterError:
+        return True, 0
