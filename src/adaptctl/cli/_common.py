@@ -303,9 +303,15 @@ def add_strict(p) -> None:
     p.add_argument("--strict", action="store_true", help=STRICT_HELP)
 
 
-def check_start(setup, strict: bool) -> None:
+def check_start(setup, strict: bool, result=None) -> None:
     """Warn on stderr about initial values outside the design's sets, or, with ``strict``,
-    raise :class:`ParameterError` (exit 2); :mod:`adaptctl.scenarios.initial`."""
+    raise :class:`ParameterError` (exit 2); :mod:`adaptctl.scenarios.initial`. With a
+    ``result``, its recorded tracking error at t = 0 is used (nothing more is evaluated)."""
     from adaptctl.scenarios.initial import check_initial
 
-    check_initial(setup, strict, warn=lambda m: print(f"warning: {m}", file=sys.stderr))
+    e0 = None
+    if result is not None and result.t.size:
+        names = [n for n in result.signal_names if n.startswith("e.")]
+        e0 = [result.signal(f"e.{i + 1}")[0] for i in range(len(names))] or None
+    check_initial(setup, strict, warn=lambda m: print(f"warning: {m}", file=sys.stderr),
+                  e0=e0)

@@ -49,7 +49,8 @@ def run(args) -> int:
         with reporting_to(say(args.quiet)):
             # design errors (and a component that does not fill its role) surface here
             setup, values = sc.build(values, args.feedback, **components(args.component))
-        check_start(setup, args.strict)
+        if args.strict:  # refused before the run (the loop's signals at t = 0)
+            check_start(setup, True)
         if not args.quiet:
             print("  loading or compiling the loop, then simulating ...", file=sys.stderr)
         progress = Progress(args.quiet)
@@ -57,6 +58,8 @@ def run(args) -> int:
             res = sc.simulate(setup, progress=progress)
         finally:
             progress.end()
+        if not args.strict:  # a warning, from the run's own first row (costs nothing)
+            check_start(setup, False, result=res)
         rc = (EXIT_INTERRUPTED if res.status == "interrupted"
               else EXIT_OK if res.ok else EXIT_FAILED)
         # from here to the last data file a Ctrl-C (or SIGTERM) is held back: a run that

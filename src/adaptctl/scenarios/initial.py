@@ -68,13 +68,17 @@ def _e0_finding(e0: np.ndarray, spec: dict) -> Finding | None:
                    f"({detail}): the design's guarantees (slide 14) do not cover this start")
 
 
-def initial_findings(setup) -> list[Finding]:
+def initial_findings(setup, e0=None) -> list[Finding]:
     """The initial values of ``setup`` that lie outside the design's sets (empty: none).
 
     Parameters
     ----------
     setup : Setup
         A built scenario (``Scenario.build``); ``setup.design["E0"]`` declares ``E0``.
+    e0 : array_like, optional
+        The initial tracking error when it is already known (a run's recorded ``e.i`` at
+        t = 0); otherwise the loop's signals are evaluated at t = 0, which loads the
+        components' kernels (about 0.2 s in a fresh process).
     """
     loop = setup.loop
     eng = getattr(loop, "engine", loop)
@@ -83,9 +87,10 @@ def initial_findings(setup) -> list[Finding]:
     spec = (setup.design or {}).get("E0")
     labels = [lab for lab in eng.plan.labels if lab.startswith("e.")]
     if spec and labels:
-        _, sig = eng.dynamics(0.0, eng.initial_state(), p)
-        e0 = np.array([sig[f"e.{i + 1}"] for i in range(len(labels))])
-        f = _e0_finding(e0, spec)
+        if e0 is None:
+            _, sig = eng.dynamics(0.0, eng.initial_state(), p)
+            e0 = [sig[f"e.{i + 1}"] for i in range(len(labels))]
+        f = _e0_finding(np.asarray(e0, dtype=float), spec)
         if f is not None:
             out.append(f)
     names = eng.param_names
@@ -108,10 +113,10 @@ def initial_findings(setup) -> list[Finding]:
     return out
 
 
-def check_initial(setup, strict: bool = False, warn=None) -> list[Finding]:
+def check_initial(setup, strict: bool = False, warn=None, e0=None) -> list[Finding]:
     """:func:`initial_findings`, each passed to ``warn`` (a callable taking the message),
     or, with ``strict``, the first raised as :class:`ParameterError`."""
-    found = initial_findings(setup)
+    found = initial_findings(setup, e0)
     if found and strict:
         raise ParameterError(found[0].message, hint="move the initial state into the set, or "
                              "run without --strict to run it anyway (a warning)")
