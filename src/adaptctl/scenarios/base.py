@@ -227,6 +227,37 @@ TS_PARAM = Param("Ts", 0.0, "sampling period of the controller and observer [s] 
                  **COMMON_LIMITS["Ts"])
 
 
+#: ``Ts`` of a scenario whose loop has no sampled-data variant: only 0
+TS_UNSUPPORTED = Param("Ts", 0.0, "not supported: this scenario's loop has no sampled-data "
+                       "mode (continuous time only)", "G", lo=0.0, hi=0.0)
+
+
+def _refuse_sampling(name: str, value) -> None:
+    try:
+        ts = float(value)
+    except (TypeError, ValueError):
+        return  # Param.parse says it is not a number
+    if ts != 0.0:
+        raise ParameterError(f"scenario {name} has no sampled-data mode: its loop runs in "
+                             f"continuous time only, so Ts = {value} cannot be used",
+                             hint="leave Ts out (docs/sampled_data.md: the Khalil-design "
+                                  "scenarios and files have one)")
+
+
+#: measurement-noise entries that change a run only when the controller reads y_meas
+_NOISE = ("noise.std", "noise.bound")
+
+
+def _refuse_unused_noise(name: str, loop_over: Mapping) -> None:
+    on = [k for k in _NOISE if float(loop_over.get(k, 0.0) or 0.0) != 0.0]
+    if on:
+        raise ParameterError(f"scenario {name}: measurement noise ({', '.join(on)}) in state "
+                             "feedback changes nothing: the noise is on the measured y, which "
+                             "only the observer reads, and in state feedback the controller "
+                             "reads the true error", hint="use --feedback output with noise, "
+                             "or leave the noise out")
+
+
 @dataclass(frozen=True)
 class Setup:
     """What a scenario builds: the closed loop and how to run it."""
@@ -324,10 +355,15 @@ class Scenario:
     metrics: Callable | None = None
     point_check: Callable | None = None
     sweep_metrics: Callable | None = None
+    #: whether the loop has a sampled-data variant; without one ``Ts`` is listed as
+    #: unsupported and ``--set Ts=...`` (> 0) is refused when the values are resolved,
+    #: before any design or compile
+    sampled_data: bool = True
 
     def __post_init__(self):
         if "Ts" not in {p.name for p in self.params}:
-            object.__setattr__(self, "params", tuple(self.params) + (TS_PARAM,))
+            object.__setattr__(self, "params", tuple(self.params)
+                               + (TS_PARAM if self.sampled_data else TS_UNSUPPORTED,))
 
     @property
     def param_names(self) -> tuple[str, ...]:
@@ -360,6 +396,8 @@ class Scenario:
                     hint="valid names: " + ", ".join(self.param_names)
                     + "; or a loop parameter such as observer.eps (adaptctl params --loop)",
                 )
+            if k == "Ts" and not self.sampled_data:
+                _refuse_sampling(self.name, v)
             values[k] = by_name[k].parse(v) if isinstance(v, str) else by_name[k].check(v)
             given.add(k)
         for p in self.params:  # the defaults too: a scenario file's defaults are input
@@ -395,6 +433,8 @@ class Scenario:
         values = self.resolve(overrides)
         scen = {k: v for k, v in values.items() if k in self.param_names and k != "Ts"}
         loop_over = {k: v for k, v in values.items() if k not in self.param_names}
+        if feedback == "state":
+            _refuse_unused_noise(self.name, loop_over)
         setup = self.builder(scen, feedback)
         if components:
             setup, loop_over = _with_components(self, setup, components, values,
