@@ -322,6 +322,13 @@ def approximation_setup(F, G, *, family: str, N: int, X, F_prior=None, g_range,
                              ) from None
     if not 0 < g_lo < g_hi:
         raise ParameterError(f"g_range must satisfy 0 < g_lo < g_hi, got {g_range!r}")
+    if g_star - lam_g <= 0.0:
+        raise DesignError(f"the input gain G reaches {g_star - lam_g:.6g} on X (its range "
+                          f"there is [{g_star - lam_g:.6g}, {g_star + lam_g:.6g}]): these "
+                          "designs need G >= g_lo > 0 on X (slide 55)",
+                          hint="a G that vanishes on X cannot be inverted there; narrow X "
+                               "(E0, the reference) or change the plant (a negative G: "
+                               "flip the sign of u)")
     if not (g_lo <= g_star - lam_g and g_star + lam_g <= g_hi):
         raise DesignError(f"g_range [{g_lo:g}, {g_hi:g}] does not contain the range of G on "
                           f"X, [{g_star - lam_g:.6g}, {g_star + lam_g:.6g}]",
