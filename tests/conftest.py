@@ -46,6 +46,13 @@ def scenario_setup():
 # tier, in under a minute; the full suite runs all. A new test that is slow goes here (or
 # gets @pytest.mark.slow); tests/unit/test_test_tiers.py checks every name exists.
 SLOW_TESTS = {
+    "tests/unit/test_own_plant.py": (
+        "test_file_expressions_and_functions_match_the_builtin_pendulum",
+        "test_a_van_der_pol_file_meets_its_designed_bound",
+        "test_noise_in_state_feedback_is_refused_with_the_reason",
+        "test_a_gain_that_vanishes_on_X_is_refused",
+        "test_the_design_command_reports_an_approximation_file",
+    ),
     "tests/unit/test_param_ranges.py": (
         "test_params_lists_exactly_what_set_accepts",
         "test_every_scenarios_defaults_lie_in_their_declared_ranges",

@@ -364,11 +364,22 @@ SCHEMA: dict[str, object] = {
         "xi": _NUMS, "phi": _NUM, "k_c": _NUM, "eta0": _NUM, "lam_c": _NUM,
         "vartheta_c": _NUM, "u_max": _NUM, "noise_std": _NUM, "noise_rate": _NUM,
         "seed": _Int(0, 2**31 - 1)}),
+    # approximation-based control of a plant in normal form (docs/scenario-files.md)
+    "approximation": _Section("approximation", {
+        "design": _Choice("farrell-polycarpou", "seshagiri-khalil"),
+        "states": _List(_Ident(), 1, MAX_ORDER), "n": _Int(1, MAX_ORDER), "F": _EXPR,
+        "G": _EXPR, "params": _Map(_NUM), "nominal": _Map(_NUM), "F0": _EXPR, "G0": _EXPR,
+        "description": _Text(), "approximator": _Str(), "N": _Int(2, 5000), "pole": _NUM,
+        "x0": _List(_NUM, 1, MAX_ORDER), "E0": _List(_NUM, 1, MAX_ORDER), "c_factor": _NUM,
+        "g_range": _PAIR, "eps": _NUM, "gamma": _NUM, "gamma_g": _NUM, "b": _NUM,
+        "auto_eps": _Int(0, 1), "g_share": _NUM, "split": _NUM}),
 }
 
 #: sections of a Khalil-design file and of a sliding (affine) file
 KHALIL_SECTIONS = ("model", "plant", "design", "observer")
 AFFINE_SECTIONS = ("affine", "sliding")
+#: the sections an [approximation] file may have
+APPROXIMATION_SECTIONS = ("approximation", "reference", "simulation")
 
 
 def check_document(doc: dict, path: Path) -> None:
@@ -386,6 +397,14 @@ def check_document(doc: dict, path: Path) -> None:
     for key, value in doc.items():
         kind = SCHEMA[key]
         kind.check(value, f"[{key}]" if isinstance(kind, _Section) else key, path)
+    if "approximation" in doc:
+        mixed = [sec for sec in doc if isinstance(SCHEMA[sec], _Section)
+                 and sec not in APPROXIMATION_SECTIONS]
+        if mixed:
+            raise ParameterError(f"{path}: an [approximation] file cannot also have "
+                                 f"{['[' + m + ']' for m in mixed]}",
+                                 hint="write one scenario file per design")
+        return
     if "affine" in doc or "sliding" in doc:
         mixed = [sec for sec in KHALIL_SECTIONS + ("disturbance",) if sec in doc]
         if mixed:

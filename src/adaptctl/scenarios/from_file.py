@@ -197,6 +197,10 @@ def _load(path: Path) -> Scenario:
 
     doc = read_document(path)
     check_document(doc, path)
+    if "approximation" in doc:
+        from adaptctl.scenarios.from_file_approximation import approximation_scenario
+
+        return approximation_scenario(doc, path)
     if "affine" in doc:
         from adaptctl.scenarios.from_file_affine import affine_scenario
 
