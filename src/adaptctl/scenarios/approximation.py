@@ -25,6 +25,7 @@ evaluations per Jacobian, and the stiffness here is mild (observer poles ``-1/ep
 from __future__ import annotations
 
 import itertools
+from functools import partial
 from math import comb
 
 import numpy as np
@@ -421,14 +422,24 @@ def metrics(res, setup, values) -> dict:
     return out
 
 
-def _figure(res, setup, values):
+#: The built-in plant's units (the pendulum of :mod:`adaptctl.models.pendulum`).
+PENDULUM_UNITS = {"y": "rad", "u": "N m", "F": "rad/s^2", "plant": "pendulum"}
+
+
+def _figure(res, setup, values, units=None):
+    """The run's six panels; ``units`` (y, u, F and the plant's name) label the axes. A
+    user's plant has none declared, so its panels say "units of y" rather than borrowing
+    the pendulum's radians."""
     import matplotlib.pyplot as plt
+
+    units = units or {"y": "units of y", "u": "units of u", "F": "units of y^(n)",
+                      "plant": setup.design.get("plant") or "the plant"}
 
     t = res.t
     fig, ax = plt.subplots(3, 2, figsize=(11, 9), constrained_layout=True)
-    ax[0, 0].plot(t, res.signal("y"), label="y (angle)")
+    ax[0, 0].plot(t, res.signal("y"), label="y")
     ax[0, 0].plot(t, res.signal("yr"), "--", label="y_r")
-    ax[0, 0].set(title="output and reference", ylabel="y, y_r [rad]")
+    ax[0, 0].set(title="output and reference", ylabel=f"y, y_r [{units['y']}]")
     ax[0, 0].legend()
     e_norm = _e_norm(res, setup)
     ax[0, 1].semilogy(t, e_norm + 1e-16, label="||e|| (true)")
@@ -438,13 +449,13 @@ def _figure(res, setup, values):
     ax[0, 1].set(title="tracking error norm", ylabel="||e|| [-]")
     ax[0, 1].legend()
     ax[1, 0].plot(t, res.signal("u"))
-    ax[1, 0].set(title="u (torque)", ylabel="u [N m]")
+    ax[1, 0].set(title="u", ylabel=f"u [{units['u']}]")
     ax[1, 1].plot(t, res.signal("F_true"), label="F(x) (true)")
     ax[1, 1].plot(t, res.signal("F_hat"), "--", label="F_hat")
-    ax[1, 1].set(title="the unknown function along the trajectory", ylabel="F [rad/s^2]")
+    ax[1, 1].set(title="the unknown function along the trajectory", ylabel=f"F [{units['F']}]")
     ax[1, 1].legend()
     ax[2, 0].plot(t, res.signal("approx_error"))
-    ax[2, 0].set(title="approx_error = F(x) - F_hat", ylabel="F - F_hat [rad/s^2]")
+    ax[2, 0].set(title="approx_error = F(x) - F_hat", ylabel=f"F - F_hat [{units['F']}]")
     ax[2, 1].plot(t, res.signal("weight_norm"), label="||theta_f||")
     ax2 = ax[2, 1].twinx()
     ax2.plot(t, res.signal("theta_hat.g"), "C1", label="theta_hat.g")
@@ -452,8 +463,11 @@ def _figure(res, setup, values):
                  ylabel="||theta_f|| [-]")
     ax2.set_ylabel("theta_hat.g [-]")
     return finish(fig, ax.flat, setup, values,
-                  f"{setup.design.get('scenario', '')} pendulum, {values['approximator']} "
+                  f"{setup.design.get('scenario', '')} {units['plant']}, {values['approximator']} "
                   f"approximator, N = {setup.loop.N}")
+
+
+_PENDULUM_FIGURE = partial(_figure, units=PENDULUM_UNITS)
 
 
 def _loop_names() -> dict:
@@ -531,7 +545,6 @@ def _own_params(base: tuple[Param, ...], n: int, x0_default: str,
 
 def _own_scenario(kind: str, plant: NormalFormModel, name: str, summary: str | None,
                   citation: str | None, settings: dict, where: str) -> Scenario:
-    from functools import partial
 
     n = plant.n
     if kind == "farrell-polycarpou":
@@ -547,7 +560,10 @@ def _own_scenario(kind: str, plant: NormalFormModel, name: str, summary: str | N
         name=name, summary=summary or f"{kind} on {what}",
         citation=citation or cite.replace("plant chosen here (docs/approximation-control.md)",
                                           "the user's plant"),
-        params=params, builder=builder, figure=_figure, metrics=metrics,
+        params=params, builder=builder,
+        figure=partial(_figure, units={"y": "units of y", "u": "units of u",
+                                       "F": "units of y^(n)", "plant": "plant"}),
+        metrics=metrics,
         loop_names=loop_names, sampled_data=False,
         report=_report_of(builder, f"{name}: {kind} design"))
 
@@ -635,7 +651,7 @@ FARRELL_POLYCARPOU = Scenario(
     name="farrell-polycarpou",
     summary="adaptive approximation-based feedback linearization (slides 49-52) of a pendulum "
             "with unknown friction and gravity; any approximator family",
-    citation=CITATION_FP, params=FP_PARAMS, builder=_build_fp, figure=_figure,
+    citation=CITATION_FP, params=FP_PARAMS, builder=_build_fp, figure=_PENDULUM_FIGURE,
     metrics=metrics, loop_names=_loop_names(), sampled_data=False,
     report=_report_of(_build_fp, "farrell-polycarpou: design"))
 
@@ -643,7 +659,7 @@ SESHAGIRI_KHALIL = Scenario(
     name="seshagiri-khalil",
     summary="robust adaptive approximation-based control with a high-gain observer (slides 53-61) "
             "of a pendulum with unknown friction and gravity; any approximator family",
-    citation=CITATION_SK, params=SK_PARAMS, builder=_build_sk, figure=_figure,
+    citation=CITATION_SK, params=SK_PARAMS, builder=_build_sk, figure=_PENDULUM_FIGURE,
     # no loop names: with auto_eps = 1 (the default) the observer's eps is min(eps, the
     # design's advice), so a sweep that wrote eps into observer.eps ran another eps than a
     # single run with that value (4622 against 4613 steps at eps = 0.0011): eps rebuilds
