@@ -209,6 +209,9 @@ def test_defaults_respect_their_limits_and_shared_limits_agree():
     for sc in SCENARIOS.values():
         sc.resolve()  # raises if a default breaks its own limit
         for p in sc.params:
+            if p.name == "Ts" and not getattr(sc, "sampled_data", True):
+                assert (p.lo, p.hi) == (0.0, 0.0), sc.name  # no sampled-data mode: Ts = 0 only
+                continue
             if p.name in COMMON_LIMITS:
                 want = Param(p.name, 1.0, "", **COMMON_LIMITS[p.name])
                 assert (p.lo, p.hi, p.positive) == (want.lo, want.hi, want.positive), p.name
