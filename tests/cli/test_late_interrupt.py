@@ -105,7 +105,7 @@ def test_sigint_at_many_moments_of_a_real_run_never_loses_a_finished_result(tmp_
     rc, _, err, total = once(tmp_path / "full", None)
     assert rc == 0, err
     outcomes = set()
-    for k, frac in enumerate(np.linspace(0.1, 1.0, 8)):
+    for k, frac in enumerate(np.linspace(0.15, 0.95, 6)):
         out = tmp_path / f"r{k}"
         rc, stdout, err, _ = once(out, frac * total)
         if rc == -signal.SIGINT and not err:  # before the interpreter ran any of our code

@@ -24,13 +24,17 @@ REFERENCE = {"khalil-flexjoint": ((1e-8, 1e-8), (1e-8, 1e-8)),
              # its default is dopri5 at 1e-10: the reference goes tighter; a Rodas4
              # cross-check at 1e-9 takes minutes on its bursts (docs/approximation-control.md),
              # so the second reference is dopri5 at 1e-12
-             "seshagiri-khalil": ((1e-11, 1e-13), (1e-12, 1e-14), "dopri5")}
+             "seshagiri-khalil": ((1e-11, 1e-13), (1e-12, 1e-14), "dopri5"),
+             "vanderpol_sk.toml": ((1e-11, 1e-13), (1e-12, 1e-14), "dopri5")}
 DEFAULT_REFERENCE = ((1e-10, 1e-12), (1e-9, 1e-11))
 #: scenarios checked on a smaller set-up than their default (same method and tolerances):
 #: the approximation-based ones with N = 40 weights over 15 s (a 100-weight, 50 s reference
 #: at rtol 1e-10 costs minutes)
 OVERRIDES = {"farrell-polycarpou": {"N": 40, "T": 15.0},
-             "seshagiri-khalil": {"N": 40, "T": 15.0}}
+             "seshagiri-khalil": {"N": 40, "T": 15.0},
+             # the Van der Pol files over their first seconds, the peaking included (the
+             # 30 s Seshagiri-Khalil reference at rtol 1e-11 took 71 s)
+             "vanderpol_sk.toml": {"T": 3.0}, "vanderpol_fp.toml": {"T": 5.0}}
 #: checked in this feedback mode instead of output feedback: Farrell-Polycarpou is the
 #: slides' state-feedback design (and its loop is the one its other tests compile)
 FEEDBACK = {"farrell-polycarpou": "state"}

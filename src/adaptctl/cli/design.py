@@ -3,6 +3,7 @@ zero-dynamics bound, the saturation levels, excitation) beside the documents' va
 
 from __future__ import annotations
 
+import signal
 import sys
 
 from adaptctl import _signals
@@ -43,7 +44,9 @@ def run(args) -> int:
                 io.atomic_write_text(out / "design.txt", text + "\n")
             print(f"wrote {out}/design.json, design.txt")
             if late:
-                print("interrupted (Ctrl-C) while the design was written: both files are "
-                      "complete", file=sys.stderr)
+                what = ("terminated (SIGTERM)" if signal.SIGTERM in late
+                        else "interrupted (Ctrl-C)")
+                print(f"{what} while the design was written: both files are complete",
+                      file=sys.stderr)
                 return EXIT_INTERRUPTED
     return EXIT_OK

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 
@@ -80,7 +81,8 @@ def run(args) -> int:
             print(f"wrote {out}/" + ", ".join(written))
         print_line(res, summary)
     if late and rc != EXIT_INTERRUPTED:
-        print("interrupted (Ctrl-C) while the result was written: " + (
+        what = ("terminated (SIGTERM)" if signal.SIGTERM in late else "interrupted (Ctrl-C)")
+        print(f"{what} while the result was written: " + (
               f"the complete result is in {out}" + (" (no figure)" if args.plot else "")
               if out is not None else "nothing to write (no --out)"), file=sys.stderr)
         return EXIT_INTERRUPTED
