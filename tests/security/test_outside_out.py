@@ -16,6 +16,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from adaptctl import io
@@ -165,7 +166,11 @@ def test_sigterm_while_writing_leaves_no_temporary_and_exits_143(tmp_path):
     assert r.returncode == 143, r.stderr  # killed by the signal (-15) before
     assert "Traceback" not in r.stderr and "terminated" in r.stderr
     assert _temporaries(out) == []  # .trajectory.csv.XXXXXXXX.tmp was left before
-    assert not (out / "trajectory.csv").exists()  # never half a file
+    # the run had finished: its files are written whole before the exit (issue 27, a late
+    # signal loses nothing), never half a file
+    data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    assert data[-1, 0] == pytest.approx(1.0)
+    assert json.loads((out / "summary.json").read_text())["status"] == "ok"
 
 
 @pytest.mark.slow
