@@ -236,3 +236,30 @@ def pytest_collection_modifyitems(config, items):
         path = item.nodeid.split("::")[0]
         if item.originalname in SLOW_TESTS.get(path, ()):
             item.add_marker(pytest.mark.slow)
+
+
+#: What every worker would otherwise compile at the same moment in a fresh checkout: the
+#: integration driver (about 20 s, once per installation) and the batch runner's compiled
+#: loop. Each in its own process, side by side, before the workers start; afterwards every
+#: worker loads them from the package's cache (a warm checkout: about 1 s here).
+_PREWARM = (
+    "from adaptctl.sim.simulate import warm_up; warm_up()",
+    "from adaptctl.scenarios import get\n"
+    "from adaptctl.sim import simulate_batch\n"
+    "s, _ = get('khalil-ex1-known-c').build({'T': '0.01'})\n"
+    "p = s.loop.params(s.params)\n"
+    "simulate_batch(s.loop, 0.01, params=[p, p])\n",
+)
+
+
+def pytest_configure(config):
+    # the controller of a parallel run (pytest-xdist's -n), before it starts the workers
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return
+    import subprocess
+    import sys
+
+    procs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL) for code in _PREWARM]
+    for p in procs:  # a failure here is the tests' to report, with its message
+        p.wait()

@@ -43,7 +43,7 @@ def test_projection_is_continuous_at_the_edges(phi):
     assert np.allclose(inside, outside, rtol=1e-5)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=25, deadline=None)  # 0.3 s each (3000 Python steps); 60 took 18 s
 @given(theta0=in_box(OMEGA), amp=st.tuples(st.floats(1, 200), st.floats(1, 200)),
        freq=st.tuples(st.floats(0.1, 20), st.floats(0.1, 20)),
        phase=st.tuples(st.floats(0, 6.3), st.floats(0, 6.3)))
