@@ -589,10 +589,10 @@ def check_loop_value(name: str, value, loop=None) -> float:
 
 
 def check_loop_params(loop, p, names) -> None:
-    """Refuse a parameter array whose entries ``names`` (those just set) break the ranges
-    their components declared, or leave an ordered pair unordered (an empty box
-    ``[law.lo.k, law.hi.k]``, Omega); and a sampling period below :data:`MIN_TS`."""
-    loop.check_param_values(p, [n for n in names if n in loop.param_names])
+    """Refuse a sampling period below :data:`MIN_TS` among the entries ``names`` of ``p``
+    (a cost floor of the scenarios, not a range of the sampler). ``p`` comes from
+    ``loop.params``, which has already checked ``names`` against the ranges and ordered
+    pairs their components declared (an empty box ``[law.lo.k, law.hi.k]``, Omega)."""
     period = getattr(getattr(loop, "engine", loop), "period", None)
     if period is not None and period in names:
         Ts = float(p[loop.param_index(period)])

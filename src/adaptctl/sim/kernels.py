@@ -26,6 +26,18 @@ def _is_dispatcher(obj) -> bool:
     return hasattr(obj, "py_func") and hasattr(obj, "overloads")
 
 
+def importable_name(fn, py) -> tuple[str, str] | None:
+    """``(module, name)`` of ``py`` (``fn``'s Python function) if importing ``module`` and
+    reading ``name`` gives ``fn`` back, else ``None`` (a closure, a lambda, a method): what
+    another process, or a generated module, needs to reach ``fn`` by name."""
+    mod, name = py.__module__, py.__name__
+    try:
+        found = getattr(importlib.import_module(mod), name)
+    except (ImportError, AttributeError):
+        found = None
+    return (mod, name) if found is fn else None
+
+
 def kernel_ref(fn, what: str = "kernel") -> tuple[str, str]:
     """``(module, name)`` of a module-level numba kernel, checked to be importable.
 
@@ -39,15 +51,12 @@ def kernel_ref(fn, what: str = "kernel") -> tuple[str, str]:
     if py is None:
         raise ParameterError(f"{what} {fn!r} is not a numba-compiled function",
                              hint="decorate the kernel with @numba.njit(cache=True)")
-    mod, name = py.__module__, py.__name__
-    try:
-        found = getattr(importlib.import_module(mod), name)
-    except (ImportError, AttributeError):
-        found = None
-    if found is not fn:
-        raise ParameterError(f"{what} {mod}.{name} is not importable by that name",
+    ref = importable_name(fn, py)
+    if ref is None:
+        raise ParameterError(f"{what} {py.__module__}.{py.__name__} is not importable by "
+                             "that name",
                              hint="define kernels at module level in an importable module")
-    return mod, name
+    return ref
 
 
 @dataclass(frozen=True)

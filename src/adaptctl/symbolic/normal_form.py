@@ -28,7 +28,6 @@ are tested against.
 from __future__ import annotations
 
 import hashlib
-import importlib
 import inspect
 import math
 import numbers
@@ -38,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from adaptctl.errors import ParameterError
+from adaptctl.sim.kernels import importable_name
 
 #: the loops over the points (one per function), appended to a generated module
 _MANY = '''
@@ -230,18 +230,14 @@ def _function_ref(fn, what: str) -> tuple[str, str, object]:
         raise ParameterError(f"{what} must be a Python function of the state vector x, got "
                              f"{type(fn).__name__}",
                              hint="def F(x): return -math.sin(x[0]) - 0.5 * x[1]")
-    mod, name = py.__module__, py.__name__
-    try:
-        found = getattr(importlib.import_module(mod), name)
-    except (ImportError, AttributeError):
-        found = None
-    if found is not fn:
-        raise ParameterError(f"{what} ({mod}.{py.__qualname__}) is not a module-level "
-                             "function importable by that name",
+    ref = importable_name(fn, py)
+    if ref is None:
+        raise ParameterError(f"{what} ({py.__module__}.{py.__qualname__}) is not a "
+                             "module-level function importable by that name",
                              hint="define it with def at the top level of a module or script "
                                   "(not a lambda, a closure or a method): the compiled loop "
                                   "imports it by name")
-    return mod, name, py
+    return ref[0], ref[1], py
 
 
 def _code_digest(py) -> str:
