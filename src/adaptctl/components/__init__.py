@@ -23,12 +23,15 @@ from adaptctl.components.reference import (
     SineCommand,
     SinusoidReference,
 )
-from adaptctl.components.sampled import DiscreteHighGainObserver, SampledController, Sampler
+from adaptctl.components.sampled import (DiscreteHighGainObserver, DiscreteLinearReference,
+                                        DiscreteProjectionLaw, SampledController, Sampler)
 
 __all__ = [
     "CertaintyEquivalenceController",
     "ConstantCommand",
     "DiscreteHighGainObserver",
+    "DiscreteLinearReference",
+    "DiscreteProjectionLaw",
     "Disturbance",
     "ExternalInput",
     "HighGainObserver",

@@ -45,6 +45,37 @@ integrating in continuous time between the samples.
     ``observer.eps``, ``observer.alpha_i`` as for the continuous observer; it reads the
     measurement and ``yr`` and the loop's ``Ts``.
 
+:class:`DiscreteProjectionLaw`
+    The fully discrete adaptive law (``discrete_law=1``), the one the generated C code runs:
+    at every sample, before the controller, the estimate takes one forward-Euler step of
+    slide 13's law with the regressor the controller held since the previous sample,
+    and is then projected (clipped, for a box and a diagonal Gamma) onto ``Omega_delta``::
+
+        theta_k = Pi_(Omega_delta)(theta_(k-1) + Ts Proj(theta_(k-1), phi^s_(k-1))).
+
+    The orthogonal projection onto a closed convex set is the discrete-time law's
+    projection (G. C. Goodwin and K. S. Sin, *Adaptive Filtering, Prediction and Control*,
+    Prentice-Hall 1984, the projection of the parameter estimate onto a convex region; P.
+    A. Ioannou and J. Sun, *Robust Adaptive Control*, Prentice-Hall 1996, the
+    discrete-time projection of Chapter 4): it is non-expansive, so
+    ``|Pi(theta) - theta*|_(Gamma^-1) <= |theta - theta*|_(Gamma^-1)`` for every ``theta*``
+    in Omega, and the Lyapunov decrease of the unprojected step is kept. The Euler step of
+    ``Proj`` alone can overshoot ``Omega_delta`` by ``Ts gamma_i S_i``; the clip removes that,
+    so ``theta_k`` lies in ``Omega_delta`` at every sample, whatever ``Ts``. As ``Ts -> 0`` the
+    law tends to slide 13's. At the first sample the held regressor is 0 and
+    ``theta_0 = theta_hat(0)``.
+
+:class:`DiscreteLinearReference`
+    The reference model ``y_r^(k) + a_1 y_r^(k-1) + ... + a_k y_r = b0 r(t)`` discretised by
+    the bilinear (Tustin) transformation, as the observer is, on the command's samples::
+
+        (I - Ts/2 A) x_k = (I + Ts/2 A) x_(k-1) + Ts/2 B (r(t_k) + r(t_(k-1))),
+
+    ``A`` the companion matrix; the solve is an ``O(k)`` recursion (denominator
+    ``1 + c a_1 + c^2 a_2 + ... > 0``, ``c = Ts/2``). ``y_r^(k)`` is ``b0 r(t_k) - a'x_k``.
+    At the first sample the state stays ``x0``. It is ``O(Ts^2)`` from the continuous
+    reference model (it is a reference model of its own, the one the board runs).
+
 :class:`SampledController`
     A :class:`~adaptctl.components.controller.CertaintyEquivalenceController` evaluated at
     the samples from the observer's estimate, the reference and ``theta_hat`` there, with
@@ -53,7 +84,13 @@ integrating in continuous time between the samples.
     labels. For ``m = 0`` the plant input ``u = psi_s`` is piecewise constant; for ``m > 0``
     the held signal is ``v = u^(m)`` and the integrator chain ``z`` (the dynamic extension of
     slide 5) integrates it in continuous time, so ``u = z_1`` is piecewise polynomial.
-    Parameters as for the continuous controller (``controller.S``, ...).
+    Parameters as for the continuous controller (``controller.S``, ...). With
+    ``discrete_chain=True`` (the fully discrete controller of ``discrete_law=1``) the chain
+    is a discrete state too: at every sample, before the controller, it takes the exact step
+    of ``z' = (z_2, .., z_m, v)`` over one period with the ``v`` held since the previous
+    sample, ``z_i <- sum_(j < m-i+1) Ts^j/j! z_(i+j) + Ts^(m-i+1)/(m-i+1)! v``, and the plant
+    receives ``u = z_1(t_k)`` held over the period (a zero-order hold on ``u``, as a board's
+    actuator holds it).
 """
 
 from __future__ import annotations
@@ -126,6 +163,95 @@ def _chain_and_held(x, v, mf, dx):
     dx[m - 1] = v
     for i in range(m, x.size):
         dx[i] = 0.0
+
+
+@kernel
+def _chain_step(z, v, mf, Ts):
+    # exact step of z' = (z_2, .., z_m, v) over one period with v held (ascending: z_i
+    # reads only z_i .. z_m, not yet updated)
+    m = int(mf)
+    for i in range(m):
+        acc = 0.0
+        c = 1.0
+        for j in range(m - i):
+            acc += c * z[i + j]
+            c *= Ts / (j + 1)
+        z[i] = acc + c * v
+
+
+@kernel
+def _proj_step(x, phi, p, Ts):
+    # theta_k = clip to Omega_delta of theta_(k-1) + Ts Proj(theta_(k-1), phi_(k-1));
+    # p = [gamma(q), a(q), b(q), delta(q)] as for the continuous law
+    q = x.size
+    for i in range(q):
+        g = p[i]
+        a = p[q + i]
+        b = p[2 * q + i]
+        d = p[3 * q + i]
+        ph = phi[i]
+        t = x[i]
+        if t > b and ph > 0.0:
+            r = g * (1.0 + (b - t) / d) * ph
+        elif t < a and ph < 0.0:
+            r = g * (1.0 + (t - a) / d) * ph
+        else:
+            r = g * ph
+        t = t + Ts * r
+        if t > b + d:
+            t = b + d
+        elif t < a - d:
+            t = a - d
+        x[i] = t
+
+
+@kernel
+def _tustin_reference_update(x, r, p, Ts):
+    # x = [y_r .. y_r^(k-1), r at the previous sample, started]; p = [a_1..a_k, b0].
+    # (I - c A) x_k = (I + c A) x_(k-1) + c B (r_k + r_(k-1)), c = Ts/2, A companion.
+    k = x.size - 2
+    if x[k + 1] == 0.0:  # the first sample: the reference starts at x0
+        x[k] = r
+        x[k + 1] = 1.0
+        return
+    c = 0.5 * Ts
+    acc = p[k] * (r + x[k])
+    for i in range(k):
+        acc -= p[i] * x[k - 1 - i]
+    last = x[k - 1] + c * acc
+    for i in range(k - 1):  # rhs, in place (x[i + 1] is still x_(k-1))
+        x[i] = x[i] + c * x[i + 1]
+    x[k - 1] = last
+    # x_i = alpha_i + c^(k-1-i) x_(k-1): alpha_(k-1) = 0, alpha_i = rhs_i + c alpha_(i+1)
+    for i in range(k - 3, -1, -1):
+        x[i] = x[i] + c * x[i + 1]
+    num = x[k - 1]
+    den = 1.0 + c * p[0]
+    cj = 1.0
+    for j in range(1, k):
+        cj *= c
+        num -= c * p[j] * x[k - 1 - j]
+        den += c * p[j] * cj
+    xl = num / den
+    cj = 1.0
+    for i in range(k - 2, -1, -1):
+        cj *= c
+        x[i] = x[i] + cj * xl
+    x[k - 1] = xl
+    x[k] = r
+
+
+@kernel
+def _tustin_reference_signals(t, x, r, p, out):
+    # Y_R from the held state: y_r^(i) = x_i, y_r^(k) = b0 r(t) - a'x
+    k = x.size - 2
+    acc = p[k] * r
+    for i in range(k):
+        if i < out.size:
+            out[i] = x[i]
+        acc -= p[i] * x[k - 1 - i]
+    if out.size > k:
+        out[k] = acc
 
 
 @dataclass(frozen=True)
@@ -258,6 +384,7 @@ class SampledController(Component):
     """
 
     base: CertaintyEquivalenceController
+    discrete_chain: bool = False
 
     kind = "controller"
 
@@ -316,7 +443,10 @@ class SampledController(Component):
             Call(_ce_control, ("e_hat", "YR", "theta_hat", "f0", "f", "p.ctrl", "out:ce"),
                  at="sample"),
         ]
-        if m > 0:
+        if m > 0 and self.discrete_chain:
+            calls.insert(0, Call(_chain_step, ("out:z", "v", repr(float(m)), "Ts"),
+                                 at="sample", held=("v",)))
+        elif m > 0:
             calls.append(Call(_chain_and_held, ("x", "v", repr(float(m)), "dx")))
         model_names = tuple(f"model.{k}" for k in mdl.params) or ("model.unused",)
         return Declaration(
@@ -328,6 +458,105 @@ class SampledController(Component):
             state_feedback={"e_hat": "e"})
 
 
+@dataclass(frozen=True)
+class DiscreteProjectionLaw(Component):
+    """The discrete adaptive law (module docstring): an Euler step of ``Proj`` at every
+    sample, with the held ``phi^s``, then the clip to ``Omega_delta``.
+
+    Parameters
+    ----------
+    base : ProjectionLaw
+        The continuous law (Omega, delta, Gamma, theta_hat(0), name) it discretises.
+    """
+
+    base: object
+
+    kind = "law"
+
+    def __post_init__(self):
+        from adaptctl.components.adaptation import ProjectionLaw
+
+        if not isinstance(self.base, ProjectionLaw):
+            raise ParameterError(f"DiscreteProjectionLaw needs a ProjectionLaw, got "
+                                 f"{type(self.base).__name__}")
+
+    @property
+    def name(self) -> str:
+        return self.base.name
+
+    def __getattr__(self, attr):
+        # omega, omega_delta, names, p, theta0, param_vector, ...: the continuous law's
+        if attr.startswith("_") or attr == "base":
+            raise AttributeError(attr)
+        return getattr(self.base, attr)
+
+    def declare(self, context: Mapping) -> Declaration:
+        d = self.base.declare(context)
+        return Declaration(
+            states=d.states, x0=d.x0, params=d.params, signals=d.signals,
+            calls=(Call(_proj_step, ("x", "phi_s", "p", "Ts"), at="sample",
+                        held=("phi_s",)),))
+
+    def step(self, theta_hat, phi, Ts: float) -> np.ndarray:
+        """Checked update at one sample: the new ``theta_hat``, shape (p,)."""
+        th = finite_array(theta_hat, "theta_hat", self.base.p).copy()
+        ph = finite_array(phi, "phi", self.base.p)
+        Ts = finite_number(Ts, "sampling period Ts", positive=True)
+        _proj_step(th, ph, self.base.param_vector(), Ts)
+        return th
+
+
+@dataclass(frozen=True)
+class DiscreteLinearReference(Component):
+    """The bilinear (Tustin) discretisation of a reference model (module docstring).
+
+    Parameters
+    ----------
+    base : LinearReferenceModel
+        The continuous reference model (its command, coefficients, x0 and name).
+    """
+
+    base: object
+
+    kind = "reference"
+
+    def __post_init__(self):
+        from adaptctl.components.reference import LinearReferenceModel
+
+        if not isinstance(self.base, LinearReferenceModel):
+            raise ParameterError(f"DiscreteLinearReference needs a LinearReferenceModel, got "
+                                 f"{type(self.base).__name__}")
+
+    @property
+    def name(self) -> str:
+        return self.base.name
+
+    def __getattr__(self, attr):
+        if attr.startswith("_") or attr == "base":
+            raise AttributeError(attr)
+        return getattr(self.base, attr)
+
+    def declare(self, context: Mapping) -> Declaration:
+        d = self.base.declare(context)
+        calls = [c for c in d.calls if "dx" not in c.args]
+        calls = [Call(_tustin_reference_signals, c.args) if c.kernel is self.base.signals
+                 else c for c in calls]
+        calls.append(Call(_tustin_reference_update, ("x", "r", "p.ref", "Ts"), at="sample"))
+        return Declaration(
+            states=d.states + (f"{self.name}.r_prev", f"{self.name}.started"),
+            x0=tuple(d.x0) + (0.0, 0.0), params=d.params, signals=d.signals,
+            calls=tuple(calls))
+
+    def step(self, x, r_prev: float, r: float, Ts: float) -> np.ndarray:
+        """Checked Tustin update of the state ``x`` (shape (k,)) from ``r_prev`` to ``r``."""
+        k = self.base.order
+        st = np.concatenate([finite_array(x, "reference state", k),
+                             [finite_number(r_prev, "r_prev"), 1.0]])
+        _tustin_reference_update(st, finite_number(r, "r"), self.base.param_vector(),
+                                 finite_number(Ts, "sampling period Ts", positive=True))
+        return st[:k]
+
+
 def check_period(Ts) -> float:
     """``Ts`` as a float if it is 0 (continuous) or a finite number > 0."""
     v = finite_number(Ts, "sampling period Ts", hint="Ts = 0: continuous time; e.g. Ts = 1e-3")
@@ -336,4 +565,5 @@ def check_period(Ts) -> float:
     return v
 
 
-__all__ = ["DiscreteHighGainObserver", "SampledController", "Sampler", "check_period"]
+__all__ = ["DiscreteHighGainObserver", "DiscreteLinearReference", "DiscreteProjectionLaw",
+           "SampledController", "Sampler", "check_period"]

@@ -36,6 +36,16 @@ instants ``t_0 + k Ts`` and held
 ``Proj(theta_hat, phi^s)`` in continuous time with the held ``phi^s``, so ``theta_hat``
 stays in ``Omega_delta`` exactly as in slide 13. The period is the loop parameter
 ``sampler.Ts``: runs at other periods share one compiled module.
+
+The fully discrete controller (``discrete_law=True``; ``--set discrete_law=1``): the one the
+generated C code runs (``docs/codegen.md``). Every state of the controller side is updated
+at the samples only: the reference model by its bilinear discretisation
+(:class:`~adaptctl.components.DiscreteLinearReference`; a reference with no states is
+evaluated at ``t_k``), the observer, the law by one projected Euler step with the held
+``phi^s`` (:class:`~adaptctl.components.DiscreteProjectionLaw`), and for ``m > 0`` the
+input chain ``z``, exactly over the period, with ``u = z_1(t_k)`` held. At a sample the
+order is: reference, law (with the regressor of the previous sample), observer, chain,
+controller.
 """
 
 from __future__ import annotations
@@ -49,7 +59,9 @@ from adaptctl.components.disturbance import Disturbance
 from adaptctl.components.monitor import TrackingError
 from adaptctl.components.noise import MeasurementNoise
 from adaptctl.components.plant import Plant
-from adaptctl.components.sampled import SampledController, Sampler, check_period
+from adaptctl.components.reference import LinearReferenceModel
+from adaptctl.components.sampled import (DiscreteLinearReference, DiscreteProjectionLaw,
+                                         SampledController, Sampler, check_period)
 from adaptctl.errors import ParameterError
 from adaptctl.loops import roles
 from adaptctl.loops._pickle import AssemblyPickle
@@ -100,6 +112,10 @@ class KhalilLoop(AssemblyPickle):
     discrete_observer : bool
         With ``Ts > 0``: the bilinear discrete-time observer (default), or ``False`` to keep
         the continuous observer and sample only the controller (it reads ``e_hat(t_k)``).
+    discrete_law : bool
+        With ``Ts > 0``: the fully discrete controller (module docstring), the one
+        :mod:`adaptctl.codegen` prints as C. ``False`` (default): the law integrates in
+        continuous time with the held ``phi^s``.
 
     Attributes
     ----------
@@ -118,6 +134,7 @@ class KhalilLoop(AssemblyPickle):
     noise: MeasurementNoise | None = None
     Ts: float = 0.0
     discrete_observer: bool = True
+    discrete_law: bool = False
     _cache_engine: ClosedLoop = field(init=False, repr=False, compare=False, default=None)
 
     #: Signals recorded by default besides every state: the columns of ``trajectory.csv``
@@ -164,21 +181,43 @@ class KhalilLoop(AssemblyPickle):
         if not isinstance(self.discrete_observer, bool):
             raise ParameterError(f"discrete_observer must be True or False, got "
                                  f"{self.discrete_observer!r}")
+        if not isinstance(self.discrete_law, bool):
+            raise ParameterError(f"discrete_law must be True or False, got "
+                                 f"{self.discrete_law!r}")
+        if self.discrete_law and self.Ts == 0:
+            raise ParameterError("discrete_law needs a sampled-data loop (Ts > 0)",
+                                 hint="set Ts, e.g. --set Ts=1e-3 --set discrete_law=1")
+        if self.discrete_law and not self.discrete_observer:
+            raise ParameterError("discrete_law needs the discrete-time observer",
+                                 hint="leave discrete_observer=True")
         noise = self.noise if self.noise is not None else MeasurementNoise()
         context = {"n": n, "m": model.m}
         observer = roles.measuring(self.observer, "y_meas")
         odecl = roles.check(observer, observer_role(n), context, "KhalilLoop")
         obs_labels = roles.labels(odecl, "e_hat")
-        controller = self.controller
+        controller, reference, law = self.controller, self.reference, self.adaptation
         sampler = None
         if self.Ts > 0:
             sampler = Sampler(self.Ts)
-            controller = SampledController(self.controller)
+            controller = SampledController(self.controller, discrete_chain=self.discrete_law)
             if self.discrete_observer and hasattr(observer, "discretized"):
                 observer = observer.discretized(self.Ts)
                 odecl = roles.check(observer, observer_role(n), context, "KhalilLoop")
                 obs_labels = roles.labels(odecl, "e_hat")
-        comps = [self.plant, self.reference, noise, observer, controller, self.adaptation]
+            elif self.discrete_law:
+                raise ParameterError(f"discrete_law: the observer ({type(observer).__name__}) "
+                                     "has no discrete-time form",
+                                     hint="use the high-gain observer, or discrete_law=0")
+            if self.discrete_law:
+                law = DiscreteProjectionLaw(self.adaptation)
+                if len(getattr(reference, "states", ())):
+                    if not isinstance(reference, LinearReferenceModel):
+                        raise ParameterError(
+                            f"discrete_law: the reference ({type(reference).__name__}) has "
+                            "states and no discrete-time form",
+                            hint="use a LinearReferenceModel or a reference without states")
+                    reference = DiscreteLinearReference(reference)
+        comps = [self.plant, reference, noise, observer, controller, law]
         if self.plant.output_derivatives is not None:
             comps.append(TrackingError(n))
         if self.disturbance is not None:
@@ -208,12 +247,15 @@ class KhalilLoop(AssemblyPickle):
     def engine(self) -> ClosedLoop:
         return self._cache_engine
 
-    def sampled(self, Ts: float, discrete_observer: bool = True) -> KhalilLoop:
+    def sampled(self, Ts: float, discrete_observer: bool = True,
+                discrete_law: bool = False) -> KhalilLoop:
         """The same loop with the controller (and the observer) sampled at period ``Ts``
-        (``Ts = 0``: the continuous-time loop)."""
+        (``Ts = 0``: the continuous-time loop); ``discrete_law``: the fully discrete
+        controller (module docstring)."""
         from dataclasses import replace
 
-        return replace(self, Ts=Ts, discrete_observer=discrete_observer)
+        return replace(self, Ts=Ts, discrete_observer=discrete_observer,
+                       discrete_law=discrete_law)
 
     # -- the engine's interface -------------------------------------------------------
     def __getattr__(self, name):

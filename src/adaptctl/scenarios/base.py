@@ -59,6 +59,7 @@ COMMON_LIMITS: dict[str, dict] = {
     "delta": {"positive": True, "hi": 1e6},
     "Ts": {"lo": 0.0, "hi": 10.0},
     "locate_switches": {"lo": 0, "hi": 1, "integer": True},
+    "discrete_law": {"lo": 0, "hi": 1, "integer": True},
 }
 
 #: Smallest positive sampling period a scenario accepts (s).
@@ -227,6 +228,15 @@ TS_PARAM = Param("Ts", 0.0, "sampling period of the controller and observer [s] 
                  **COMMON_LIMITS["Ts"])
 
 
+#: The fully discrete controller (``--set discrete_law=1``, with ``Ts > 0``): the reference
+#: model, the observer, the adaptive law and the input chain all update at the samples, as
+#: the generated C code does (``docs/codegen.md``, ``docs/sampled_data.md``).
+DISCRETE_LAW_PARAM = Param("discrete_law", 0, "1: the fully discrete controller (needs Ts "
+                           "> 0): the adaptive law, the reference model and the input chain "
+                           "update at the samples, as the generated C code does; 0: the law "
+                           "integrates in continuous time", "G", **COMMON_LIMITS["discrete_law"])
+
+
 #: ``Ts`` of a scenario whose loop has no sampled-data variant: only 0
 TS_UNSUPPORTED = Param("Ts", 0.0, "not supported: this scenario's loop has no sampled-data "
                        "mode (continuous time only)", "G", lo=0.0, hi=0.0)
@@ -364,6 +374,8 @@ class Scenario:
         if "Ts" not in {p.name for p in self.params}:
             object.__setattr__(self, "params", tuple(self.params)
                                + (TS_PARAM if self.sampled_data else TS_UNSUPPORTED,))
+        if self.sampled_data and "discrete_law" not in {p.name for p in self.params}:
+            object.__setattr__(self, "params", tuple(self.params) + (DISCRETE_LAW_PARAM,))
 
     @property
     def param_names(self) -> tuple[str, ...]:
@@ -408,6 +420,9 @@ class Scenario:
             raise ParameterError(f"h = {h:g} s is below {MIN_STEP:g} s (0 selects the pole "
                                  "rule's step)", hint=f"use h = 0 or h >= {MIN_STEP:g}")
         check_cost(values)
+        if values.get("discrete_law") and not values.get("Ts"):
+            raise ParameterError("discrete_law = 1 needs a sampled-data loop: Ts > 0",
+                                 hint="add e.g. --set Ts=1e-3")
         return values
 
     def build(self, overrides=None, feedback: str = "output",
@@ -431,7 +446,8 @@ class Scenario:
         ...                                            observer=MyObserver(alpha=(3, 3, 1)))
         """
         values = self.resolve(overrides)
-        scen = {k: v for k, v in values.items() if k in self.param_names and k != "Ts"}
+        scen = {k: v for k, v in values.items()
+                if k in self.param_names and k not in ("Ts", "discrete_law")}
         loop_over = {k: v for k, v in values.items() if k not in self.param_names}
         if feedback == "state":
             _refuse_unused_noise(self.name, loop_over)
@@ -440,7 +456,7 @@ class Scenario:
             setup, loop_over = _with_components(self, setup, components, values,
                                                 set(overrides or {}), loop_over)
         if values.get("Ts", 0.0) > 0:
-            setup = sampled_setup(setup, values["Ts"])
+            setup = sampled_setup(setup, values["Ts"], bool(values.get("discrete_law", 0)))
         if loop_over:
             p = setup.loop.params(**loop_over)  # checks the components' declared ranges
             check_loop_params(setup.loop, p, loop_over)
@@ -521,8 +537,9 @@ def _with_components(sc: Scenario, setup: Setup, components: Mapping, values: Ma
     return replace(setup, loop=new, design=design), over
 
 
-def sampled_setup(setup: Setup, Ts: float) -> Setup:
-    """``setup`` with its loop sampled at period ``Ts`` (``loop.sampled(Ts)``)."""
+def sampled_setup(setup: Setup, Ts: float, discrete_law: bool = False) -> Setup:
+    """``setup`` with its loop sampled at period ``Ts`` (``loop.sampled(Ts)``);
+    ``discrete_law``: the fully discrete controller."""
     from adaptctl.sim.simulate import default_step
 
     Ts = float(Ts)
@@ -534,13 +551,19 @@ def sampled_setup(setup: Setup, Ts: float) -> Setup:
     if to_sampled is None:
         raise ParameterError(f"this scenario's loop ({type(setup.loop).__name__}) has no "
                              "sampled-data mode", hint="leave Ts = 0")
-    loop = to_sampled(Ts)
+    loop = to_sampled(Ts, discrete_law=True) if discrete_law else to_sampled(Ts)
     obs = loop.engine.component("observer")
     design = dict(setup.design)
     design["sampling"] = {
         "Ts": Ts, "observer": "bilinear (Tustin) discretisation of the high-gain observer",
         "controller": "certainty equivalence at t_k = k Ts, zero-order hold",
         "law": "Proj(theta_hat, phi_s) in continuous time with the held phi_s"}
+    if discrete_law:
+        design["sampling"]["law"] = ("theta_k = clip to Omega_delta of theta_(k-1) + Ts "
+                                     "Proj(theta_(k-1), phi_s(k-1)), at the samples")
+        design["sampling"]["reference"] = ("bilinear (Tustin) discretisation of the reference "
+                                           "model (a reference without states: at t_k)")
+        design["sampling"]["discrete_law"] = 1
     if not hasattr(obs, "discrete_poles"):  # an observer without a discrete-time form
         design["sampling"]["observer"] = (f"continuous ({type(obs).__name__} has no "
                                           "discrete-time form)")

@@ -346,7 +346,7 @@ SCHEMA: dict[str, object] = {
         "command": _COMMAND}),
     "simulation": _Section("simulation", {
         "T": _NUM, "dt_save": _NUM, "h": _NUM, "rtol": _NUM, "atol": _NUM, "Ts": _NUM,
-        "locate_switches": _NUM,
+        "locate_switches": _NUM, "discrete_law": _NUM,
         "method": _Choice("rodas4", "rodas5p", "dopri5", "rk4"),
         "theta_hat0": _NUMS}),
     "disturbance": _Section("disturbance", {"bound": _NUM, "frequency": _NUM,

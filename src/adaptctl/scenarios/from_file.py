@@ -257,6 +257,9 @@ def _load(path: Path) -> Scenario:
                 "h": (sim, "[simulation]", "h", 0.0, "RK4 step (0: from the fastest observer pole)"),
                 "Ts": (sim, "[simulation]", "Ts", 0.0,
                        "sampling period of the controller and observer [s] (0: continuous)"),
+                "discrete_law": (sim, "[simulation]", "discrete_law", 0,
+                                 "1: the fully discrete controller (needs Ts > 0), as the "
+                                 "generated C code runs it"),
                 "d": (dist, "[disturbance]", "bound", 0.0, "disturbance bound"),
                 "d_freq": (dist, "[disturbance]", "frequency", 1.0, "disturbance frequency [rad/s]")}
     if gamma_vec is None:

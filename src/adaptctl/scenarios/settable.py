@@ -92,7 +92,7 @@ def settable(sc: Scenario) -> list[Settable]:
     out = []
     for p in sc.params:
         group = ("integrator" if p.name in INTEGRATOR_NAMES
-                 else "sampling" if p.name == "Ts" else "scenario")
+                 else "sampling" if p.name in ("Ts", "discrete_law") else "scenario")
         allowed = f"one of {', '.join(p.choices)}" if p.choices else p.limits()
         out.append(Settable(p.name, p.default, allowed, group, p.doc, p.tag))
     setup, _ = sc.build({})

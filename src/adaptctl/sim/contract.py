@@ -55,7 +55,10 @@ Implementer's checklist (one line per item; checked when the loop is built)
     ``returns=`` name views of the component's own state. The argument ``"Ts"`` (any call)
     passes the period as a float. A component with states, no ``dx`` call and a sample call
     that updates them has *discrete* states: held between samples, derivative 0 (the glue
-    writes the zeros; nothing may add into it with ``dx:<c>``).
+    writes the zeros; nothing may add into it with ``dx:<c>``). ``Call(..., held=(name,))``
+    reads the signal ``name`` as it was held before this instant: the call runs before
+    the sample calls that update it (a discrete adaptive law driven by the regressor of the
+    previous sample, while the controller reads the estimate the law just updated).
 12. Optional: ``fastest_rate(block) -> float``, the fastest time constant's inverse (rad/s)
     given the component's flat parameter block; fixed-step integration takes its default
     step from the loop's maximum.
@@ -292,6 +295,9 @@ class Call(KernelPickle):
         ``"continuous"``: part of the vector field (every stage of every step).
         ``"sample"``: only at the sampling instants ``t_0 + k Ts``; it updates states in
         place (item 11 of the module docstring).
+    held : tuple of str
+        Signal arguments a sample call reads as held before this instant's updates: it runs
+        before the sample calls that write them (item 11).
     """
 
     kernel: object
@@ -299,11 +305,20 @@ class Call(KernelPickle):
     returns: str | None = None
     guard: str | None = None
     at: str = "continuous"
+    held: tuple[str, ...] = ()
 
     def __post_init__(self):
         object.__setattr__(self, "args", tuple(self.args))
+        object.__setattr__(self, "held", tuple(self.held))
         if self.at not in CALL_TIMES:
             raise ParameterError(f"Call.at must be 'continuous' or 'sample', got {self.at!r}")
+        bad = [h for h in self.held if h not in self.args]
+        if bad:
+            raise ParameterError(f"Call.held names {bad[0]!r}, which is not one of the call's "
+                                 f"arguments {self.args}")
+        if self.held and self.at != "sample":
+            raise ParameterError("Call.held is for sample calls (at='sample'): a continuous "
+                                 "call always reads the present value")
 
     @property
     def sampled(self) -> bool:

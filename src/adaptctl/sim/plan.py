@@ -774,7 +774,7 @@ class _Wiring:
             for o in _outputs(call):
                 for v in _views(slots, o):
                     deps[v] = deps.get(v, set()) | got
-        writes, reads, direct = [], [], []
+        writes, reads, direct, before = [], [], [], []
         for name, call in sample_list:
             for o in _outputs(call):
                 sl = slots.get(o)
@@ -791,18 +791,24 @@ class _Wiring:
             for o in _outputs(call):
                 w |= set(range(slots[o].start, slots[o].stop))
             r = set(range(*x_ranges[name])) if "x" in call.args else set()
-            sigs = set()
+            sigs, prior = set(), set()
             for a in call.args:
                 rd = self.read_of(name, a)
                 if rd is not None and not a.startswith("out:"):
+                    if a in call.held:  # read as held: it runs before their writers
+                        prior |= _state_set(slots, deps, rd)
+                        continue
                     r |= _state_set(slots, deps, rd)
                     if slots[rd].buffer == "sig":
                         sigs.add(rd)
             writes.append(w)
             reads.append(r)
             direct.append(sigs)
-        after = {i: {j for j in range(len(sample_list)) if j != i and writes[j] & reads[i]}
-                 for i in range(len(sample_list))}
+            before.append(prior)
+        nsc = len(sample_list)
+        after = {i: {j for j in range(nsc) if j != i
+                     and (writes[j] & reads[i] or writes[i] & before[j])}
+                 for i in range(nsc)}
         idx = _toposort(after, lambda path: (
             "the sample calls " + " -> ".join(f"{sample_list[j][0]}:"
                                               f"{_kname(sample_list[j][1].kernel)}"
