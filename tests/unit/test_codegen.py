@@ -1,0 +1,188 @@
+"""C code generation: the printed controller compiles warning-free and, in the loop, gives
+the simulator's u.
+
+Independent facts checked here: the generated C, compiled by the system's compiler with
+``-Werror`` (and, once, with AddressSanitizer and UBSan), computes at every sample the u of
+adaptctl's own ``discrete_law=1`` run, in the closed loop (the plant integrated by adaptctl,
+the controller the compiled code) and fed the simulator's measurements through ``main.c``;
+the files keep the API the issue fixes; a kernel outside the translatable subset is refused
+with its name and line; the header names every design constant as ``adaptctl params``
+does.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from numba import njit
+
+from adaptctl import codegen
+from adaptctl.codegen import kernel_c
+from adaptctl.codegen.pil import CFLAGS, compile_files
+from adaptctl.errors import AdaptctlError, ParameterError
+from adaptctl.sim import simulate
+
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler (cc)")
+
+#: every Khalil scenario and a scenario file: (scenario, horizon of the fast check)
+SCOPE = [("khalil-ex1-unknown", 5.0), ("khalil-ex1-known-c", 5.0), ("khalil-ex2", 5.0),
+         ("khalil-flexjoint", 5.0), ("examples/pendulum.toml", 5.0)]
+
+
+@pytest.fixture(scope="module", params=[s for s, _ in SCOPE])
+def generated(request, tmp_path_factory):
+    from tests.cli.test_documented_commands import ROOT
+
+    name = request.param
+    target = str(ROOT / name) if name.endswith(".toml") else name
+    out = tmp_path_factory.mktemp(name.replace("/", "_").replace(".", "_"))
+    return name, codegen.generate(target, out, {"Ts": "1e-3"}), out
+
+
+def test_the_folder_builds_warning_free_with_the_makefile(generated):
+    _, gen, out = generated
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["ctrl.h", "ctrl.c", "main.c", "Makefile", "README.md", "codegen.json"])
+    r = subprocess.run(["make", "CFLAGS=" + " ".join(CFLAGS)], cwd=out, capture_output=True,
+                       text=True)
+    assert r.returncode == 0, r.stderr
+    assert "warning" not in r.stderr
+    assert (out / "libctrl.a").exists() and (out / "ctrl_example").exists()
+
+
+def test_the_api_and_the_dependencies_are_the_contract(generated):
+    _, gen, out = generated
+    h, c = (out / "ctrl.h").read_text(), (out / "ctrl.c").read_text()
+    assert "void ctrl_init(ctrl_state *s, const ctrl_params *p);" in h
+    assert "double ctrl_step(ctrl_state *s, const ctrl_params *p, double t, double y);" in h
+    assert "extern const ctrl_params ctrl_default_params;" in h
+    assert re.findall(r"#include\s*(\S+)", c) == ["<math.h>", '"ctrl.h"']
+    assert not re.findall(r"#include", h)
+    code = re.sub(r"/\*.*?\*/", "", h + c, flags=re.S)  # the code, without comments
+    for bad in (r"\bmalloc\b", r"\bcalloc\b", r"\bfree\s*\(", r"\bstatic\b", r"\balloca\b"):
+        assert not re.search(bad, code), bad
+    # the only object at file scope is the constant parameter set: no global mutable state
+    assert re.findall(r"^(?:const )?\w+ \w+ = ", code, flags=re.M) == [
+        "const ctrl_params ctrl_default_params = "]
+    # no recursion: the step and init call no function of the file
+    body = c.split("double ctrl_step", 1)[1]
+    assert "ctrl_step(" not in body and "ctrl_init(" not in body
+    # the estimates are documented struct fields
+    assert "theta_hat[" in h and "e_hat[" in h
+
+
+def test_parameter_members_are_the_loop_names(generated):
+    _, gen, out = generated
+    plan = gen.setup.loop.engine.plan
+    h = (out / "ctrl.h").read_text()
+    members = re.findall(r"ctrl_real (\w+);  /\* (\S+) \*/", h.split("ctrl_state;", 1)[1])
+    for member, public in members:
+        assert member == public.replace(".", "_")
+        assert public in plan.param_names
+    assert "sampler.Ts" in dict((b, a) for a, b in members)
+
+
+def test_the_compiled_controller_in_the_loop_gives_the_simulators_u(generated):
+    name, gen, _ = generated
+    T = dict(SCOPE)[name]
+    v = codegen.verify(gen, t_final=T)
+    assert v.status == "ok" and v.init_matches
+    assert v.samples == int(round(T / 1e-3)) + 1
+    assert v.max_abs_du <= codegen.TOLERANCE, v
+    assert v.max_abs_u > 0.1  # the loop did something
+
+
+def _replay_input(gen, T):
+    setup = gen.setup
+    part = gen.source.partition
+    res = simulate(setup.loop.engine, T, options=setup.options, dt_save=1e-3,
+                   params=setup.params, record=("u", part.measurement))
+    ys = res.signal(part.measurement)
+    lines = "".join(f"{float(t)!r} {float(y)!r}\n" for t, y in zip(res.t, ys))
+    return lines, res.signal("u")
+
+
+def _read_u(text):
+    return np.array([float(line.split()[1]) for line in text.splitlines()])
+
+
+def test_main_c_under_address_and_undefined_behaviour_sanitizers(tmp_path):
+    gen = codegen.generate("khalil-ex1-unknown", tmp_path / "g", {"Ts": "1e-3"})
+    exe = compile_files([tmp_path / "g" / "main.c", tmp_path / "g" / "ctrl.c"],
+                        tmp_path / "ex_san", extra=("-fsanitize=address,undefined",
+                                                    "-fno-sanitize-recover=all",
+                                                    "-fno-omit-frame-pointer", "-g"))
+    inp, u_sim = _replay_input(gen, 3.0)
+    r = subprocess.run([str(exe)], input=inp, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "runtime error" not in r.stderr
+    u_c = _read_u(r.stdout)
+    assert u_c.size == u_sim.size
+    assert np.abs(u_c - u_sim).max() <= codegen.TOLERANCE
+
+
+def test_float_build_reports_its_relative_difference(tmp_path):
+    gen = codegen.generate("khalil-ex1-unknown", tmp_path, {"Ts": "1e-3"}, real="float")
+    assert "typedef float ctrl_real;" in gen.source.header
+    assert "sinf(" in gen.source.source and " sin(" not in gen.source.source
+    v = codegen.verify(gen, t_final=5.0)
+    assert v.status == "ok"
+    assert 0 < v.rel_du < 1e-3, v  # float, not double: a difference, and a small one
+
+
+def test_a_kernel_outside_the_subset_is_refused_with_its_line():
+    @njit
+    def loops_until(x, p):
+        while x[0] < p[0]:
+            x[0] += 1.0
+
+    em = kernel_c.Emitter()
+    with pytest.raises(kernel_c.KernelTranslationError, match=r"loops_until \(line \d+\): a "
+                       r"While statement"):
+        kernel_c.translate_call(em, loops_until, [kernel_c.Arr(("a",)), kernel_c.Arr(("b",))],
+                                "component 'observer'")
+
+    @njit
+    def int_of_float(x, p):
+        for i in range(int(p[0])):
+            x[i] = 0.0
+
+    with pytest.raises(kernel_c.KernelTranslationError, match="int\\(...\\) of a float"):
+        kernel_c.translate_call(em, int_of_float, [kernel_c.Arr(("a",)), kernel_c.Arr(("b",))],
+                                "component 'observer'")
+
+
+def test_translation_unrolls_integer_loops_and_keeps_float_branches():
+    from adaptctl.components.controller import _clip
+    from adaptctl.components.sampled import _chain_step
+
+    em = kernel_c.Emitter()
+    kernel_c.translate_call(em, _chain_step, [kernel_c.Arr(("z0", "z1")), kernel_c.Real("v"),
+                                              2.0, kernel_c.Real("Ts")], "c")
+    text = "\n".join(em.lines)
+    assert "for" not in text and "z0 = " in text and "z1 = " in text
+    em = kernel_c.Emitter("float")
+    kernel_c.translate_call(em, _clip, [kernel_c.Real("x"), kernel_c.Real("L")], "c", ret="o")
+    text = "\n".join(em.lines)
+    assert re.search(r"if \(\(x > L\)\)", text) and "break;" in text and "o = " in text
+    assert "(-L)" in text
+
+
+def test_loops_without_a_c_form_are_refused_naming_the_component(tmp_path):
+    from tests.unit.own_components import EXTENDED  # an observer with no discrete form
+
+    with pytest.raises(ParameterError, match="has no sampled-data mode"):
+        codegen.generate("sliding-flexjoint-nominal", None, {"Ts": "1e-3"})
+    with pytest.raises(ParameterError, match="--set Ts="):
+        codegen.generate("khalil-ex1-unknown", None, {})
+    with pytest.raises(ParameterError, match="discrete_law must be 1"):
+        codegen.generate("khalil-ex1-unknown", None, {"Ts": "1e-3", "discrete_law": "0"})
+    with pytest.raises(ParameterError, match="not a C identifier"):
+        codegen.generate("khalil-ex1-unknown", None, {"Ts": "1e-3"}, name="int")
+    with pytest.raises(AdaptctlError, match="observer.*discrete-time form"):
+        codegen.generate("khalil-ex1-unknown", None, {"Ts": "1e-3"},
+                         components={"observer": EXTENDED})
