@@ -186,3 +186,42 @@ def test_loops_without_a_c_form_are_refused_naming_the_component(tmp_path):
     with pytest.raises(AdaptctlError, match="observer.*discrete-time form"):
         codegen.generate("khalil-ex1-unknown", None, {"Ts": "1e-3"},
                          components={"observer": EXTENDED})
+
+
+def test_the_example_runs_from_design_to_host_binary(tmp_path):
+    import os
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "examples" / "codegen_pil.py"
+    r = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=600, env={**os.environ, "MPLBACKEND": "Agg"})
+    assert r.returncode == 0, r.stderr
+    assert "double: 20001 samples, max |u_C - u_sim| = 0 " in r.stdout
+    assert "host example: 20001 samples, max |u - u_sim| = 0" in r.stdout
+    assert (tmp_path / "results" / "codegen_pil.png").exists()
+    assert (tmp_path / "results" / "codegen" / "float" / "ctrl.c").exists()
+
+
+def test_cli_codegen_verify_and_its_exit_statuses(tmp_path, capsys):
+    from adaptctl.cli import main
+
+    out = tmp_path / "ex2"
+    assert main(["codegen", "khalil-ex2", "--set", "Ts=1e-3", "--set", "T=3", "--out",
+                 str(out), "--verify", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "max |u_C - u_sim| = 0 " in text and "ok: within 1e-09" in text
+    readme = (out / "README.md").read_text()
+    assert "Last verification (double, 3001 samples over 3 s)" in readme
+    assert '"max_abs_du": 0.0' in (out / "codegen.json").read_text()
+    assert main(["codegen", "khalil-ex2", "--out", str(tmp_path / "x")]) == 2
+    assert "--set Ts=" in capsys.readouterr().err
+    assert main(["codegen", "seshagiri-khalil", "--set", "Ts=1e-3", "--out",
+                 str(tmp_path / "x")]) == 2
+    assert main(["codegen", "khalil-ex2", "--set", "Ts=1e-3", "--name", "a-b", "--out",
+                 str(tmp_path / "x")]) == 2
+    # a float build whose 24 bits cannot carry the design: exit 1, saying why
+    assert main(["codegen", "khalil-flexjoint", "--set", "Ts=1e-3", "--set", "T=2",
+                 "--real", "float", "--out", str(tmp_path / "fj"), "--verify",
+                 "--quiet"]) == 1
+    assert "float's 24 bits do not carry this design" in capsys.readouterr().err
