@@ -225,3 +225,14 @@ def test_cli_codegen_verify_and_its_exit_statuses(tmp_path, capsys):
                  "--real", "float", "--out", str(tmp_path / "fj"), "--verify",
                  "--quiet"]) == 1
     assert "float's 24 bits do not carry this design" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", [s for s, _ in SCOPE])
+def test_over_the_whole_horizon_the_double_build_is_the_simulator(name, tmp_path):
+    from tests.cli.test_documented_commands import ROOT
+
+    target = str(ROOT / name) if name.endswith(".toml") else name
+    gen = codegen.generate(target, None, {"Ts": "1e-3"})
+    v = codegen.verify(gen, workdir=tmp_path)
+    assert v.status == "ok" and v.t_final == gen.setup.t_final
+    assert v.max_abs_du <= codegen.TOLERANCE, v
