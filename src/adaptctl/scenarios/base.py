@@ -237,6 +237,15 @@ DISCRETE_LAW_PARAM = Param("discrete_law", 0, "1: the fully discrete controller 
                            "integrates in continuous time", "G", **COMMON_LIMITS["discrete_law"])
 
 
+#: The observer in the Khalil loop's slot (``--set observer=low-power``; docs/observers.md):
+#: the standard one of slide 21, or one of the family built from it
+OBSERVER_PARAM = Param("observer", "standard", "the high-gain observer: standard (slide 21), "
+                       "extended, saturated, switched, low-power, low-power-peaking-free or "
+                       "cascade (docs/observers.md)", "G",
+                       choices=("standard", "extended", "saturated", "switched", "low-power",
+                                "low-power-peaking-free", "cascade"))
+
+
 #: ``Ts`` of a scenario whose loop has no sampled-data variant: only 0
 TS_UNSUPPORTED = Param("Ts", 0.0, "not supported: this scenario's loop has no sampled-data "
                        "mode (continuous time only)", "G", lo=0.0, hi=0.0)
@@ -376,6 +385,8 @@ class Scenario:
                                + (TS_PARAM if self.sampled_data else TS_UNSUPPORTED,))
         if self.sampled_data and "discrete_law" not in {p.name for p in self.params}:
             object.__setattr__(self, "params", tuple(self.params) + (DISCRETE_LAW_PARAM,))
+        if self.sampled_data and "observer" not in {p.name for p in self.params}:
+            object.__setattr__(self, "params", tuple(self.params) + (OBSERVER_PARAM,))
 
     @property
     def param_names(self) -> tuple[str, ...]:
@@ -447,11 +458,16 @@ class Scenario:
         """
         values = self.resolve(overrides)
         scen = {k: v for k, v in values.items()
-                if k in self.param_names and k not in ("Ts", "discrete_law")}
+                if k in self.param_names and k not in ("Ts", "discrete_law", "observer")}
         loop_over = {k: v for k, v in values.items() if k not in self.param_names}
         if feedback == "state":
             _refuse_unused_noise(self.name, loop_over)
         setup = self.builder(scen, feedback)
+        if values.get("observer", "standard") != "standard":
+            if "observer" in components:
+                raise ParameterError("--set observer=... and --component observer=... both "
+                                     "name the observer", hint="give one of them")
+            setup = with_observer(setup, values["observer"])
         if components:
             setup, loop_over = _with_components(self, setup, components, values,
                                                 set(overrides or {}), loop_over)
@@ -535,6 +551,23 @@ def _with_components(sc: Scenario, setup: Setup, components: Mapping, values: Ma
     design = dict(setup.design)
     design["components"] = {k: type(v).__name__ for k, v in components.items()}
     return replace(setup, loop=new, design=design), over
+
+
+def with_observer(setup: Setup, name: str) -> Setup:
+    """``setup`` with the standard observer replaced by the family's ``name``
+    (:func:`adaptctl.components.observer_family.make_observer`)."""
+    import dataclasses
+
+    from adaptctl.components.observer_family import OBSERVERS, make_observer
+
+    loop = setup.loop
+    base = getattr(loop, "observer", None)
+    new = make_observer(name, base, setup.design)
+    design = dict(setup.design)
+    what, source = OBSERVERS[name]
+    design["observer"] = {"name": name, "what": what, "source": source,
+                          "class": type(new).__name__}
+    return replace(setup, loop=dataclasses.replace(loop, observer=new), design=design)
 
 
 def sampled_setup(setup: Setup, Ts: float, discrete_law: bool = False) -> Setup:

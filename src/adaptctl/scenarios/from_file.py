@@ -367,11 +367,13 @@ def _load(path: Path) -> Scenario:
 
         def compute():
             rep = report(dict(key), excitation=False)
-            return {name: rep[name] for name in level_names}
+            return {**{name: rep[name] for name in level_names}, "c4": rep["c4"]}
 
         got = cached_design("scenario-file/levels", {"file": design_doc, "values": dict(key)},
                             compute)
-        return got["S"], tuple(got[name] for name in level_names[1:])
+        if "c4" not in got:  # a design stored before c4 was kept beside the levels
+            got = compute()
+        return got["S"], tuple(got[name] for name in level_names[1:]), float(got["c4"])
 
     def build(v, feedback):
         from dataclasses import replace
@@ -386,10 +388,11 @@ def _load(path: Path) -> Scenario:
         if isinstance(sat, dict):
             S = float(sat["S"])
             S_phi = tuple(float(sat[f"S_{i + 1}"]) for i in range(len(theta_names)))
+            c4 = de.get("c4")
         else:
-            S, S_phi = levels(tuple(sorted((k, x) for k, x in v.items()
-                                           if k not in ("eps", "d", "d_freq", "method", "h",
-                                                        "dt_save", "T", "locate_switches"))))
+            S, S_phi, c4 = levels(tuple(sorted((k, x) for k, x in v.items()
+                                               if k not in ("eps", "d", "d_freq", "method", "h",
+                                                            "dt_save", "T", "locate_switches"))))
         ctrl = CertaintyEquivalenceController(model, K=tuple(K), P=P, S=S, S_phi=S_phi,
                                               z0=tuple(de.get("z0", ())))
         th0 = sim.get("theta_hat0", [0.5 * (a + c) for a, c in zip(lo, hi)])
@@ -409,7 +412,9 @@ def _load(path: Path) -> Scenario:
                              "E0": ({"box": list(de["E0"])} if de.get("E0") is not None
                                     else {"c1": float(de["c1"]), "P": P.tolist()}
                                     if de.get("c1") is not None else None),
-                             "saturation": {"S": S, **{f"S{i + 1}": x for i, x in enumerate(S_phi)}}})
+                             "saturation": {"S": S, **{f"S{i + 1}": x for i, x in enumerate(S_phi)}},
+                             # E1 = {e'Pe <= c4} (the file's, or the design's choice)
+                             **({"c4": float(c4)} if c4 is not None else {})})
 
     return Scenario(name=str(doc.get("name", path.stem)),
                     summary=str(doc.get("summary", f"user scenario from {path}")),

@@ -147,7 +147,7 @@ def _build(values: dict, feedback: str) -> Setup:
     info = {"K": K.tolist(), "P": P.tolist(), "saturation": {"S": S, "S1": S1, "source": v["saturation"]},
             "observer_poles": [[z.real, z.imag] for z in observer_poles(obs.alpha, obs.eps)],
             "step": h if h is not None else default_step(loop), "feedback": feedback,
-            "disturbance_bound": abs(v["d"]),
+            "disturbance_bound": abs(v["d"]), "c4": v["c4"],  # E1 = {e'Pe <= c4}
             "E0": {"c1": v["c1"], "P": P.tolist()}}  # E0 = {e'Pe <= c1} (scenarios/initial.py)
     return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"], options=solver_options(v, h),
                  theta_true={"theta": v["theta"]}, design=info)

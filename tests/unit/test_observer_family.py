@@ -1,0 +1,229 @@
+"""The high-gain observer family: each observer's equations, error poles and behaviour.
+
+Independent facts checked here: every observer's vector field equals a plain-Python
+transcription of its source's equations (docs/observers.md) at random points, to 1e-12;
+the error dynamics of the linear ones have the poles the sources predict (the extended
+observer's ``roots(alpha)/eps`` of degree n + 1, the cascade's ``roots(s^2 + a_1 s +
+a_2)/eps`` n - 1 times, the low-power observer's placed poles times ``1/eps``, the switched
+observer's before and after its switch); on the flexible joint the standard observer's
+highest estimate peaks as ``1/eps^3`` while the peaking-free low-power observer's stays
+bounded; every name runs on the Khalil scenarios and is refused with ``Ts > 0``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from adaptctl.components.block_observers import _block_estimates, _block_rhs, _cascade_estimates
+from adaptctl.components.chain_observers import _saturate_estimates, _saturated_rhs, _switched_rhs
+from adaptctl.components.observer import HighGainObserver, _hgo_tracking_rhs
+from adaptctl.components.observer_family import OBSERVERS, make_observer
+from adaptctl.design.observer_family import estimate_levels, extended_alpha, low_power_gains
+from adaptctl.errors import ParameterError
+from adaptctl.scenarios import get
+from adaptctl.sim import simulate
+
+RNG = np.random.default_rng(7)
+ALPHAS = [(1.0, 1.0), (3.0, 3.0, 1.0), (4.0, 6.0, 4.0, 1.0), (2.6, 3.4, 2.6, 1.0)]
+DESIGN = {"P": np.eye(4) * 0.5, "c4": 2.0}
+
+
+def _design(n):
+    return {"P": (np.eye(n) * 0.5).tolist(), "c4": 2.0}
+
+
+def _kernel_rhs(obs, x, y, yr, t=0.0):
+    d = obs.declare({"n": obs.n})
+    p = np.array(d.params[0].values, dtype=float)
+    dx = np.empty(len(x))
+    call = d.calls[0]
+    args = {"x": np.asarray(x, float), "p": p, "dx": dx, "t": t, "yr": yr,
+            obs.measurement: y}
+    call.kernel(*[args[a] for a in call.args])
+    return dx, p
+
+
+# -- plain-Python transcriptions of docs/observers.md -------------------------------------
+
+
+def _chain(x, e1, alpha, eps):
+    n = len(x)
+    return np.array([(x[i + 1] if i < n - 1 else 0.0) + alpha[i] / eps ** (i + 1)
+                     * (e1 - x[0]) for i in range(n)])
+
+
+def _blocks(xi, e1, k1, k2, eps, coupling, M=None):
+    m = len(k1)
+    ell = 1.0 / eps
+    sat = (lambda v, lv: max(-lv, min(lv, v))) if M is not None else (lambda v, lv: v)
+    out = np.empty(2 * m)
+    for i in range(m):
+        w = e1 if i == 0 else sat(xi[2 * i - 1], M[i - 1] if M is not None else 0)
+        nxt = 0.0
+        if coupling and i < m - 1:
+            nxt = sat(xi[2 * i + 3], M[i + 1] if M is not None else 0)
+        out[2 * i] = xi[2 * i + 1] + ell * k1[i] * (w - xi[2 * i])
+        out[2 * i + 1] = nxt + ell**2 * k2[i] * (w - xi[2 * i])
+    return out
+
+
+@pytest.mark.parametrize("alpha", ALPHAS)
+@pytest.mark.parametrize("name", [n for n in OBSERVERS if n != "standard"])
+def test_vector_field_is_the_sources_equations(name, alpha):
+    n = len(alpha)
+    if n < 2 and name in ("low-power", "low-power-peaking-free", "cascade"):
+        pytest.skip("n >= 2")
+    eps = 0.03
+    base = HighGainObserver(alpha, eps, measurement="y_meas")
+    obs = make_observer(name, base, _design(n))
+    for _ in range(5):
+        size = len(obs.declare({"n": n}).states)
+        x = RNG.normal(size=size) * 3
+        y, yr, t = RNG.normal(), RNG.normal(), float(RNG.uniform(0, 1))
+        dx, p = _kernel_rhs(obs, x, y, yr, t)
+        e1 = y - yr
+        if name == "extended":
+            want = _chain(x, e1, extended_alpha(alpha), eps)
+        elif name == "saturated":
+            want = _chain(x, e1, alpha, eps)
+            e_hat = np.empty(n)
+            _saturate_estimates(x, p, e_hat)
+            lv = estimate_levels(np.eye(n) * 0.5, 2.0)
+            np.testing.assert_array_equal(e_hat, np.clip(x, -np.array(lv), lv))
+        elif name == "switched":
+            e_now = eps if t < obs.t_switch else obs.eps_ss
+            want = _chain(x, e1, alpha, e_now)
+        else:
+            k1, k2 = obs.k1, obs.k2
+            M = obs.levels if name != "low-power" else None
+            want = _blocks(x, e1, k1, k2, eps, name != "cascade", M)
+        np.testing.assert_allclose(dx, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+def test_switched_observer_switches_at_its_time():
+    base = HighGainObserver((1.0, 1.0), 0.01)
+    obs = make_observer("switched", base)
+    assert obs.eps_ss == 0.02 and obs.t_switch == pytest.approx(math.log(1e6) * 0.01)
+    x = np.array([0.3, -0.2])
+    before, _ = _kernel_rhs(obs, x, 1.0, 0.0, t=obs.t_switch * 0.999)
+    after, _ = _kernel_rhs(obs, x, 1.0, 0.0, t=obs.t_switch)
+    np.testing.assert_allclose(before, _chain(x, 1.0, (1.0, 1.0), 0.01), rtol=1e-14)
+    np.testing.assert_allclose(after, _chain(x, 1.0, (1.0, 1.0), 0.02), rtol=1e-14)
+
+
+def _jacobian(obs, t=0.0):
+    size = len(obs.declare({"n": obs.n}).states)
+    f0, _ = _kernel_rhs(obs, np.zeros(size), 0.0, 0.0, t)
+    J = np.empty((size, size))
+    for j in range(size):
+        x = np.zeros(size)
+        x[j] = 1e-3  # inside every saturation level: the linear region
+        J[:, j] = (_kernel_rhs(obs, x, 0.0, 0.0, t)[0] - f0) / 1e-3
+    return J
+
+
+def _same_poles(got, want, rtol):
+    got, want = np.sort_complex(np.asarray(got)), np.sort_complex(np.asarray(want))
+    assert got.shape == want.shape
+    # repeated poles split under rounding as the n-th root of it: compare the polynomials
+    np.testing.assert_allclose(np.poly(got).real, np.poly(want).real, rtol=rtol,
+                               atol=rtol * np.abs(np.poly(want)).max())
+
+
+@pytest.mark.parametrize("alpha", ALPHAS[1:])
+def test_error_poles_are_the_sources(alpha):
+    n, eps = len(alpha), 0.05
+    base = HighGainObserver(alpha, eps)
+    ext = make_observer("extended", base)
+    _same_poles(np.linalg.eigvals(_jacobian(ext)), np.roots((1.0,) + extended_alpha(alpha)) / eps,
+                1e-8)
+    # the extended polynomial is the standard one times (s + r): its poles include them
+    _, rem = np.polydiv((1.0,) + extended_alpha(alpha), (1.0,) + alpha)
+    assert np.abs(rem).max() < 1e-12
+    cas = make_observer("cascade", base, _design(n))
+    stage = np.roots((1.0, alpha[0], alpha[1])) / eps
+    _same_poles(np.linalg.eigvals(_jacobian(cas)), np.tile(stage, n - 1), 1e-8)
+    r = np.roots((1.0,) + alpha)
+    target = np.concatenate([r, r[: n - 2]]) / eps
+    for name in ("low-power", "low-power-peaking-free"):
+        lp = make_observer(name, base, _design(n))
+        _same_poles(np.linalg.eigvals(_jacobian(lp)), target, 1e-6)
+        assert max(max(lp.k1), max(lp.k2)) < 10  # gains of order one: powers of 1/eps only to 2
+    sw = make_observer("switched", base)
+    _same_poles(np.linalg.eigvals(_jacobian(sw, 0.0)), r / eps, 1e-8)
+    _same_poles(np.linalg.eigvals(_jacobian(sw, sw.t_switch + 1)), r / (2 * eps), 1e-8)
+
+
+def test_low_power_gains_for_n_2_are_the_standard_observer():
+    assert low_power_gains((1.4, 1.0)) == ((1.4,), (1.0,))
+    k1, k2 = low_power_gains((4.0, 6.0, 4.0, 1.0))
+    assert len(k1) == len(k2) == 3 and min(k1 + k2) > 0
+
+
+def test_estimate_levels_are_the_lectures_for_example_1():
+    setup, _ = get("khalil-ex1-unknown").build({})
+    d = setup.design
+    # docs/equations.md C.10: max over E1 of |e_1|, |e_2| = 1.819, 2.372
+    lv = estimate_levels(d["P"], d["c4"])
+    assert lv == pytest.approx((1.819, 2.372), abs=1e-3)
+
+
+def _peak_of_highest(name, eps):
+    # the link starts 0.05 rad off the reference (inside E0), the observer at zero: the
+    # mismatch that makes a high-gain observer peak
+    setup, _ = get("khalil-flexjoint").build({"T": "0.4", "eps": str(eps), "observer": name,
+                                              "dt_save": "1e-4"})
+    eng = setup.loop.engine
+    x0 = np.array(eng.plan.x0, dtype=float)
+    x0[eng.plan.state_names.index("plant.q1")] = 0.05
+    r = simulate(setup.loop, 0.4, options=setup.options, dt_save=1e-4, params=setup.params,
+                 record=("e_hat.4",), x0=x0)
+    return np.abs(r.signal("e_hat.4")).max()
+
+
+def _slope(name):
+    peaks = [_peak_of_highest(name, e) for e in (4e-3, 2e-3)]
+    return math.log(peaks[1] / peaks[0]) / math.log(2.0), peaks  # peak ~ eps^-slope
+
+
+def test_peaking_of_the_highest_estimate_on_the_flexible_joint():
+    # standard: e_hat_4 peaks as 1/eps^3 (n = 4); the low-power observer lowers the gains'
+    # power, not the peaking; saturating the couplings (peaking-free, cascade) leaves 1/eps
+    for name, lo, hi in (("standard", 2.9, 3.1), ("low-power", 2.9, 3.1),
+                         ("low-power-peaking-free", 0.9, 1.1), ("cascade", 0.9, 1.1)):
+        slope, peaks = _slope(name)
+        assert lo < slope < hi, (name, peaks)
+    setup, _ = get("khalil-flexjoint").build({})
+    m4 = estimate_levels(setup.design["P"], setup.design["c4"])[3]
+    assert _peak_of_highest("saturated", 2e-3) == pytest.approx(m4, rel=1e-9)  # held at M_4
+
+
+@pytest.mark.parametrize("scenario", ["khalil-ex1-unknown", "khalil-ex2", "khalil-flexjoint"])
+@pytest.mark.parametrize("name", list(OBSERVERS))
+def test_every_observer_runs_on_every_khalil_scenario(scenario, name):
+    sc = get(scenario)
+    setup, _ = sc.build({"T": "2", "observer": name})
+    r = sc.simulate(setup)
+    assert r.ok, r.message
+    assert setup.design.get("observer", {"name": "standard"})["name"] == name
+    assert np.all(np.isfinite(r.signal("u")))
+
+
+@pytest.mark.parametrize("name", [n for n in OBSERVERS if n != "standard"])
+def test_a_sampled_loop_refuses_an_observer_without_a_discrete_form(name):
+    with pytest.raises(ParameterError, match="has no discrete-time form"):
+        get("khalil-flexjoint").build({"observer": name, "Ts": "1e-3"})
+
+
+def test_bad_names_and_conflicts_are_refused():
+    with pytest.raises(ParameterError, match="is not one of"):
+        get("khalil-ex1-unknown").resolve({"observer": "kalman"})
+    from tests.unit.own_components import EXTENDED
+
+    with pytest.raises(ParameterError, match="both name the observer"):
+        get("khalil-ex1-unknown").build({"observer": "cascade"}, observer=EXTENDED)
+    with pytest.raises(ParameterError, match="n >= 2"):
+        make_observer("low-power", HighGainObserver((1.0,), 0.1))
