@@ -62,6 +62,10 @@ SLOW_TESTS = {
     "tests/cli/test_documented_commands.py": (
         "test_every_documented_command_runs",
     ),
+    "tests/unit/test_observer_family.py": (
+        "test_each_observer_recovers_state_feedback_on_example_2",
+        "test_every_observer_runs_on_every_khalil_scenario",
+    ),
     "tests/unit/test_codegen.py": (
         "test_over_the_whole_horizon_the_double_build_is_the_simulator",
         "test_the_example_runs_from_design_to_host_binary",

@@ -68,7 +68,8 @@ def test_every_command_module_is_registered():
     assert names == {"command"}
     choices = cli.build_parser()._subparsers._group_actions[0].choices
     assert set(choices) == {"list", "params", "run", "design", "study", "sweep", "report",
-                            "sampling-study", "sliding-study", "warm", "codegen"}
+                            "sampling-study", "sliding-study", "warm", "codegen",
+                            "observer-study"}
     for name, parser in choices.items():  # each command's parser dispatches to its module
         assert parser.get_default("func").__module__ == f"adaptctl.cli.{name.replace('-', '_')}"\
             or (name == "list" and parser.get_default("func").__module__ == "adaptctl.cli.listing")

@@ -175,12 +175,9 @@ def _peak_of_highest(name, eps):
     # the link starts 0.05 rad off the reference (inside E0), the observer at zero: the
     # mismatch that makes a high-gain observer peak
     setup, _ = get("khalil-flexjoint").build({"T": "0.4", "eps": str(eps), "observer": name,
-                                              "dt_save": "1e-4"})
-    eng = setup.loop.engine
-    x0 = np.array(eng.plan.x0, dtype=float)
-    x0[eng.plan.state_names.index("plant.q1")] = 0.05
+                                              "dt_save": "1e-4", "q1_0": "0.05"})
     r = simulate(setup.loop, 0.4, options=setup.options, dt_save=1e-4, params=setup.params,
-                 record=("e_hat.4",), x0=x0)
+                 record=("e_hat.4",))
     return np.abs(r.signal("e_hat.4")).max()
 
 
@@ -227,3 +224,57 @@ def test_bad_names_and_conflicts_are_refused():
         get("khalil-ex1-unknown").build({"observer": "cascade"}, observer=EXTENDED)
     with pytest.raises(ParameterError, match="n >= 2"):
         make_observer("low-power", HighGainObserver((1.0,), 0.1))
+
+
+@pytest.mark.parametrize("name", list(OBSERVERS))
+def test_each_observer_recovers_state_feedback_on_example_2(name):
+    # sup |y_of - y_sf| over the 14 s run falls as eps falls (docs/observers.md has the rates)
+    sc = get("khalil-ex2")
+    s, _ = sc.build({}, "state")
+    sf = sc.simulate(s)
+    dev = []
+    for e in (0.01, 0.0025):
+        s, _ = sc.build({"eps": str(e), "observer": name})
+        r = sc.simulate(s)
+        assert r.ok
+        dev.append(np.abs(r.signal("y") - sf.signal("y")).max())
+    assert dev[1] < 0.6 * dev[0], dev
+
+
+def test_observer_study_rows_fits_and_files(tmp_path):
+    from adaptctl.studies.observers import fit_tradeoff, observer_study
+
+    st = observer_study("khalil-ex1-unknown", ["standard", "saturated"], [0.02, 0.01],
+                        [0.0, 1e-3], overrides={"T": "4", "dt_save": "1e-3"}, t_skip=2.0,
+                        out_dir=tmp_path)
+    assert len(st.rows) == 8 and {r["observer"] for r in st.rows} == {"standard", "saturated"}
+    for r in st.rows:
+        assert r["status"] == "ok" and r["est_rms_2"] > 0 and 0 <= r["u_hf_share"] <= 1
+    quiet = {r["eps"]: r for r in st.rows if r["observer"] == "standard" and r["noise"] == 0}
+    noisy = {r["eps"]: r for r in st.rows if r["observer"] == "standard" and r["noise"] > 0}
+    assert noisy[0.01]["est_rms_2"] > quiet[0.01]["est_rms_2"]  # noise costs the derivative
+    for f in ("observer_study.csv", "observer_fit.csv", "observer_peaks.csv",
+              "observer_study.json"):
+        assert (tmp_path / f).exists()
+    again = observer_study("khalil-ex1-unknown", ["standard", "saturated"], [0.02, 0.01],
+                           [0.0, 1e-3], overrides={"T": "4", "dt_save": "1e-3"}, t_skip=2.0,
+                           out_dir=tmp_path)  # resumed: nothing left to run, same rows
+    assert [r["est_rms_2"] for r in again.rows] == [r["est_rms_2"] for r in st.rows]
+    # the model's optimum: a eps + b delta / eps has its minimum at sqrt(b delta / a)
+    e = np.array([0.001, 0.002, 0.004, 0.008, 0.016])
+    f = fit_tradeoff(e, 3.0 * e + 2.0 * 1e-4 / e, 1e-4, 2)
+    assert f["a"] == pytest.approx(3.0) and f["b"] == pytest.approx(2.0)
+    assert f["best_eps"] == pytest.approx(math.sqrt(2.0 * 1e-4 / 3.0))
+
+
+def test_observer_study_cli_refuses_bad_input(tmp_path, capsys):
+    from adaptctl.cli import main
+
+    assert main(["observer-study", "khalil-ex1-unknown", "--observer", "kalman", "--eps",
+                 "0.01", "--out", str(tmp_path / "a")]) == 2
+    assert "is not one of" in capsys.readouterr().err
+    assert main(["observer-study", "khalil-ex1-unknown", "--eps", "0.01", "--set",
+                 "dt_save=0.1", "--out", str(tmp_path / "b")]) == 2
+    assert "cannot resolve u above 5 Hz" in capsys.readouterr().err
+    assert main(["observer-study", "sliding-flexjoint-nominal", "--eps", "0.01", "--out",
+                 str(tmp_path / "c")]) == 2

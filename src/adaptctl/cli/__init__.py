@@ -1,4 +1,4 @@
-"""Command line: ``adaptctl list|params|run|design|study|sweep|report|sampling-study|sliding-study|warm|codegen``.
+"""Command line: ``adaptctl list|params|run|design|study|sweep|report|sampling-study|sliding-study|observer-study|warm|codegen``.
 
     adaptctl list
     adaptctl run SCENARIO [--feedback output|state] [--set NAME=VALUE ...] [--out DIR [--plot]]
@@ -11,6 +11,8 @@
     adaptctl sampling-study SCENARIO --eps E1,... --Ts T1,T2,... [--last S] [--out DIR] [--plot]
     adaptctl sliding-study [--scenario NAME ...] [--out DIR] [--plot]
     adaptctl warm [SCENARIO ...] [--quiet]
+    adaptctl observer-study SCENARIO --observer A,B --eps E1,... [--noise N1,...] [--out DIR]
+                            [--plot]
     adaptctl codegen SCENARIO --set Ts=... --out DIR [--name PREFIX] [--real double|float]
                      [--verify]
 
@@ -56,8 +58,8 @@ import os
 import sys
 
 from adaptctl import __version__
-from adaptctl.cli import (codegen, design, listing, params, report, run, sampling_study, sliding_study,
-                          study, sweep, warm)
+from adaptctl.cli import (codegen, design, listing, observer_study, params, report, run,
+                          sampling_study, sliding_study, study, sweep, warm)
 from adaptctl.cli._common import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK,
                                   EXIT_STATUS_HELP, EXIT_TERMINATED)
 from adaptctl.errors import AdaptctlError
@@ -68,7 +70,7 @@ __all__ = ["main", "build_parser", "COMMANDS", "EXIT_OK", "EXIT_FAILED", "EXIT_B
 #: One module a command, in the order ``adaptctl --help`` lists them; each has
 #: ``add_parser(sub)`` (its options) and ``run(args) -> int`` (its body).
 COMMANDS = (listing, params, run, design, study, sweep, report, sampling_study, sliding_study,
-            warm, codegen)
+            observer_study, warm, codegen)
 
 
 def build_parser() -> argparse.ArgumentParser:

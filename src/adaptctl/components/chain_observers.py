@@ -33,11 +33,12 @@ the sources and the measurements.
     steady state, against measurement noise (J. H. Ahrens and H. K. Khalil, "High-gain
     observers in the presence of measurement noise: a switched-gain approach",
     *Automatica* 45(4), 2009): ``eps(t) = eps`` for ``t < t_switch`` and ``eps_ss`` after.
-    The switch is time-based here, at :func:`~adaptctl.design.observer_family.switch_time`
+    Its parameters are ``observer.eps``, ``observer.eps_ss_ratio = eps_ss / eps`` and
+    ``observer.t_switch_per_eps = t_switch / eps``, so that a sweep over ``eps`` keeps both
+    in step. The switch is time-based here, at :func:`~adaptctl.design.observer_family.switch_time`
     (the slowest error mode shrunk by 1e6); ``eps_ss`` defaults to ``2 eps``
     (:data:`adaptctl.components.observer_family.SWITCHED_EPS_FACTOR`; 10 destabilises
-    Example 2). Both are
-    parameters (``observer.eps_ss``, ``observer.t_switch``). The switch time is declared as
+    Example 2). The switch time is declared as
     a switching function, so adaptive steps stop on it.
 
 None of the three sources gives a discrete-time form: with ``Ts > 0`` they are refused,
@@ -212,9 +213,10 @@ class SaturatedHighGainObserver(Component):
 
 @kernel
 def _switched_rhs(t, x, y, yr, p, dx):
-    # p = [eps, alpha(n), eps_ss, t_switch]: eps before t_switch, eps_ss from it on
+    # p = [eps, alpha(n), ss_ratio, switch_per_eps]: eps before t_switch = switch_per_eps *
+    # eps, eps_ss = ss_ratio * eps from it on (ratios: a sweep over eps moves both)
     n = x.size
-    eps = p[0] if t < p[n + 2] else p[n + 1]
+    eps = p[0] if t < p[n + 2] * p[0] else p[n + 1] * p[0]
     innov = (y - yr) - x[0]
     scale = 1.0
     for i in range(n):
@@ -226,7 +228,7 @@ def _switched_rhs(t, x, y, yr, p, dx):
 @kernel
 def _switch_at(t, p, g):
     n = p.size - 3
-    g[0] = t - p[n + 2]
+    g[0] = t - p[n + 2] * p[0]
 
 
 @dataclass(frozen=True)
@@ -272,10 +274,13 @@ class SwitchedGainObserver(Component):
 
     def declare(self, context: Mapping) -> Declaration:
         n = self.n
-        names = ("eps",) + tuple(f"alpha_{i + 1}" for i in range(n)) + ("eps_ss", "t_switch")
+        # eps_ss and t_switch as ratios to eps: a sweep over observer.eps keeps them in step
+        names = (("eps",) + tuple(f"alpha_{i + 1}" for i in range(n))
+                 + ("eps_ss_ratio", "t_switch_per_eps"))
         ranges = dict(observer_ranges(n))
-        ranges.update({"eps_ss": POSITIVE, "t_switch": POSITIVE})
-        vals = (float(self.eps),) + self.alpha + (float(self.eps_ss), float(self.t_switch))
+        ranges.update({"eps_ss_ratio": POSITIVE, "t_switch_per_eps": POSITIVE})
+        vals = (float(self.eps),) + self.alpha + (float(self.eps_ss) / self.eps,
+                                                  float(self.t_switch) / self.eps)
         return Declaration(
             states=tuple(f"e_hat.{i + 1}" for i in range(n)), x0=self.x0,
             params=(ParamGroup("", names, vals, ranges=ranges),),
@@ -285,7 +290,7 @@ class SwitchedGainObserver(Component):
 
     def fastest_rate(self, block) -> float:
         n = self.n
-        return fastest_pole(tuple(block[1:n + 1]), float(min(block[0], block[n + 1])))
+        return fastest_pole(tuple(block[1:n + 1]), float(block[0] * min(1.0, block[n + 1])))
 
 
 __all__ = ["ExtendedHighGainObserver", "SaturatedHighGainObserver", "SwitchedGainObserver",

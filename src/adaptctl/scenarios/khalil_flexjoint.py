@@ -81,6 +81,9 @@ PARAMS = (
     Param("r_freq2", 1.7, "second command frequency [rad/s]", "G", positive=True, hi=1e4),
     Param("r_amp3", 0.5, "third command amplitude (0 drops the term)", "G", lo=-1e6, hi=1e6),
     Param("r_freq3", 3.1, "third command frequency [rad/s]", "G", positive=True, hi=1e4),
+    Param("q1_0", 0.0, "initial link angle q1(0) [rad]; the reference and the observer start "
+          "at 0, so q1_0 is e_1(0) - e_hat_1(0), the mismatch that makes the observer peak "
+          "(docs/observers.md)", "G", lo=-10.0, hi=10.0),
     Param("e0", 0.05, "E0 = {|e_i| <= e0}: the plant and the reference start at rest",
           "G", lo=0.0, hi=1e6),
     Param("saturation", "computed", "saturation levels: computed maxima (no printed values exist)",
@@ -151,7 +154,8 @@ def report(values: dict, *, explain_printed: bool = False, excitation: bool = Tr
 
 #: parameters that do not change the saturation levels (a study over them reuses one design;
 #: nor does the horizon T, since Y_R bounds the reference for all t >= 0)
-_NOT_IN_DESIGN = frozenset({"eps", "d", "d_freq", "method", "h", "dt_save", "saturation", "T"})
+_NOT_IN_DESIGN = frozenset({"eps", "d", "d_freq", "method", "h", "dt_save", "saturation", "T",
+                            "q1_0"})
 
 
 @lru_cache(maxsize=64)
@@ -179,7 +183,8 @@ def _build(values: dict, feedback: str) -> Setup:
     s0 = v["theta_hat0_scale"]
     law = ProjectionLaw(omega, delta, gamma, tuple(s0 * th))
     obs = HighGainObserver(tuple(observer_gains([4, 6, 4, 1])), v["eps"])
-    plant = flexjoint_plant(v["I"], v["J"], v["M"], v["L"], v["k"], v["g"])
+    plant = flexjoint_plant(v["I"], v["J"], v["M"], v["L"], v["k"], v["g"],
+                            (v["q1_0"], 0.0, 0.0, 0.0))
     dist = Disturbance.sine(v["d"], v["d_freq"], (0.0, 0.0, 0.0, 1.0 / v["J"]))
     loop = KhalilLoop(plant, _reference(v), obs, ctrl, law, feedback=feedback, disturbance=dist)
     h = v["h"] if v["h"] > 0 else None
