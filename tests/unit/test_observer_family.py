@@ -261,10 +261,16 @@ def test_observer_study_rows_fits_and_files(tmp_path):
                            out_dir=tmp_path)  # resumed: nothing left to run, same rows
     assert [r["est_rms_2"] for r in again.rows] == [r["est_rms_2"] for r in st.rows]
     # the model's optimum: a eps + b delta / eps has its minimum at sqrt(b delta / a)
-    e = np.array([0.001, 0.002, 0.004, 0.008, 0.016])
-    f = fit_tradeoff(e, 3.0 * e + 2.0 * 1e-4 / e, 1e-4, 2)
+    from adaptctl.studies.observers import best_eps
+
+    e = np.tile([0.001, 0.002, 0.004, 0.008, 0.016], 2)
+    d = np.repeat([1e-4, 1e-3], 5)
+    f = fit_tradeoff(e, 3.0 * e + 2.0 * d / e, d, 2)
     assert f["a"] == pytest.approx(3.0) and f["b"] == pytest.approx(2.0)
-    assert f["best_eps"] == pytest.approx(math.sqrt(2.0 * 1e-4 / 3.0))
+    assert f["max_rel_residual"] < 1e-12
+    assert best_eps(f["a"], f["b"], 1e-4, 2) == pytest.approx(math.sqrt(2.0 * 1e-4 / 3.0))
+    assert best_eps(3.0, 2.0, 1e-3, 4) == pytest.approx((3 * 2.0 * 1e-3 / 3.0) ** 0.25)
+    assert best_eps(3.0, 2.0, 0.0, 2) == math.inf
 
 
 def test_observer_study_cli_refuses_bad_input(tmp_path, capsys):
@@ -278,3 +284,32 @@ def test_observer_study_cli_refuses_bad_input(tmp_path, capsys):
     assert "cannot resolve u above 5 Hz" in capsys.readouterr().err
     assert main(["observer-study", "sliding-flexjoint-nominal", "--eps", "0.01", "--out",
                  str(tmp_path / "c")]) == 2
+
+
+def test_a_scenario_file_chooses_its_observer(tmp_path):
+    from tests.cli.test_documented_commands import ROOT
+
+    text = (ROOT / "examples" / "pendulum.toml").read_text()
+    assert "[observer]" in text
+    f = tmp_path / "pendulum_cascade.toml"
+    f.write_text(text.replace("[observer]", '[observer]\ntype = "saturated"', 1))
+    sc = get(str(f))
+    assert sc.defaults()["observer"] == "saturated"
+    setup, _ = sc.build({"T": "1"})
+    assert type(setup.loop.observer).__name__ == "SaturatedHighGainObserver"
+    assert sc.simulate(setup).ok
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("[observer]", '[observer]\ntype = "kalman"', 1))
+    with pytest.raises(ParameterError):
+        get(str(bad))
+
+
+def test_noise_exponent_reads_the_slope_where_noise_dominates():
+    from adaptctl.studies.observers import noise_exponent
+
+    rows = []
+    for e in (0.02, 0.01, 0.005, 0.0025):
+        rows.append({"eps": e, "noise": 0.0, "k": 1e-3 * e, "status": "ok"})
+        rows.append({"eps": e, "noise": 1e-4, "k": 1e-3 * e + 1e-4 / e**3.5, "status": "ok"})
+    assert noise_exponent(rows, "k", [0.0, 1e-4]) == pytest.approx(3.5, abs=0.01)
+    assert math.isnan(noise_exponent(rows, "k", [1e-4]))

@@ -81,14 +81,19 @@ def run(args) -> int:
         peaks = [p for p in st.peaks if p["observer"] == o]
         print(f"{o}: peak of e_hat_i ~ (1/eps)^slope, slopes " + ", ".join(
             f"{p['slope']:.2f}" for p in peaks))
-        for f in (f for f in st.fits if f["observer"] == o and f["derivative"] == n):
+        fl = [f for f in st.fits if f["observer"] == o and f["derivative"] == n]
+        if fl:
+            f0 = fl[0]
+            print(f"  rms(e_hat_{n} - e_{n}) ~ {f0['a']:.3g} eps + {f0['b']:.3g} noise / "
+                  f"eps^{n - 1} (fit within {100 * f0['max_rel_residual']:.0f} %); measured "
+                  f"where noise dominates: noise / eps^{f0['noise_exponent']:.2f}")
+        for f in fl:
             best = f["best_eps"]
             where = (f"{best:.3g}" if 0 < best < float("inf") else
-                     "none: the error falls as eps falls (no noise term)" if best > 0 else
-                     "below the grid (the eps term vanishes)")
-            print(f"  noise {f['noise']:g}: rms(e_hat_{n} - e_{n}) ~ {f['a']:.3g} eps + "
-                  f"{f['b']:.3g} noise / eps^{n - 1}; best eps {where} (fit within "
-                  f"{100 * f['max_rel_residual']:.0f} %)")
+                     "none (no noise: the error falls as eps falls)" if best > 0 else
+                     "below any eps (the eps term vanishes)")
+            print(f"  noise {f['noise']:g}: best eps of the model {where}; measured on the "
+                  f"grid {f['grid_best_eps']:g}")
     written = ["observer_study.csv", "observer_fit.csv", "observer_peaks.csv",
                "observer_study.json"]
     if args.plot:

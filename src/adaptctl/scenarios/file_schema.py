@@ -338,7 +338,10 @@ SCHEMA: dict[str, object] = {
         "Omega": _Map(_PAIR, 1), "delta": _NUM_OR_NUMS, "gamma": _NUM_OR_NUMS,
         "E0": _NUMS, "c1": _NUM, "c4": _NUM, "Z0": _NUMS, "z0": _NUMS, "yr_bounds": _NUMS,
         "saturation": _AnyOf(_Choice("computed"), _Map(_NUM, 1))}),
-    "observer": _Section("observer", {"alpha": _NUM_OR_NUMS, "eps": _NUM}),
+    "observer": _Section("observer", {"alpha": _NUM_OR_NUMS, "eps": _NUM,
+                                      "type": _Choice("standard", "extended", "saturated",
+                                                      "switched", "low-power",
+                                                      "low-power-peaking-free", "cascade")}),
     "reference": _Section("reference", {
         "type": _Choice("sinusoid", "multisine", "model"), "amplitude": _NUM,
         "frequency": _NUM, "phase": _NUM, "offset": _NUM, "amplitudes": _List(_NUM, 1),

@@ -290,6 +290,12 @@ def _load(path: Path) -> Scenario:
 
     params = [setting(k, v) for k, v in numeric.items()]
     params.append(setting("method", sim.get("method", "rodas4"), METHOD_CHOICES))
+    from adaptctl.scenarios.base import OBSERVER_PARAM
+
+    params.append(Param("observer", ob.get("type", "standard"),
+                        f"the high-gain observer ([observer] type in {path.name}; "
+                        "docs/observers.md)", "U" if "type" in ob else "D",
+                        choices=OBSERVER_PARAM.choices))
     params += [Param(k, v, f"plant parameter (true value), [plant] params in {path.name}", "U")
                for k, v in plant_params.items()]
     sat = de.get("saturation", "computed")

@@ -22,11 +22,13 @@ t_skip``, the peaks before it):
 - ``u_hf_share``: the share of ``u``'s power above ``hf_hz`` (5 Hz) after the transient
   (the mean removed; the save grid must resolve it: ``dt_save <= 1 / (4 hf_hz)``).
 
-Per observer, noise level and derivative, :func:`fit_tradeoff` fits ``a eps + b delta /
-eps^(i-1)`` (non-negative least squares, ``scipy.optimize.nnls``, in relative terms) and
-reports ``a``, ``b``, the best ``eps`` of the model (``inf`` without noise: the error then
-only falls with ``eps``) and the fit's largest relative residual. Per observer (noise 0) it
-fits the slope of ``log peak_i`` against ``log(1/eps)``.
+Per observer and derivative, :func:`fit_tradeoff` fits ``a eps + b delta / eps^(i-1)`` to
+every run at once, all noise levels together (non-negative least squares,
+``scipy.optimize.nnls``, in relative terms), and reports for each noise level the model's
+best ``eps`` (:func:`best_eps`; ``inf`` without noise: the error then only falls with
+``eps``), the grid's measured best ``eps``, and the fit's largest relative residual. Per
+observer (the lowest noise level) it fits the slope of ``log peak_i`` against
+``log(1/eps)``.
 
 Files in ``DIR``: ``observer_study.csv`` (one row a run), ``observer_fit.csv`` (one row an
 observer, noise and derivative), ``observer_peaks.csv`` (the peaking slopes),
@@ -39,6 +41,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -64,37 +67,38 @@ def hf_share(u: np.ndarray, dt: float, hf_hz: float = HF_HZ) -> float:
     return float(p[f > hf_hz].sum() / tot) if tot > 0 else 0.0
 
 
-def fit_tradeoff(eps: Sequence[float], err: Sequence[float], delta: float,
+def fit_tradeoff(eps: Sequence[float], err: Sequence[float], delta: Sequence[float] | float,
                  i: int) -> dict:
-    """Fit ``err ~ a eps + b delta / eps^(i-1)`` and the model's best ``eps``.
+    """Fit ``err ~ a eps + b delta / eps^(i-1)`` over every point, every noise level at once.
 
-    Each point is weighted by ``1/err`` (relative residuals): the errors span decades.
-    Returns ``a``, ``b``, ``best_eps`` (``((i-1) b delta / a)^(1/i)``; ``inf`` when the noise
-    term vanishes, ``0`` when the ``a`` term does), ``max_rel_residual``.
+    ``delta`` is each point's noise level (one number: the same for all). Each point is
+    weighted by ``1/err`` (relative residuals: the errors span decades); ``a, b >= 0``
+    (``scipy.optimize.nnls``). Returns ``a``, ``b`` and ``max_rel_residual``; the model's
+    best eps at a noise level is :func:`best_eps`.
     """
     from scipy.optimize import nnls
 
     e = np.asarray(eps, dtype=float)
     y = np.asarray(err, dtype=float)
+    d = np.broadcast_to(np.asarray(delta, dtype=float), e.shape)
     ok = np.isfinite(y) & (y > 0)
     if ok.sum() < 2:
-        return {"a": math.nan, "b": math.nan, "best_eps": math.nan, "max_rel_residual": math.nan}
-    e, y = e[ok], y[ok]
-    cols = [e] + ([delta / e ** (i - 1)] if delta > 0 and i > 1 else
-                  [np.full_like(e, delta)] if delta > 0 else [])
-    A = np.column_stack(cols) / y[:, None]
+        return {"a": math.nan, "b": math.nan, "max_rel_residual": math.nan}
+    e, y, d = e[ok], y[ok], d[ok]
+    A = np.column_stack([e, d / e ** (i - 1)]) / y[:, None]
     coef, _ = nnls(A, np.ones_like(y))
-    a = float(coef[0])
-    b = float(coef[1]) if len(coef) > 1 else 0.0
-    model = A @ coef
-    res = float(np.abs(model - 1.0).max())
-    if b <= 0 or i == 1:
-        best = math.inf
-    elif a <= 0:
-        best = 0.0
-    else:
-        best = ((i - 1) * b * delta / a) ** (1.0 / i)
-    return {"a": a, "b": b, "best_eps": best, "max_rel_residual": res}
+    return {"a": float(coef[0]), "b": float(coef[1]),
+            "max_rel_residual": float(np.abs(A @ coef - 1.0).max())}
+
+
+def best_eps(a: float, b: float, delta: float, i: int) -> float:
+    """The minimiser of ``a eps + b delta / eps^(i-1)``: ``((i-1) b delta / a)^(1/i)``
+    (``inf`` without a noise term or for ``i = 1``, ``0`` without the ``a`` term)."""
+    if not (b > 0 and delta > 0 and i > 1):
+        return math.inf
+    if not a > 0:
+        return 0.0
+    return ((i - 1) * b * delta / a) ** (1.0 / i)
 
 
 def peak_slope(eps: Sequence[float], peak: Sequence[float]) -> float:
@@ -215,6 +219,11 @@ def _run(sc, n, obs, eps, noise, ts, over, settings, progress, note, workers, da
     new = [0]
 
     def compute(point, t, traj, row):
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # a run that stopped early: NaN
+            return _metrics(point, t, traj, row)
+
+    def _metrics(point, t, traj, row):
         after = t >= ts
         m = {}
         for i in range(n):
@@ -262,28 +271,61 @@ def _run(sc, n, obs, eps, noise, ts, over, settings, progress, note, workers, da
     return ObserverStudy(sc.name, n, tuple(rows), tuple(fits), tuple(peaks), settings)
 
 
-FIT_COLUMNS = ("observer", "noise", "derivative", "a", "b", "best_eps", "max_rel_residual")
+FIT_COLUMNS = ("observer", "noise", "derivative", "a", "b", "best_eps", "grid_best_eps",
+               "max_rel_residual", "noise_exponent")
 PEAK_COLUMNS = ("observer", "derivative", "slope", "eps_min", "eps_max")
 
 
 def _fits(rows, n):
+    """The trade-off fit per observer and derivative (all noise levels at once), with the
+    model's best eps and the grid's measured best eps per noise level; the peaking slopes."""
     fits, peaks = [], []
     for o in dict.fromkeys(r["observer"] for r in rows):
-        for d in sorted({r["noise"] for r in rows if r["observer"] == o}):
-            sel = sorted((r for r in rows if r["observer"] == o and r["noise"] == d),
-                         key=lambda r: r["eps"])
-            for i in range(1, n + 1):
-                f = fit_tradeoff([r["eps"] for r in sel], [r[f"est_rms_{i}"] for r in sel],
-                                 d, i)
-                fits.append({"observer": o, "noise": d, "derivative": i, **f})
-        quiet = sorted((r for r in rows if r["observer"] == o and r["noise"] == min(
-            x["noise"] for x in rows if x["observer"] == o)), key=lambda r: r["eps"])
+        mine = [r for r in rows if r["observer"] == o]
+        noises = sorted({r["noise"] for r in mine})
+        for i in range(1, n + 1):
+            key = f"est_rms_{i}"
+            f = fit_tradeoff([r["eps"] for r in mine], [r[key] for r in mine],
+                             [r["noise"] for r in mine], i)
+            expo = noise_exponent(mine, key, noises)
+            for d in noises:
+                sel = [r for r in mine if r["noise"] == d and r[key] == r[key]]
+                grid_best = min(sel, key=lambda r: r[key])["eps"] if sel else math.nan
+                fits.append({"observer": o, "noise": d, "derivative": i, "a": f["a"],
+                             "b": f["b"], "best_eps": best_eps(f["a"], f["b"], d, i),
+                             "grid_best_eps": grid_best,
+                             "max_rel_residual": f["max_rel_residual"],
+                             "noise_exponent": expo})
+        quiet = sorted((r for r in mine if r["noise"] == noises[0]), key=lambda r: r["eps"])
         for i in range(1, n + 1):
             peaks.append({"observer": o, "derivative": i,
                           "slope": peak_slope([r["eps"] for r in quiet],
                                               [r[f"peak_{i}"] for r in quiet]),
                           "eps_min": quiet[0]["eps"], "eps_max": quiet[-1]["eps"]})
     return fits, peaks
+
+
+def noise_exponent(rows, key: str, noises) -> float:
+    """The measured ``q`` in ``error ~ delta / eps^q`` where noise dominates: the slope of
+    ``log error`` against ``log(1/eps)`` over the runs at the highest noise level whose
+    error is at least 10 times the noise-free run's at the same ``eps`` (NaN with fewer than
+    two such runs, or without a noise-free level).
+
+    The model ``b delta / eps^(i-1)`` bounds the error for a noise bounded by ``delta``; for
+    random noise held at a rate far above the observer's bandwidth ``1/eps``, the rms
+    passed grows with the square root of the bandwidth too, so ``q = i - 1/2`` is expected
+    (docs/observers.md).
+    """
+    if len(noises) < 2 or noises[0] != 0.0:
+        return math.nan
+    quiet = {r["eps"]: r[key] for r in rows if r["noise"] == 0.0}
+    loud = [(r["eps"], r[key]) for r in rows if r["noise"] == noises[-1]
+            and r[key] == r[key] and quiet.get(r["eps"], math.nan) == quiet.get(r["eps"])
+            and r[key] >= 10 * quiet[r["eps"]] and r["status"] == "ok"]
+    if len(loud) < 2:
+        return math.nan
+    e, y = np.array(loud).T
+    return float(np.polyfit(np.log(1.0 / e), np.log(y), 1)[0])
 
 
 def _csv(rows, cols) -> str:
@@ -305,9 +347,19 @@ def plot_observer_study(study: ObserverStudy):
     noises = sorted({r["noise"] for r in study.rows})
     n = study.n
     k = len(obs)
-    fig1, ax = plt.subplots(1, k, figsize=(4.2 * k, 3.8), squeeze=False, constrained_layout=True)
+    nc = min(4, k)
+    nr = -(-k // nc)
+
+    def panels():
+        fig, ax = plt.subplots(nr, nc, figsize=(4.3 * nc, 3.6 * nr), squeeze=False,
+                               constrained_layout=True)
+        for j in range(k, nr * nc):
+            ax.flat[j].set_visible(False)
+        return fig, ax.flat
+
+    fig1, ax = panels()
     for j, o in enumerate(obs):
-        a = ax[0, j]
+        a = ax[j]
         for c, d in enumerate(noises):
             e, y = study.curve(o, d, f"est_rms_{n}")
             a.loglog(e, y, "o-", color=f"C{c}", label=f"noise {d:g}")
@@ -318,10 +370,9 @@ def plot_observer_study(study: ObserverStudy):
         a.set(title=o, xlabel="eps", ylabel=f"rms(e_hat_{n} - e_{n}) after the transient")
         a.legend(fontsize=7)
     fig1.suptitle(f"{study.scenario}: the noise-against-eps trade-off (dotted: fitted best eps)")
-    fig2, ax2 = plt.subplots(1, k, figsize=(4.2 * k, 3.8), squeeze=False,
-                             constrained_layout=True)
+    fig2, ax2 = panels()
     for j, o in enumerate(obs):
-        a = ax2[0, j]
+        a = ax2[j]
         for i in range(1, n + 1):
             e, y = study.curve(o, noises[0], f"peak_{i}")
             sl = next(p["slope"] for p in study.peaks if p["observer"] == o
@@ -333,5 +384,6 @@ def plot_observer_study(study: ObserverStudy):
     return fig1, fig2
 
 
-__all__ = ["FIT_COLUMNS", "HF_HZ", "ObserverStudy", "PEAK_COLUMNS", "fit_tradeoff", "hf_share",
+__all__ = ["FIT_COLUMNS", "HF_HZ", "ObserverStudy", "PEAK_COLUMNS", "best_eps", "fit_tradeoff",
+           "hf_share", "noise_exponent",
            "observer_study", "peak_slope", "plot_observer_study"]
