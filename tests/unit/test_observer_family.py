@@ -71,7 +71,8 @@ def _blocks(xi, e1, k1, k2, eps, coupling, M=None):
 
 
 @pytest.mark.parametrize("alpha", ALPHAS)
-@pytest.mark.parametrize("name", [n for n in OBSERVERS if n != "standard"])
+@pytest.mark.parametrize("name", [n for n in OBSERVERS
+                                  if n not in ("standard", "extended-rejection")])
 def test_vector_field_is_the_sources_equations(name, alpha):
     n = len(alpha)
     if n < 2 and name in ("low-power", "low-power-peaking-free", "cascade"):
@@ -198,7 +199,8 @@ def test_peaking_of_the_highest_estimate_on_the_flexible_joint():
     assert _peak_of_highest("saturated", 2e-3) == pytest.approx(m4, rel=1e-9)  # held at M_4
 
 
-@pytest.mark.parametrize("scenario", ["khalil-ex1-unknown", "khalil-ex2", "khalil-flexjoint"])
+@pytest.mark.parametrize("scenario", ["khalil-ex1-unknown", "khalil-ex1-known-c", "khalil-ex2",
+                                      "khalil-flexjoint"])
 @pytest.mark.parametrize("name", list(OBSERVERS))
 def test_every_observer_runs_on_every_khalil_scenario(scenario, name):
     sc = get(scenario)
@@ -313,3 +315,39 @@ def test_noise_exponent_reads_the_slope_where_noise_dominates():
         rows.append({"eps": e, "noise": 1e-4, "k": 1e-3 * e + 1e-4 / e**3.5, "status": "ok"})
     assert noise_exponent(rows, "k", [0.0, 1e-4]) == pytest.approx(3.5, abs=0.01)
     assert math.isnan(noise_exponent(rows, "k", [1e-4]))
+
+
+def test_the_rejecting_extended_observer_carries_the_nominal_model():
+    from adaptctl.components.chain_observers import _eso_model_rhs
+
+    setup, _ = get("khalil-ex2").build({"observer": "extended-rejection"})
+    loop = setup.loop
+    assert loop.controller.reject_sigma
+    obs = loop.observer
+    model = loop.controller.model
+    assert obs.model_gains == (model.g0,) + tuple(model.g)
+    n, q = model.n, model.p
+    alpha_ext = obs.alpha  # degree n + 1
+    for _ in range(5):
+        x = RNG.normal(size=n + 1)
+        y, yr, v = RNG.normal(size=3)
+        YR, th, fv = RNG.normal(size=n + 1), RNG.normal(size=q), RNG.normal(size=q)
+        f0v = float(RNG.normal())
+        p = np.array((obs.eps,) + obs.alpha + obs.model_gains)
+        dx = np.empty(n + 1)
+        _eso_model_rhs(x, y, yr, YR, th, f0v, fv, v, p, dx)
+        phi = f0v + th @ fv + (model.g0 + th @ np.array(model.g)) * v - YR[n]
+        want = _chain(x, y - yr, alpha_ext, obs.eps)
+        want[n - 1] += phi
+        np.testing.assert_allclose(dx, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+def test_rejection_cancels_most_of_a_disturbance():
+    sc = get("khalil-ex2")
+    rms = {}
+    for name in ("extended", "extended-rejection"):
+        s, _ = sc.build({"observer": name, "d": "1", "T": "20"})
+        r = sc.simulate(s)
+        last = r.t >= 10
+        rms[name] = float(np.sqrt(np.mean(r.tracking_error[last] ** 2)))
+    assert rms["extended-rejection"] < rms["extended"] / 5, rms

@@ -98,11 +98,18 @@ class ExtendedHighGainObserver(Component):
     x0: tuple[float, ...] = ()
     name: str = "observer"
     measurement: str = "y"
+    #: ``(g0, g)`` of the controller's model: with them the observer carries the nominal
+    #: model (it reads the controller's ``f0``, ``f`` at ``X_hat``, ``theta_hat``, ``v`` and
+    #: ``Y_R``) and ``sigma_hat`` estimates the lumped uncertainty, for rejection
+    model_gains: tuple[float, ...] = ()
 
     kind = "observer"
 
     def __post_init__(self):
         a, x0 = _checked(self.alpha, self.eps, self.x0, len(self.alpha), "extended observer")
+        if len(self.model_gains):
+            object.__setattr__(self, "model_gains",
+                               as_tuple(finite_array(self.model_gains, "model gains (g0, g)")))
         if len(a) < 2:
             raise ParameterError("the extended observer needs alpha of degree n + 1 >= 2")
         object.__setattr__(self, "alpha", a)
@@ -118,16 +125,22 @@ class ExtendedHighGainObserver(Component):
     def declare(self, context: Mapping) -> Declaration:
         n = self.n
         names = ("eps",) + tuple(f"alpha_{i + 1}" for i in range(n + 1))
+        vals = (float(self.eps),) + self.alpha
+        call = Call(_hgo_tracking_rhs, ("x", self.measurement, "yr", "p", "dx"))
+        if len(self.model_gains):
+            names += ("g0",) + tuple(f"g_{j + 1}" for j in range(len(self.model_gains) - 1))
+            vals += self.model_gains
+            call = Call(_eso_model_rhs, ("x", self.measurement, "yr", "YR", "theta_hat", "f0",
+                                         "f", "v", "p", "dx"))
         return Declaration(
             states=tuple(f"e_hat.{i + 1}" for i in range(n)) + ("sigma_hat",), x0=self.x0,
-            params=(ParamGroup("", names, (float(self.eps),) + self.alpha,
-                               ranges=observer_ranges(n + 1)),),
+            params=(ParamGroup("", names, vals, ranges=observer_ranges(n + 1)),),
             signals=(Signal("e_hat", shape=n, source=f"x[0:{n}]"),
                      Signal("sigma_hat", source=f"x[{n}]")),
-            calls=(Call(_hgo_tracking_rhs, ("x", self.measurement, "yr", "p", "dx")),))
+            calls=(call,))
 
     def fastest_rate(self, block) -> float:
-        return fastest_pole(tuple(block[1:]), float(block[0]))
+        return fastest_pole(tuple(block[1:self.n + 2]), float(block[0]))
 
     def dynamics(self, x, e1: float) -> np.ndarray:
         """Checked vector field, shape (n+1,)."""
@@ -135,6 +148,30 @@ class ExtendedHighGainObserver(Component):
         dx = np.empty(self.n + 1)
         _hgo_rhs(x, float(e1), np.array((self.eps,) + self.alpha), dx)
         return dx
+
+
+@kernel
+def _eso_model_rhs(x, y, yr, YR, th, f0v, fv, v, p, dx):
+    # the extended observer with the nominal model in it (Freidovich and Khalil 2008):
+    # e_hat_n' = sigma_hat + phi_hat + (alpha_n / eps^n) innov, phi_hat = f0 + th'f +
+    # (g0 + th'g) v - y_r^(n) at X_hat = e_hat + Y_R; p = [eps, alpha(n+1), g0, g(q)]
+    n = x.size - 1
+    q = th.size
+    eps = p[0]
+    innov = (y - yr) - x[0]
+    gain = p[n + 2]
+    phi = f0v - YR[n]
+    for j in range(q):
+        phi += th[j] * fv[j]
+        gain += th[j] * p[n + 3 + j]
+    phi += gain * v
+    scale = 1.0
+    for i in range(n + 1):
+        scale *= eps
+        nxt = x[i + 1] if i < n else 0.0
+        if i == n - 1:
+            nxt += phi
+        dx[i] = nxt + p[1 + i] / scale * innov
 
 
 @kernel

@@ -101,6 +101,30 @@ def _ce_control(e, YR, th, f0v, fv, p, out):
 
 
 @kernel
+def _ce_control_rejecting(e, YR, th, f0v, fv, sig, p, out):
+    # _ce_control with the extended observer's sigma_hat subtracted in psi's numerator
+    # (Freidovich and Khalil, IEEE TAC 53(10), 2008): the lumped uncertainty it estimates
+    n = e.size
+    q = th.size
+    num = YR[n] - f0v - sig
+    pbe = 0.0
+    for i in range(n):
+        num -= p[i] * e[i]
+        pbe += p[n + i] * e[i]
+    den = p[2 * n]
+    for j in range(q):
+        num -= th[j] * fv[j]
+        den += th[j] * p[2 * n + 1 + j]
+    psi = num / den
+    out[0] = psi
+    out[1] = _clip(psi, p[2 * n + 1 + q])
+    for j in range(q):
+        ph = pbe * (fv[j] + p[2 * n + 1 + j] * psi)
+        out[2 + j] = ph
+        out[2 + q + j] = _clip(ph, p[2 * n + 2 + q + j])
+
+
+@kernel
 def _ce_switches(ce, p, g):
     # the saturations' kinks (contract item 14): |psi| = S and |phi_j| = S_j; an infinite
     # level gives -inf, never a sign change. ce = [psi, psi^s, phi(q), phi^s(q)], p = p.ctrl
@@ -139,6 +163,9 @@ class CertaintyEquivalenceController(Component):
     S_phi: tuple[float, ...] = ()
     z0: tuple[float, ...] = ()
     name: str = "controller"
+    #: subtract the extended observer's ``sigma_hat`` in ``psi`` (disturbance rejection,
+    #: ``--set observer=extended-rejection``; docs/observers.md)
+    reject_sigma: bool = False
 
     control = staticmethod(_ce_control)
     kind = "controller"
@@ -221,6 +248,8 @@ class CertaintyEquivalenceController(Component):
             Call(_state_estimate, ("e_hat", "YR", "out:X")),
             Call(mdl.f0, ("X", "z", "p.model"), returns="f0"),
             Call(mdl.f, ("X", "z", "p.model", "out:f")),
+            Call(_ce_control_rejecting, ("e_hat", "YR", "theta_hat", "f0", "f", "sigma_hat",
+                                         "p.ctrl", "out:ce")) if self.reject_sigma else
             Call(_ce_control, ("e_hat", "YR", "theta_hat", "f0", "f", "p.ctrl", "out:ce")),
         ]
         if m > 0:

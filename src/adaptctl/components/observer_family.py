@@ -25,6 +25,9 @@ OBSERVERS = {
                  "Khalil, High-Gain Observers in Nonlinear Feedback Control, Lecture 4"),
     "extended": ("extended high-gain observer: one more state, the estimate sigma_hat of e^(n)",
                  "Freidovich and Khalil, IEEE TAC 53(10), 2008"),
+    "extended-rejection": ("the extended observer with the nominal model, sigma_hat "
+                           "(the lumped uncertainty) subtracted in the control",
+                           "Freidovich and Khalil, IEEE TAC 53(10), 2008"),
     "saturated": ("estimates saturated at the bounds M_i of e_i on E1",
                   "Khalil and Praly, Int. J. Robust Nonlinear Control 24(6), 2014"),
     "switched": ("gain switched from 1/eps to 1/eps_ss = 1/(2 eps) after the transient",
@@ -72,6 +75,12 @@ def make_observer(name: str, base: HighGainObserver, design_values: Mapping | No
     dv = dict(design_values or {})
     if name == "extended":
         return ExtendedHighGainObserver(design.extended_alpha(a), eps, tuple(x0) + (0.0,), **kw)
+    if name == "extended-rejection":
+        model = dv.get("model")
+        if model is None:
+            raise ParameterError("observer=extended-rejection needs the controller's model")
+        return ExtendedHighGainObserver(design.extended_alpha(a), eps, tuple(x0) + (0.0,),
+                                        model_gains=(model.g0,) + tuple(model.g), **kw)
     if name == "saturated":
         return SaturatedHighGainObserver(a, eps, _levels(dv, n, name), x0, **kw)
     if name == "switched":

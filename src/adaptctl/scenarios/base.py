@@ -240,10 +240,10 @@ DISCRETE_LAW_PARAM = Param("discrete_law", 0, "1: the fully discrete controller 
 #: The observer in the Khalil loop's slot (``--set observer=low-power``; docs/observers.md):
 #: the standard one of slide 21, or one of the family built from it
 OBSERVER_PARAM = Param("observer", "standard", "the high-gain observer: standard (slide 21), "
-                       "extended, saturated, switched, low-power, low-power-peaking-free or "
-                       "cascade (docs/observers.md)", "G",
-                       choices=("standard", "extended", "saturated", "switched", "low-power",
-                                "low-power-peaking-free", "cascade"))
+                       "extended, extended-rejection, saturated, switched, low-power, "
+                       "low-power-peaking-free or cascade (docs/observers.md)", "G",
+                       choices=("standard", "extended", "extended-rejection", "saturated",
+                                "switched", "low-power", "low-power-peaking-free", "cascade"))
 
 
 #: ``Ts`` of a scenario whose loop has no sampled-data variant: only 0
@@ -562,12 +562,16 @@ def with_observer(setup: Setup, name: str) -> Setup:
 
     loop = setup.loop
     base = getattr(loop, "observer", None)
-    new = make_observer(name, base, setup.design)
+    ctrl = getattr(loop, "controller", None)
+    new = make_observer(name, base, {**setup.design, "model": getattr(ctrl, "model", None)})
     design = dict(setup.design)
     what, source = OBSERVERS[name]
     design["observer"] = {"name": name, "what": what, "source": source,
                           "class": type(new).__name__}
-    return replace(setup, loop=dataclasses.replace(loop, observer=new), design=design)
+    changes = {"observer": new}
+    if name == "extended-rejection":  # the controller subtracts sigma_hat
+        changes["controller"] = dataclasses.replace(ctrl, reject_sigma=True)
+    return replace(setup, loop=dataclasses.replace(loop, **changes), design=design)
 
 
 def sampled_setup(setup: Setup, Ts: float, discrete_law: bool = False) -> Setup:

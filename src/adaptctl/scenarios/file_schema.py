@@ -339,7 +339,8 @@ SCHEMA: dict[str, object] = {
         "E0": _NUMS, "c1": _NUM, "c4": _NUM, "Z0": _NUMS, "z0": _NUMS, "yr_bounds": _NUMS,
         "saturation": _AnyOf(_Choice("computed"), _Map(_NUM, 1))}),
     "observer": _Section("observer", {"alpha": _NUM_OR_NUMS, "eps": _NUM,
-                                      "type": _Choice("standard", "extended", "saturated",
+                                      "type": _Choice("standard", "extended",
+                                                      "extended-rejection", "saturated",
                                                       "switched", "low-power",
                                                       "low-power-peaking-free", "cascade")}),
     "reference": _Section("reference", {
