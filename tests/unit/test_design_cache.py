@@ -141,7 +141,9 @@ def test_scenario_file_levels_from_cache_equal_a_fresh_design(cache, monkeypatch
     design_cache.clear_memory()
     third, _ = load_scenario(EXAMPLE).build({}, "output")
     assert third.design["saturation"] == sat
-    assert json.loads(path.read_text())["result"] == {n: fresh[n] for n in names}
+    # the levels and c4 (E1 = {e'Pe <= c4}: the saturated observers' bounds) are kept
+    assert json.loads(path.read_text())["result"] == {**{n: fresh[n] for n in names},
+                                                      "c4": fresh["c4"]}
 
 
 def test_flexjoint_levels_do_not_depend_on_the_horizon():
