@@ -63,7 +63,7 @@ SLOW_TESTS = {
         "test_every_documented_command_runs",
     ),
     "tests/unit/test_observer_family.py": (
-        "test_each_observer_recovers_state_feedback_on_example_2",
+        "test_each_observer_recovers_state_feedback",
         "test_every_observer_runs_on_every_khalil_scenario",
     ),
     "tests/unit/test_codegen.py": (

@@ -228,15 +228,22 @@ def test_bad_names_and_conflicts_are_refused():
         make_observer("low-power", HighGainObserver((1.0,), 0.1))
 
 
-@pytest.mark.parametrize("name", list(OBSERVERS))
-def test_each_observer_recovers_state_feedback_on_example_2(name):
-    # sup |y_of - y_sf| over the 14 s run falls as eps falls (docs/observers.md has the rates)
-    sc = get("khalil-ex2")
-    s, _ = sc.build({}, "state")
+RECOVERY = {"khalil-ex1-unknown": ("20", 1e-3, 2.5e-4), "khalil-ex2": ("14", 0.01, 0.0025),
+            "khalil-flexjoint": ("20", 4e-3, 1e-3)}
+
+
+@pytest.mark.parametrize("scenario", list(RECOVERY))
+@pytest.mark.parametrize("name", [n for n in OBSERVERS if n != "extended-rejection"])
+def test_each_observer_recovers_state_feedback(scenario, name):
+    # sup |y_of - y_sf| over the run falls as eps falls (docs/observers.md has the rates;
+    # extended-rejection is another controller, not the state-feedback one)
+    T, big, small = RECOVERY[scenario]
+    sc = get(scenario)
+    s, _ = sc.build({"T": T}, "state")
     sf = sc.simulate(s)
     dev = []
-    for e in (0.01, 0.0025):
-        s, _ = sc.build({"eps": str(e), "observer": name})
+    for e in (big, small):
+        s, _ = sc.build({"T": T, "eps": str(e), "observer": name})
         r = sc.simulate(s)
         assert r.ok
         dev.append(np.abs(r.signal("y") - sf.signal("y")).max())
