@@ -42,7 +42,7 @@ sys.path.insert(0, str(ROOT / "src"))
 RESULTS = ROOT / "benchmarks" / "results" / "codegen.json"
 
 SCENARIOS = ("khalil-ex1-unknown", "khalil-ex1-known-c", "khalil-ex2", "khalil-flexjoint",
-             "examples/pendulum.toml")
+             "examples/pendulum.toml", "sliding-flexjoint-nominal")
 M4 = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-Os")
 
 HARNESS = r"""

@@ -38,7 +38,7 @@ def test_run_writes_approx_error_weight_norm_and_the_designed_bound(tmp_path, ca
     ("approximator=chebyshev", "not one of: poly, spline, rbf, mlp, fuzzy, wavelet"),
     ("N=1", "N = 1 is out of range"),
     ("g_lo=1.5", "must contain the true"),
-    ("Ts=0.01", "no sampled-data mode"),
+    ("Ts=1e-9", "below 1e-06 s"),
 ])
 def test_bad_settings_exit_2_with_a_message(setting, match, capsys):
     rc = main(["run", "seshagiri-khalil", "--set", setting, "--quiet"])

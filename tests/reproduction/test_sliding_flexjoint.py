@@ -87,8 +87,33 @@ def test_cli_run_writes_the_contract_columns_and_the_figure(tmp_path):
 
 
 def test_modes_the_sliding_loop_lacks_are_refused_with_a_message(capsys):
-    for extra in (["--feedback", "state"], ["--set", "Ts=0.001"]):
-        assert main(["run", "sliding-flexjoint-nominal", "--quiet"] + extra) == 2
-        err = capsys.readouterr().err
-        assert "Traceback" not in err and ("output feedback only" in err
-                                           or "no sampled-data mode" in err)
+    assert main(["run", "sliding-flexjoint-nominal", "--quiet", "--feedback", "state"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "output feedback only" in err
+
+
+def test_the_sampled_sliding_controller_is_euler_discrete_and_tends_to_the_continuous():
+    # Ts > 0: the observer and the controller step by forward Euler at the samples, u held
+    # (adaptctl.sim.euler); the tracking tends to the continuous loop's as Ts shrinks
+    import numpy as np
+
+    from adaptctl.scenarios import get
+    from adaptctl.sim import simulate
+
+    sc = get("sliding-flexjoint-nominal")
+    cont, _ = sc.build({"T": "3"})
+    ref = simulate(cont.loop, 3.0, options=cont.options, dt_save=1e-3, params=cont.params)
+    dev = []
+    for Ts in (1e-3, 2.5e-4):
+        s, _ = sc.build({"T": "3", "Ts": str(Ts)})
+        assert type(s.loop.engine.component("controller")).__name__ == "EulerSampled"
+        assert s.design["sampling"]["discrete_law"] == 1
+        r = simulate(s.loop, 3.0, options=s.options, dt_save=1e-3, params=s.params)
+        assert r.ok
+        dev.append(np.abs(r.signal("y") - ref.signal("y")).max())
+    assert dev[1] < dev[0] / 2.5, dev  # first order in Ts
+    # u is held between the samples
+    s, _ = sc.build({"T": "0.1", "Ts": "1e-2"})
+    r = simulate(s.loop, 0.1, options=s.options, dt_save=2.5e-3, params=s.params)
+    u = r.signal("u")[:-1].reshape(-1, 4)
+    np.testing.assert_array_equal(u, u[:, :1].repeat(4, axis=1))

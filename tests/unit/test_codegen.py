@@ -175,8 +175,9 @@ def test_translation_unrolls_integer_loops_and_keeps_float_branches():
 def test_loops_without_a_c_form_are_refused_naming_the_component(tmp_path):
     from tests.unit.own_components import EXTENDED  # an observer with no discrete form
 
-    with pytest.raises(ParameterError, match="has no sampled-data mode"):
-        codegen.generate("sliding-flexjoint-nominal", None, {"Ts": "1e-3"})
+    with pytest.raises(AdaptctlError, match=r"component 'approximator'.*bspline_phi.*"
+                       r"int\(\.\.\.\) of a float"):
+        codegen.generate("seshagiri-khalil", None, {"Ts": "1e-4"})  # the spline: refused
     with pytest.raises(ParameterError, match="--set Ts="):
         codegen.generate("khalil-ex1-unknown", None, {})
     with pytest.raises(ParameterError, match="discrete_law must be 1"):
@@ -236,3 +237,24 @@ def test_over_the_whole_horizon_the_double_build_is_the_simulator(name, tmp_path
     v = codegen.verify(gen, workdir=tmp_path)
     assert v.status == "ok" and v.t_final == gen.setup.t_final
     assert v.max_abs_du <= codegen.TOLERANCE, v
+
+
+@pytest.mark.parametrize("scenario, extra", [
+    ("sliding-flexjoint-nominal", {"Ts": "1e-3", "T": "3"}),
+    ("sliding-flexjoint-uncertain", {"Ts": "1e-3", "T": "3"}),
+    ("seshagiri-khalil", {"Ts": "1e-4", "T": "1", "approximator": "poly"}),
+    ("farrell-polycarpou", {"Ts": "1e-4", "T": "1", "approximator": "fuzzy"}),
+])
+def test_sliding_and_approximation_controllers_in_the_loop(scenario, extra, tmp_path):
+    # the Euler-discrete controller side (adaptctl.sim.euler) printed as C: the sliding
+    # observer-controller (a structural relative degree from the parameters) and the
+    # approximation-based controllers, their weights as state
+    gen = codegen.generate(scenario, tmp_path, extra)
+    v = codegen.verify(gen)
+    assert v.status == "ok" and v.max_abs_du <= codegen.TOLERANCE, v
+    h = (tmp_path / "ctrl.h").read_text()
+    if scenario.startswith("sliding"):
+        assert "controller_rho;  /* controller.rho */  /* structural" in h
+    r = subprocess.run(["make", "CFLAGS=" + " ".join(CFLAGS)], cwd=tmp_path,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr

@@ -154,13 +154,12 @@ def test_unknown_settings_are_named():
 
 @pytest.mark.parametrize("scenario", ["farrell-polycarpou", "seshagiri-khalil",
                                       "sliding-flexjoint-nominal"])
-def test_ts_is_refused_before_the_design_on_loops_without_sampling(scenario):
+def test_ts_gives_the_euler_discrete_controller_on_loops_without_a_form_of_their_own(scenario):
     sc = get(scenario)
-    with pytest.raises(ParameterError, match="has no sampled-data mode"):
-        sc.resolve({"Ts": "0.01"})
-    assert sc.resolve({"Ts": "0"})["Ts"] == 0.0
+    assert sc.resolve({"Ts": "0.01"})["Ts"] == 0.01
     ts = next(p for p in sc.params if p.name == "Ts")
-    assert "not supported" in ts.doc
+    assert "not supported" not in ts.doc
+    assert "observer" not in sc.param_names  # the high-gain family is the Khalil loops'
 
 
 def test_ts_stays_available_on_khalil_scenarios():

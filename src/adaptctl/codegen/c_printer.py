@@ -3,8 +3,8 @@
 The same :class:`~adaptctl.sim.plan.Plan` the numba printer reads (``sim/printers.py``):
 its layout, its calls with their resolved arguments and the order of its sample calls.
 :func:`partition` splits the plan at the sensor and the actuator: the *controller side* is
-every component of kind ``reference``, ``observer``, ``controller`` or ``law`` plus the one
-holding the sampling period; the rest (plant, disturbance, measurement noise, monitors)
+every component of kind ``reference``, ``observer``, ``controller``, ``law`` or
+``approximator`` plus the one holding the sampling period; the rest (plant, disturbance, measurement noise, monitors)
 stays in the simulator. The controller side must
 
 - have discrete states only (``discrete_law=1``: updated at the samples, held between);
@@ -31,7 +31,7 @@ from adaptctl.codegen.kernel_c import Arr, Emitter, KernelTranslationError, Real
 from adaptctl.errors import AdaptctlError
 
 #: Component kinds that run on the board.
-CONTROLLER_KINDS = ("reference", "observer", "controller", "law")
+CONTROLLER_KINDS = ("reference", "observer", "controller", "law", "approximator")
 
 _C_KEYWORDS = set("""auto break case char const continue default do double else enum extern
 float for goto if inline int long register restrict return short signed sizeof static struct
@@ -326,6 +326,7 @@ def print_c(plan, prefix: str, real: str = "double", defaults=None, x0=None,
     P = prefix
     R = f"{P}_real"
     em = Emitter(real, R)
+    em.known = {places.p[i]: float(defaults[i]) for i in part.params}
     side = set(part.components)
     cont = [c for c in plan.calls if c.component in side]
     samples = [c for c in plan.sample_calls if c.component in side]
@@ -353,7 +354,7 @@ def print_c(plan, prefix: str, real: str = "double", defaults=None, x0=None,
           "/* every design constant, named as `adaptctl params SCENARIO --loop` names it */",
           "typedef struct {"]
     for i in part.params:
-        H.append(f"    {R} {pnames[i]};  /* {plan.param_names[i]} */")
+        H.append(f"    {R} {pnames[i]};  /* {plan.param_names[i]} */@STRUCT{i}@")
     H += [f"}} {P}_params;", "",
           f"/* the constants of this design */",
           f"extern const {P}_params {P}_default_params;", "",
@@ -398,6 +399,10 @@ def print_c(plan, prefix: str, real: str = "double", defaults=None, x0=None,
         _write_call(em, places, c)
     body += em.lines
     body += [f"    return (double){places.x[part.output_index]};  /* {part.output} */", "}", ""]
+    structural = {i for i in part.params if places.p[i] in em.structural}
+    H = [re.sub(r"@STRUCT(\d+)@", lambda m: (
+        "  /* structural: the code is generated for this value */"
+        if int(m.group(1)) in structural else ""), ln) for ln in H]
 
     # ---- the verification shim (not part of the deliverable): flat doubles <-> structs
     sh = [f'#include "{P}.h"', "",

@@ -90,6 +90,11 @@ class Emitter:
             raise AdaptctlError(f"real type must be double or float, got {real!r}")
         self.real = real
         self.ctype = ctype or real  # how locals are declared (the generated typedef)
+        #: places whose value is known at generation time (the design's parameters): an
+        #: ``int(p[i])`` of one (a structural integer: a relative degree, a spline order)
+        #: is evaluated here; the places so used are recorded in ``structural``
+        self.known: dict[str, float] = {}
+        self.structural: set[str] = set()
         self.lines: list[str] = []
         self.depth = 1
         self._n = 0
@@ -300,6 +305,8 @@ class _Function:
             return
         if isinstance(st, ast.If):
             test = self.expr(st.test)
+            if isinstance(test, Real):  # a float's truth: != 0
+                test = Bool(f"({test.text} != {em.lit(0.0)})")
             if isinstance(test, Bool):
                 self.symbolic_if(test, st)
             elif self.truth(test, st):
@@ -439,13 +446,20 @@ class _Function:
                 g = getattr(builtins, e.id, _MISSING)
             if g is _MISSING:
                 self.fail(e, f"the unknown name {e.id!r}")
-            if g is math:
-                return math
+            if g is math or getattr(g, "__name__", None) == "numpy":
+                return g
             if _is_num(g):
                 return g
             return g
         if isinstance(e, ast.Attribute):
             base = self.expr(e.value)
+            if getattr(base, "__name__", None) == "numpy" and not isinstance(base, Arr):
+                fname = {"abs": "fabs", "absolute": "fabs"}.get(e.attr, e.attr)
+                if fname in _MATH:
+                    return _MathFn(fname)
+                if e.attr in _MATH_CONST:
+                    return _MATH_CONST[e.attr]
+                self.fail(e, f"np.{e.attr}")
             if base is math:
                 if e.attr in _MATH_CONST:
                     return _MATH_CONST[e.attr]
@@ -525,6 +539,8 @@ class _Function:
             return Bool(texts[0] if len(texts) == 1 else "(" + " && ".join(texts) + ")")
         if isinstance(e, ast.IfExp):
             test = self.expr(e.test)
+            if isinstance(test, Real):
+                test = Bool(f"({test.text} != {em.lit(0.0)})")
             if isinstance(test, Bool):
                 a, b = self.expr(e.body), self.expr(e.orelse)
                 return Real(f"(({test.text}) ? {self.real_text(a, e)} : "
@@ -593,6 +609,9 @@ class _Function:
         if fn is int:
             if _is_num(args[0]):
                 return int(args[0])
+            if isinstance(args[0], Real) and args[0].text in em.known:
+                em.structural.add(args[0].text)
+                return int(em.known[args[0].text])
             self.fail(e, "int(...) of a float known only at run time")
         if fn is abs:
             if _is_num(args[0]):
@@ -650,6 +669,15 @@ def _fold(op, a, b):
         return a % b
     if isinstance(op, ast.Pow):
         return a ** b
+    if isinstance(a, int) and isinstance(b, int):  # integer bit operations
+        if isinstance(op, ast.LShift):
+            return a << b
+        if isinstance(op, ast.RShift):
+            return a >> b
+        if isinstance(op, ast.BitAnd):
+            return a & b
+        if isinstance(op, ast.BitOr):
+            return a | b
     raise TypeError
 
 

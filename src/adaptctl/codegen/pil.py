@@ -35,7 +35,7 @@ from numba import types
 from numba.extending import intrinsic
 
 from adaptctl._jit import kernel
-from adaptctl.codegen.c_printer import CodegenError, CSource
+from adaptctl.codegen.c_printer import CONTROLLER_KINDS, CodegenError, CSource
 from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
 
 #: The flags every build of the generated code uses (the issue's warning-free contract).
@@ -182,8 +182,7 @@ def board_loop(engine, src: CSource, lib: Library, params):
     part = src.partition
     side = set(part.components)
     kinds = {r.name: r.kind for r in plan.roles}
-    period_owner = [c for c in part.components if kinds[c] not in
-                    ("reference", "observer", "controller", "law")]
+    period_owner = [c for c in part.components if kinds[c] not in CONTROLLER_KINDS]
     keep = [c for c in engine.components
             if (c.name not in side and kinds[c.name] != "monitor") or c.name in period_owner]
     pos = {i: k for k, i in enumerate(part.states)}

@@ -87,6 +87,9 @@ class ApproximationLoop(AssemblyPickle):
     feedback: Literal["output", "state"] = "output"
     noise: MeasurementNoise | None = None
     monitor: ApproximationMonitor | None = None
+    #: sampling period (0: continuous time; > 0: the observer, approximator, controller and
+    #: law made fully discrete by forward Euler at the samples, adaptctl.sim.euler)
+    Ts: float = 0.0
     _eng: ClosedLoop = field(init=False, repr=False, compare=False, default=None)
 
     RECORD = ("y", "y_meas", "yr", "u", "F_hat", "G_hat", "v1", "ePB", "approx_error",
@@ -156,8 +159,20 @@ class ApproximationLoop(AssemblyPickle):
         roles.check(observer, observer_role(n), {"n": n, "m": m}, "ApproximationLoop")
         comps = (self.plant, self.reference, noise, observer, self.approximator,
                  self.controller, self.law, TrackingError(n), monitor)
-        eng = ClosedLoop(comps, feedback=self.feedback, context={"n": n, "m": m},
-                         record=self._record)
+        from adaptctl.components.sampled import Sampler, check_period
+
+        Ts = check_period(self.Ts)
+        object.__setattr__(self, "Ts", Ts)
+        context, period = {"n": n, "m": m}, None
+        if Ts > 0:
+            from adaptctl.sim.euler import euler_sampled
+
+            sampler = Sampler(Ts)
+            side = (observer.name, self.approximator.name, self.controller.name, self.law.name)
+            comps = euler_sampled(comps, side, context) + (sampler,)
+            period = sampler.period
+        eng = ClosedLoop(comps, feedback=self.feedback, context=context,
+                         record=self._record, period=period)
         object.__setattr__(self, "_eng", eng)
 
     @property
@@ -216,8 +231,12 @@ class ApproximationLoop(AssemblyPickle):
     def N(self) -> int:
         return self.law.N
 
-    #: no sampled-data variant (``--set Ts=...`` is refused by the scenarios with a message)
-    sampled = None
+    def sampled(self, Ts: float, discrete_law: bool = True) -> ApproximationLoop:
+        """The same loop with its controller side made fully discrete by forward Euler at
+        period ``Ts`` (:mod:`adaptctl.sim.euler`); always fully discrete."""
+        from dataclasses import replace
+
+        return replace(self, Ts=Ts)
 
     @property
     def record_columns(self) -> tuple[str, ...]:

@@ -14,6 +14,13 @@ transformed state ``z``, recorded so that the observer error ``z - z_hat`` can b
 no observer or controller may read it, which the engine enforces in output feedback).
 
 State layout: ``[ plant x (n) | reference | z_hat (n) | theta_o (n) | eta ]``.
+
+Sampled data (``Ts > 0``, ``loop.sampled(Ts)``): the paper gives no discrete-time form, so
+the observer and the controller become the fully discrete controller of
+:mod:`adaptctl.sim.euler`: at every ``t_k`` their signals (``psi_hat``, ``S_o``, ``u``,
+``S_c``) are computed from the held states and the measurement and held, and their states
+take one forward-Euler step; the plant receives ``u(t_k)`` held. ``adaptctl codegen``
+prints this controller.
 """
 
 from __future__ import annotations
@@ -118,6 +125,8 @@ class SlidingLoop(AssemblyPickle):
     z0: tuple[float, ...] = ()
     noise: MeasurementNoise | None = None
     newton_start: tuple[float, ...] | None = None
+    #: sampling period (0: continuous time; > 0: the Euler-discrete controller, module doc)
+    Ts: float = 0.0
     _eng: ClosedLoop = field(init=False, repr=False, compare=False, default=None)
 
     RECORD = ("y", "y_meas", "yr", "u", "u_unlimited", "S_o", "S_c")
@@ -153,8 +162,20 @@ class SlidingLoop(AssemblyPickle):
         ctrl = SlidingController(rho, tuple(xi), d.phi, d.k_c, d.eta0, d.lam_c, d.vartheta_c,
                                  d.u_max, d.controller_adaptive, d.controller_relay)
         noise = self.noise if self.noise is not None else MeasurementNoise()
-        eng = ClosedLoop((plant, self.reference, noise, obs, ctrl), feedback="output",
-                         context={"n": n, "m": 0}, record=self.RECORD)
+        from adaptctl.components.sampled import Sampler, check_period
+
+        Ts = check_period(self.Ts)
+        object.__setattr__(self, "Ts", Ts)
+        comps, period = (plant, self.reference, noise, obs, ctrl), None
+        context = {"n": n, "m": 0}
+        if Ts > 0:
+            from adaptctl.sim.euler import euler_sampled
+
+            sampler = Sampler(Ts)
+            comps = euler_sampled(comps, ("observer", "controller"), context) + (sampler,)
+            period = sampler.period
+        eng = ClosedLoop(comps, feedback="output", context=context, record=self.RECORD,
+                         period=period)
         object.__setattr__(self, "_eng", eng)
         object.__setattr__(self, "rho", rho)
         object.__setattr__(self, "Gamma", Gamma)
@@ -174,9 +195,13 @@ class SlidingLoop(AssemblyPickle):
     def engine(self) -> ClosedLoop:
         return self._eng
 
-    #: no sampled-data variant (``--set Ts=...`` is refused by the scenarios with a message);
-    #: set here so that the engine's own ``sampled`` attribute is not delegated
-    sampled = None
+    def sampled(self, Ts: float, discrete_law: bool = True) -> SlidingLoop:
+        """The same loop with the Euler-discrete controller at period ``Ts`` (module
+        docstring); ``discrete_law`` is accepted for the scenarios' interface: the sampled
+        sliding controller is always fully discrete."""
+        from dataclasses import replace
+
+        return replace(self, Ts=Ts)
 
     def __getattr__(self, name):
         if name.startswith("_"):

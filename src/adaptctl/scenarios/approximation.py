@@ -564,7 +564,7 @@ def _own_scenario(kind: str, plant: NormalFormModel, name: str, summary: str | N
         figure=partial(_figure, units={"y": "units of y", "u": "units of u",
                                        "F": "units of y^(n)", "plant": "plant"}),
         metrics=metrics,
-        loop_names=loop_names, sampled_data=False,
+        loop_names=loop_names, observer_family=False,
         report=_report_of(builder, f"{name}: {kind} design"))
 
 
@@ -652,7 +652,7 @@ FARRELL_POLYCARPOU = Scenario(
     summary="adaptive approximation-based feedback linearization (slides 49-52) of a pendulum "
             "with unknown friction and gravity; any approximator family",
     citation=CITATION_FP, params=FP_PARAMS, builder=_build_fp, figure=_PENDULUM_FIGURE,
-    metrics=metrics, loop_names=_loop_names(), sampled_data=False,
+    metrics=metrics, loop_names=_loop_names(), observer_family=False,
     report=_report_of(_build_fp, "farrell-polycarpou: design"))
 
 SESHAGIRI_KHALIL = Scenario(
@@ -663,7 +663,7 @@ SESHAGIRI_KHALIL = Scenario(
     # no loop names: with auto_eps = 1 (the default) the observer's eps is min(eps, the
     # design's advice), so a sweep that wrote eps into observer.eps ran another eps than a
     # single run with that value (4622 against 4613 steps at eps = 0.0011): eps rebuilds
-    metrics=metrics, loop_names={}, sampled_data=False,
+    metrics=metrics, loop_names={}, observer_family=False,
     report=_report_of(_build_sk, "seshagiri-khalil: design"))
 
 __all__ = ["FARRELL_POLYCARPOU", "PENDULUM", "SESHAGIRI_KHALIL", "build_farrell_polycarpou",

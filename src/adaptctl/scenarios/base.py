@@ -378,6 +378,9 @@ class Scenario:
     #: unsupported and ``--set Ts=...`` (> 0) is refused when the values are resolved,
     #: before any design or compile
     sampled_data: bool = True
+    #: whether the loop's observer slot takes the high-gain observer family
+    #: (``--set observer=NAME``, docs/observers.md): the Khalil loops
+    observer_family: bool = True
 
     def __post_init__(self):
         if "Ts" not in {p.name for p in self.params}:
@@ -385,7 +388,8 @@ class Scenario:
                                + (TS_PARAM if self.sampled_data else TS_UNSUPPORTED,))
         if self.sampled_data and "discrete_law" not in {p.name for p in self.params}:
             object.__setattr__(self, "params", tuple(self.params) + (DISCRETE_LAW_PARAM,))
-        if self.sampled_data and "observer" not in {p.name for p in self.params}:
+        if (self.sampled_data and self.observer_family
+                and "observer" not in {p.name for p in self.params}):
             object.__setattr__(self, "params", tuple(self.params) + (OBSERVER_PARAM,))
 
     @property
@@ -591,6 +595,13 @@ def sampled_setup(setup: Setup, Ts: float, discrete_law: bool = False) -> Setup:
     loop = to_sampled(Ts, discrete_law=True) if discrete_law else to_sampled(Ts)
     obs = loop.engine.component("observer")
     design = dict(setup.design)
+    if type(obs).__name__ == "EulerSampled":  # a controller side without its own form
+        design["sampling"] = {
+            "Ts": Ts, "controller": "forward Euler of the observer and the controller at "
+            "t_k = k Ts, their signals held (adaptctl.sim.euler)", "discrete_law": 1}
+        if "step" in design:
+            design["step"] = setup.h if setup.h is not None else default_step(loop)
+        return replace(setup, loop=loop, design=design)
     design["sampling"] = {
         "Ts": Ts, "observer": "bilinear (Tustin) discretisation of the high-gain observer",
         "controller": "certainty equivalence at t_k = k Ts, zero-order hold",

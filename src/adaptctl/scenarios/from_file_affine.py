@@ -105,7 +105,7 @@ def affine_scenario(doc: dict, path: Path, reference) -> Scenario:
     return Scenario(name=str(doc.get("name", path.stem)),
                     summary=str(doc.get("summary", f"user sliding scenario from {path}")),
                     citation=str(doc.get("citation", str(path))), params=tuple(params),
-                    builder=build, figure=_figure, metrics=metrics, sampled_data=False,
+                    builder=build, figure=_figure, metrics=metrics, observer_family=False,
                     loop_names={"k_o": "observer.k_o", "k_c": "controller.k_c"})
 
 

@@ -238,7 +238,7 @@ def _figure(res, setup, values):
 def _scenario(name, summary, uncertain):
     return Scenario(name=name, summary=summary, citation=CITATION, params=_params(uncertain),
                     builder=_build, figure=_figure, metrics=metrics,
-                    sweep_metrics=sweep_metrics, sampled_data=False,
+                    sweep_metrics=sweep_metrics, observer_family=False,
                     loop_names={"k_o": "observer.k_o", "k_c": "controller.k_c",
                                 "phi": "controller.phi", "u_max": "controller.u_max"})
 
