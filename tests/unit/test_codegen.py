@@ -99,8 +99,11 @@ def test_the_compiled_controller_in_the_loop_gives_the_simulators_u(generated):
 def _replay_input(gen, T):
     setup = gen.setup
     part = gen.source.partition
-    res = simulate(setup.loop.engine, T, options=setup.options, dt_save=1e-3,
-                   params=setup.params, record=("u", part.measurement))
+    eng = setup.loop.engine
+    pv = setup.params if setup.params is not None else eng.param_vector()
+    Ts = float(pv[eng.plan.ts_index])  # every sample, as the board sees them
+    res = simulate(eng, T, options=setup.options, dt_save=Ts, params=setup.params,
+                   record=("u", part.measurement))
     ys = res.signal(part.measurement)
     lines = "".join(f"{float(t)!r} {float(y)!r}\n" for t, y in zip(res.t, ys))
     return lines, res.signal("u")
@@ -151,7 +154,7 @@ def test_a_kernel_outside_the_subset_is_refused_with_its_line():
         for i in range(int(p[0])):
             x[i] = 0.0
 
-    with pytest.raises(kernel_c.KernelTranslationError, match="int\\(...\\) of a float"):
+    with pytest.raises(kernel_c.KernelTranslationError, match="range.* not known integers"):
         kernel_c.translate_call(em, int_of_float, [kernel_c.Arr(("a",)), kernel_c.Arr(("b",))],
                                 "component 'observer'")
 
@@ -175,9 +178,15 @@ def test_translation_unrolls_integer_loops_and_keeps_float_branches():
 def test_loops_without_a_c_form_are_refused_naming_the_component(tmp_path):
     from tests.unit.own_components import EXTENDED  # an observer with no discrete form
 
-    with pytest.raises(AdaptctlError, match=r"component 'approximator'.*bspline_phi.*"
-                       r"int\(\.\.\.\) of a float"):
-        codegen.generate("seshagiri-khalil", None, {"Ts": "1e-4"})  # the spline: refused
+    from adaptctl.codegen import kernel_c as kc
+
+    @njit
+    def jumps(x, p):  # a run-time index into entries that are not one C array
+        x[int(p[0])] = 1.0
+
+    with pytest.raises(kc.KernelTranslationError, match="not one C array"):
+        kc.translate_call(kc.Emitter(), jumps, [kc.Arr(("s->a", "s->b")), kc.Arr(("q",))],
+                          "component 'observer'")
     with pytest.raises(ParameterError, match="--set Ts="):
         codegen.generate("khalil-ex1-unknown", None, {})
     with pytest.raises(ParameterError, match="discrete_law must be 1"):
@@ -217,8 +226,9 @@ def test_cli_codegen_verify_and_its_exit_statuses(tmp_path, capsys):
     assert '"max_abs_du": 0.0' in (out / "codegen.json").read_text()
     assert main(["codegen", "khalil-ex2", "--out", str(tmp_path / "x")]) == 2
     assert "--set Ts=" in capsys.readouterr().err
-    assert main(["codegen", "seshagiri-khalil", "--set", "Ts=1e-3", "--out",
-                 str(tmp_path / "x")]) == 2
+    assert main(["codegen", "khalil-ex2", "--set", "Ts=1e-3", "--set", "observer=low-power",
+                 "--out", str(tmp_path / "x")]) == 2
+    assert "has no discrete-time form" in capsys.readouterr().err
     assert main(["codegen", "khalil-ex2", "--set", "Ts=1e-3", "--name", "a-b", "--out",
                  str(tmp_path / "x")]) == 2
     # a float build whose 24 bits cannot carry the design: exit 1, saying why
@@ -243,6 +253,7 @@ def test_over_the_whole_horizon_the_double_build_is_the_simulator(name, tmp_path
     ("sliding-flexjoint-nominal", {"Ts": "1e-3", "T": "3"}),
     ("sliding-flexjoint-uncertain", {"Ts": "1e-3", "T": "3"}),
     ("seshagiri-khalil", {"Ts": "1e-4", "T": "1", "approximator": "poly"}),
+    ("seshagiri-khalil", {"Ts": "1e-4", "T": "1"}),  # the spline: a run-time cell index
     ("farrell-polycarpou", {"Ts": "1e-4", "T": "1", "approximator": "fuzzy"}),
 ])
 def test_sliding_and_approximation_controllers_in_the_loop(scenario, extra, tmp_path):
@@ -258,3 +269,16 @@ def test_sliding_and_approximation_controllers_in_the_loop(scenario, extra, tmp_
     r = subprocess.run(["make", "CFLAGS=" + " ".join(CFLAGS)], cwd=tmp_path,
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_the_spline_controller_under_sanitizers(tmp_path):
+    # run-time indices into the weights' C array: AddressSanitizer and UBSan watch them
+    gen = codegen.generate("farrell-polycarpou", tmp_path / "g", {"Ts": "1e-4", "T": "1"})
+    assert "rate[" in (tmp_path / "g" / "ctrl.h").read_text()  # the Euler rates, apart
+    exe = compile_files([tmp_path / "g" / "main.c", tmp_path / "g" / "ctrl.c"],
+                        tmp_path / "ex_san", extra=("-fsanitize=address,undefined",
+                                                    "-fno-sanitize-recover=all", "-g"))
+    inp, u_sim = _replay_input(gen, 1.0)
+    r = subprocess.run([str(exe)], input=inp, capture_output=True, text=True)
+    assert r.returncode == 0 and "runtime error" not in r.stderr, r.stderr[-2000:]
+    assert np.abs(_read_u(r.stdout) - u_sim).max() <= codegen.TOLERANCE

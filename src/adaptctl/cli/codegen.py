@@ -83,8 +83,8 @@ def run(args) -> int:
         if rel_tol is not None and not v.rel_du <= rel_tol:
             print(f"error: the float build's u departs from the simulator's by {v.rel_du:.3g} "
                   f"of max |u| (above {rel_tol:g}): float's 24 bits do not carry this design "
-                  "(the observer's i-th estimate divides by eps^(i-1); README.md, Limits)",
-                  file=sys.stderr)
+                  "(its large gains: the observer's 1/eps^(i-1), an adaptation gain; "
+                  "README.md, Limits); generate it in double", file=sys.stderr)
             return EXIT_FAILED
         print("ok: " + (f"within {tol:g}" if tol is not None else
                         f"relative difference within {rel_tol:g}"))

@@ -56,6 +56,14 @@ class Real:
 
 
 @dataclass(frozen=True)
+class CInt:
+    """An int-valued C expression known only at run time (``int(s)`` of a float: a spline's
+    active cell). It indexes an array only where the array's entries are one C array."""
+
+    text: str
+
+
+@dataclass(frozen=True)
 class Bool:
     """A C condition."""
 
@@ -158,6 +166,8 @@ class _Function:
         self.env: dict[str, object] = {}
         self.cvars: set[str] = set()  # names bound to a C local of the real type
         self.decl: list[str] = []
+        self.idecl: list[str] = []  # locals of type int (CInt values)
+        self.ivars: set[str] = set()
         self.symbolic = 0  # depth of run-time branches around the statement
         self.params = list(zip(params, args))
         nested = any(isinstance(n, ast.Return) for stmt in fdef.body
@@ -233,6 +243,8 @@ class _Function:
         if self.decl:
             em.lines.insert(mark, "    " * em.depth + f"{em.ctype} " + ", ".join(self.decl)
                             + ";")
+        if self.idecl:
+            em.lines.insert(mark, "    " * em.depth + "int " + ", ".join(self.idecl) + ";")
         em.depth -= 1
         em.emit("}")
         return result
@@ -245,14 +257,14 @@ class _Function:
         while changed:
             changed = False
             text = "\n".join(lines[mark:])
-            for name in list(self.decl):
+            for name in list(self.decl) + list(self.idecl):
                 uses = len(re.findall(rf"\b{name}\b", text))
                 writes = [k for k in range(mark, len(lines))
                           if re.match(rf"\s*{name} = ", lines[k])]
                 if uses == len(writes):
                     for k in reversed(writes):
                         del lines[k]
-                    self.decl.remove(name)
+                    (self.decl if name in self.decl else self.idecl).remove(name)
                     changed = True
                     break
 
@@ -378,6 +390,20 @@ class _Function:
             return
         if isinstance(target, ast.Name):
             name = target.id
+            if name in self.ivars:
+                if not (isinstance(value, CInt) or isinstance(value, int)):
+                    self.fail(node, f"{name!r} is a run-time integer and then a float")
+                em.emit(f"{self.env[name].text} = {self.int_text(value)};")
+                return
+            if isinstance(value, CInt):
+                if name in self.cvars:
+                    self.fail(node, f"{name!r} is a float and then a run-time integer")
+                local = self.em.fresh(name)
+                self.idecl.append(local)
+                em.emit(f"{local} = {value.text};")
+                self.env[name] = CInt(local)
+                self.ivars.add(name)
+                return
             if name in self.cvars:
                 if isinstance(value, (Arr, tuple)):
                     self.fail(node, f"{name!r} is a float and then an array")
@@ -401,6 +427,11 @@ class _Function:
             idx = self.expr(target.slice)
             if not isinstance(arr, Arr):
                 self.fail(node, "an item assignment to something that is not an array")
+            if isinstance(idx, CInt):
+                if not arr.writable:
+                    self.fail(node, "a write into a read-only argument")
+                em.emit(f"{self.dynamic(arr, idx, node)} = {self.real_text(value, node)};")
+                return
             if not isinstance(idx, int) or isinstance(idx, bool):
                 self.fail(node, "an array index that is not a known integer")
             if not -len(arr.elems) <= idx < len(arr.elems):
@@ -412,7 +443,22 @@ class _Function:
         self.fail(node, f"an assignment to a {type(target).__name__}")
 
     # -- expressions --------------------------------------------------------------------
+    def int_text(self, v) -> str:
+        return v.text if isinstance(v, CInt) else str(int(v))
+
+    def dynamic(self, arr: Arr, idx: CInt, node) -> str:
+        """``arr[idx]`` for a run-time index: the entries must be one C array, in order."""
+        first = re.fullmatch(r"(.+)\[(\d+)\]", arr.elems[0]) if arr.elems else None
+        if first is None:
+            self.fail(node, "a run-time index into an array whose entries are not one C array")
+        base, start = first.group(1), int(first.group(2))
+        if any(el != f"{base}[{start + k}]" for k, el in enumerate(arr.elems)):
+            self.fail(node, "a run-time index into an array whose entries are not one C array")
+        return f"{base}[{start} + ({idx.text})]" if start else f"{base}[{idx.text}]"
+
     def real_text(self, v, node) -> str:
+        if isinstance(v, CInt):
+            return f"(({self.em.ctype})({v.text}))"
         if isinstance(v, Real):
             return v.text
         if isinstance(v, Bool):
@@ -490,6 +536,8 @@ class _Function:
                 return base[idx]
             if not isinstance(base, Arr):
                 self.fail(e, "an index into something that is not an array")
+            if isinstance(idx, CInt):
+                return Real(self.dynamic(base, idx, e))
             if not isinstance(idx, int) or isinstance(idx, bool):
                 self.fail(e, "an array index that is not a known integer")
             if not -len(base.elems) <= idx < len(base.elems):
@@ -562,6 +610,15 @@ class _Function:
         return Bool(f"({self.real_text(a, node)} {sym} {self.real_text(b, node)})")
 
     def binop(self, op, a, b, node):
+        ints = (isinstance(a, (CInt, int)) and not isinstance(a, bool)
+                and isinstance(b, (CInt, int)) and not isinstance(b, bool))
+        if ints and (isinstance(a, CInt) or isinstance(b, CInt)):
+            sym = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*"}.get(type(op))
+            if sym is None:  # // and % differ for negatives between C and Python
+                if isinstance(op, ast.Div):
+                    return Real(f"({self.real_text(a, node)} / {self.real_text(b, node)})")
+                self.fail(node, f"the operator {type(op).__name__} on a run-time integer")
+            return CInt(f"({self.int_text(a)} {sym} {self.int_text(b)})")
         if _is_num(a) and _is_num(b):
             try:
                 return _fold(op, a, b)
@@ -612,7 +669,11 @@ class _Function:
             if isinstance(args[0], Real) and args[0].text in em.known:
                 em.structural.add(args[0].text)
                 return int(em.known[args[0].text])
-            self.fail(e, "int(...) of a float known only at run time")
+            if isinstance(args[0], CInt):
+                return args[0]
+            if isinstance(args[0], Real):  # C's cast truncates toward zero, as int() does
+                return CInt(f"((int)({args[0].text}))")
+            self.fail(e, "int(...) of something that is not a number")
         if fn is abs:
             if _is_num(args[0]):
                 return abs(args[0])

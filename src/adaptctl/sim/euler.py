@@ -16,7 +16,7 @@ This is the discretisation a board runs when no better one is known, and the one
 stable only where ``Ts`` is small against the controller side's fastest time constant.
 
 Each wrapped component keeps its name, kind, parameters and state labels; its states are
-``[the original (n) | the held signals | the last rates (n)]``. The Euler step of a
+``[the original (n) | the held signals | the last rates (n), labelled rate.<label>]``. The Euler step of a
 component's ``dx`` kernel is a small generated kernel (``euler_<name>``, cached on disk as
 every generated module) that calls the original into the rates and adds ``Ts`` times them.
 """
@@ -99,7 +99,7 @@ class EulerSampled(Component):
                                      "a buffered signal")
         rate_at = at
         states = tuple(d.states) + tuple(held_states) + tuple(
-            f"{lab}.rate" for lab in d.states)
+            f"rate.{lab}" for lab in d.states)
         x0 = tuple(d.x0) + (0.0,) * (len(held_states) + n)
         signals = []
         for s in d.signals:
