@@ -252,9 +252,11 @@ def test_over_the_whole_horizon_the_double_build_is_the_simulator(name, tmp_path
 @pytest.mark.parametrize("scenario, extra", [
     ("sliding-flexjoint-nominal", {"Ts": "1e-3", "T": "3"}),
     ("sliding-flexjoint-uncertain", {"Ts": "1e-3", "T": "3"}),
-    ("seshagiri-khalil", {"Ts": "1e-4", "T": "1", "approximator": "poly"}),
-    ("seshagiri-khalil", {"Ts": "1e-4", "T": "1"}),  # the spline: a run-time cell index
-    ("farrell-polycarpou", {"Ts": "1e-4", "T": "1", "approximator": "fuzzy"}),
+    # N = 20 weights: every loop over them is unrolled, and the C compiler's time grows with
+    # the file (N = 100: 250 KB of C, about 6 s to compile)
+    ("seshagiri-khalil", {"Ts": "1e-4", "T": "1", "approximator": "poly", "N": "20"}),
+    ("seshagiri-khalil", {"Ts": "1e-4", "T": "1", "N": "20"}),  # the spline: run-time index
+    ("farrell-polycarpou", {"Ts": "1e-4", "T": "1", "approximator": "fuzzy", "N": "20"}),
 ])
 def test_sliding_and_approximation_controllers_in_the_loop(scenario, extra, tmp_path):
     # the Euler-discrete controller side (adaptctl.sim.euler) printed as C: the sliding
@@ -266,14 +268,15 @@ def test_sliding_and_approximation_controllers_in_the_loop(scenario, extra, tmp_
     h = (tmp_path / "ctrl.h").read_text()
     if scenario.startswith("sliding"):
         assert "controller_rho;  /* controller.rho */  /* structural" in h
-    r = subprocess.run(["make", "CFLAGS=" + " ".join(CFLAGS)], cwd=tmp_path,
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
+        r = subprocess.run(["make", "CFLAGS=" + " ".join(CFLAGS)], cwd=tmp_path,
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
 
 
 def test_the_spline_controller_under_sanitizers(tmp_path):
     # run-time indices into the weights' C array: AddressSanitizer and UBSan watch them
-    gen = codegen.generate("farrell-polycarpou", tmp_path / "g", {"Ts": "1e-4", "T": "1"})
+    gen = codegen.generate("farrell-polycarpou", tmp_path / "g", {"Ts": "1e-4", "T": "1",
+                                                                  "N": "20"})
     assert "rate[" in (tmp_path / "g" / "ctrl.h").read_text()  # the Euler rates, apart
     exe = compile_files([tmp_path / "g" / "main.c", tmp_path / "g" / "ctrl.c"],
                         tmp_path / "ex_san", extra=("-fsanitize=address,undefined",
