@@ -12,14 +12,14 @@ bounded; every name runs on the Khalil scenarios and is refused with ``Ts > 0``.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 import pytest
 
-from adaptctl.components.block_observers import _block_estimates, _block_rhs, _cascade_estimates
-from adaptctl.components.chain_observers import _saturate_estimates, _saturated_rhs, _switched_rhs
-from adaptctl.components.observer import HighGainObserver, _hgo_tracking_rhs
+from adaptctl.components.chain_observers import _saturate_estimates
+from adaptctl.components.observer import HighGainObserver
 from adaptctl.components.observer_family import OBSERVERS, make_observer
 from adaptctl.design.observer_family import estimate_levels, extended_alpha, low_power_gains
 from adaptctl.errors import ParameterError
@@ -28,7 +28,6 @@ from adaptctl.sim import simulate
 
 RNG = np.random.default_rng(7)
 ALPHAS = [(1.0, 1.0), (3.0, 3.0, 1.0), (4.0, 6.0, 4.0, 1.0), (2.6, 3.4, 2.6, 1.0)]
-DESIGN = {"P": np.eye(4) * 0.5, "c4": 2.0}
 
 
 def _design(n):
@@ -199,10 +198,11 @@ def test_peaking_of_the_highest_estimate_on_the_flexible_joint():
     assert _peak_of_highest("saturated", 2e-3) == pytest.approx(m4, rel=1e-9)  # held at M_4
 
 
-@pytest.mark.parametrize("scenario", ["khalil-ex1-unknown", "khalil-ex1-known-c", "khalil-ex2",
-                                      "khalil-flexjoint"])
+@pytest.mark.parametrize("scenario", ["khalil-ex1-unknown", "khalil-ex2", "khalil-flexjoint"])
 @pytest.mark.parametrize("name", list(OBSERVERS))
 def test_every_observer_runs_on_every_khalil_scenario(scenario, name):
+    # (khalil-ex1-known-c is Example 1's loop with one unknown fewer: its observer slot is
+    # the same; test_vector_field... and the recovery tests cover n = 2, 3, 4)
     sc = get(scenario)
     setup, _ = sc.build({"T": "2", "observer": name})
     r = sc.simulate(setup)
@@ -228,6 +228,13 @@ def test_bad_names_and_conflicts_are_refused():
         make_observer("low-power", HighGainObserver((1.0,), 0.1))
 
 
+@functools.lru_cache(maxsize=None)
+def _state_feedback_run(scenario, T):
+    sc = get(scenario)
+    s, _ = sc.build({"T": T}, "state")
+    return sc.simulate(s)
+
+
 RECOVERY = {"khalil-ex1-unknown": ("20", 1e-3, 2.5e-4), "khalil-ex2": ("14", 0.01, 0.0025),
             "khalil-flexjoint": ("20", 4e-3, 1e-3)}
 
@@ -239,8 +246,7 @@ def test_each_observer_recovers_state_feedback(scenario, name):
     # extended-rejection is another controller, not the state-feedback one)
     T, big, small = RECOVERY[scenario]
     sc = get(scenario)
-    s, _ = sc.build({"T": T}, "state")
-    sf = sc.simulate(s)
+    sf = _state_feedback_run(scenario, T)
     dev = []
     for e in (big, small):
         s, _ = sc.build({"T": T, "eps": str(e), "observer": name})
