@@ -351,22 +351,15 @@ class _Function:
                 self.cvars.add(name)
         before = {k: v for k, v in self.env.items() if isinstance(v, (int, bool))}
         em.emit(f"if ({test.text}) {{")
-        em.depth += 1
-        self.symbolic += 1
-        try:
-            self.block(st.body)
-        except _SkipRest:
-            pass
-        finally:
-            self.symbolic -= 1
-        em.depth -= 1
-        self._check_ints(before, st)
-        if st.orelse:
-            em.emit("} else {")
+        for k, branch in enumerate((st.body, st.orelse)):
+            if k and not branch:
+                break
+            if k:
+                em.emit("} else {")
             em.depth += 1
             self.symbolic += 1
             try:
-                self.block(st.orelse)
+                self.block(branch)
             except _SkipRest:
                 pass
             finally:

@@ -36,21 +36,20 @@ from adaptctl.sim.contract import POSITIVE, Call, Component, Declaration, ParamG
 
 
 @kernel
+def proj_rate(t, ph, g, a, b, d):
+    # one entry of Proj(theta_hat, phi) (slide 13): t = theta_hat_i, ph = phi_i
+    if t > b and ph > 0.0:
+        return g * (1.0 + (b - t) / d) * ph
+    if t < a and ph < 0.0:
+        return g * (1.0 + (t - a) / d) * ph
+    return g * ph
+
+
+@kernel
 def _proj_rhs(th, phi, p, dth):
     q = th.size
     for i in range(q):
-        g = p[i]
-        a = p[q + i]
-        b = p[2 * q + i]
-        d = p[3 * q + i]
-        ph = phi[i]
-        t = th[i]
-        if t > b and ph > 0.0:
-            dth[i] = g * (1.0 + (b - t) / d) * ph
-        elif t < a and ph < 0.0:
-            dth[i] = g * (1.0 + (t - a) / d) * ph
-        else:
-            dth[i] = g * ph
+        dth[i] = proj_rate(th[i], phi[i], p[i], p[q + i], p[2 * q + i], p[3 * q + i])
 
 
 @kernel

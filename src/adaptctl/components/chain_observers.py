@@ -54,7 +54,8 @@ import numpy as np
 
 from adaptctl._jit import kernel
 from adaptctl.components._base import as_tuple, finite_array, finite_number
-from adaptctl.components.observer import _hgo_rhs, _hgo_tracking_rhs, observer_ranges
+from adaptctl.components.observer import (_hgo_rhs, _hgo_tracking_rhs, hgo_rhs_at,
+                                          observer_ranges)
 from adaptctl.design.polynomials import check_hurwitz, fastest_pole
 from adaptctl.errors import ParameterError
 from adaptctl.sim.contract import (POSITIVE, Call, Component, Declaration, ParamGroup, Signal,
@@ -253,13 +254,7 @@ def _switched_rhs(t, x, y, yr, p, dx):
     # p = [eps, alpha(n), ss_ratio, switch_per_eps]: eps before t_switch = switch_per_eps *
     # eps, eps_ss = ss_ratio * eps from it on (ratios: a sweep over eps moves both)
     n = x.size
-    eps = p[0] if t < p[n + 2] * p[0] else p[n + 1] * p[0]
-    innov = (y - yr) - x[0]
-    scale = 1.0
-    for i in range(n):
-        scale *= eps
-        nxt = x[i + 1] if i < n - 1 else 0.0
-        dx[i] = nxt + p[1 + i] / scale * innov
+    hgo_rhs_at(x, y - yr, p[0] if t < p[n + 2] * p[0] else p[n + 1] * p[0], p, dx)
 
 
 @kernel

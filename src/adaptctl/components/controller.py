@@ -79,31 +79,10 @@ def _clip(x, level):
 
 
 @kernel
-def _ce_control(e, YR, th, f0v, fv, p, out):
-    n = e.size
-    q = th.size
-    num = YR[n] - f0v
-    pbe = 0.0
-    for i in range(n):
-        num -= p[i] * e[i]
-        pbe += p[n + i] * e[i]
-    den = p[2 * n]
-    for j in range(q):
-        num -= th[j] * fv[j]
-        den += th[j] * p[2 * n + 1 + j]
-    psi = num / den
-    out[0] = psi
-    out[1] = _clip(psi, p[2 * n + 1 + q])
-    for j in range(q):
-        ph = pbe * (fv[j] + p[2 * n + 1 + j] * psi)
-        out[2 + j] = ph
-        out[2 + q + j] = _clip(ph, p[2 * n + 2 + q + j])
-
-
-@kernel
-def _ce_control_rejecting(e, YR, th, f0v, fv, sig, p, out):
-    # _ce_control with the extended observer's sigma_hat subtracted in psi's numerator
-    # (Freidovich and Khalil, IEEE TAC 53(10), 2008): the lumped uncertainty it estimates
+def _ce_core(e, YR, th, f0v, fv, sig, p, out):
+    # psi, psi^s, phi, phi^s; sig, subtracted in psi's numerator, is 0 for the lecture's
+    # controller and the extended observer's sigma_hat with rejection (Freidovich and
+    # Khalil, IEEE TAC 53(10), 2008); (y - f0) - 0.0 is y - f0 exactly
     n = e.size
     q = th.size
     num = YR[n] - f0v - sig
@@ -122,6 +101,16 @@ def _ce_control_rejecting(e, YR, th, f0v, fv, sig, p, out):
         ph = pbe * (fv[j] + p[2 * n + 1 + j] * psi)
         out[2 + j] = ph
         out[2 + q + j] = _clip(ph, p[2 * n + 2 + q + j])
+
+
+@kernel
+def _ce_control(e, YR, th, f0v, fv, p, out):
+    _ce_core(e, YR, th, f0v, fv, 0.0, p, out)
+
+
+@kernel
+def _ce_control_rejecting(e, YR, th, f0v, fv, sig, p, out):
+    _ce_core(e, YR, th, f0v, fv, sig, p, out)
 
 
 @kernel

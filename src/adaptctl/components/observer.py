@@ -32,8 +32,13 @@ from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Para
 
 @kernel
 def _hgo_rhs(xh, e1, p, dx):
+    hgo_rhs_at(xh, e1, p[0], p, dx)
+
+
+@kernel
+def hgo_rhs_at(xh, e1, eps, p, dx):
+    # slide 21 with the given eps and the gains alpha_i = p[i] (p[0] is not read)
     n = xh.size
-    eps = p[0]
     innov = e1 - xh[0]
     scale = 1.0
     for i in range(n):

@@ -102,6 +102,7 @@ import numpy as np
 
 from adaptctl._jit import kernel
 from adaptctl.components._base import finite_array, finite_number
+from adaptctl.components.adaptation import proj_rate
 from adaptctl.components.controller import (
     CertaintyEquivalenceController,
     _ce_control,
@@ -109,6 +110,7 @@ from adaptctl.components.controller import (
     output_slices,
 )
 from adaptctl.components.observer import HighGainObserver, observer_ranges
+from adaptctl.components.reference import _linear_model_signals
 from adaptctl.errors import ParameterError
 from adaptctl.sim.contract import POSITIVE, Call, Component, Declaration, ParamGroup, Signal
 
@@ -185,19 +187,11 @@ def _proj_step(x, phi, p, Ts):
     # p = [gamma(q), a(q), b(q), delta(q)] as for the continuous law
     q = x.size
     for i in range(q):
-        g = p[i]
-        a = p[q + i]
         b = p[2 * q + i]
         d = p[3 * q + i]
-        ph = phi[i]
+        a = p[q + i]
         t = x[i]
-        if t > b and ph > 0.0:
-            r = g * (1.0 + (b - t) / d) * ph
-        elif t < a and ph < 0.0:
-            r = g * (1.0 + (t - a) / d) * ph
-        else:
-            r = g * ph
-        t = t + Ts * r
+        t = t + Ts * proj_rate(t, phi[i], p[i], a, b, d)
         if t > b + d:
             t = b + d
         elif t < a - d:
@@ -243,15 +237,8 @@ def _tustin_reference_update(x, r, p, Ts):
 
 @kernel
 def _tustin_reference_signals(t, x, r, p, out):
-    # Y_R from the held state: y_r^(i) = x_i, y_r^(k) = b0 r(t) - a'x
-    k = x.size - 2
-    acc = p[k] * r
-    for i in range(k):
-        if i < out.size:
-            out[i] = x[i]
-        acc -= p[i] * x[k - 1 - i]
-    if out.size > k:
-        out[k] = acc
+    # Y_R from the held state (the model's own map, without r_prev and started)
+    _linear_model_signals(t, x[: x.size - 2], r, p, out)
 
 
 @dataclass(frozen=True)
@@ -458,8 +445,28 @@ class SampledController(Component):
             state_feedback={"e_hat": "e"})
 
 
+class _Discretized(Component):
+    """A discrete-time form of a continuous component ``base``: its name, and everything
+    else it does not redefine, are the base's."""
+
+    @property
+    def name(self) -> str:
+        return self.base.name
+
+    def __getattr__(self, attr):
+        # omega, names, p, param_vector, order, ...: the continuous component's
+        if attr.startswith("_") or attr == "base":
+            raise AttributeError(attr)
+        return getattr(self.base, attr)
+
+    def _check_base(self, cls, what: str):
+        if not isinstance(self.base, cls):
+            raise ParameterError(f"{type(self).__name__} needs a {what}, got "
+                                 f"{type(self.base).__name__}")
+
+
 @dataclass(frozen=True)
-class DiscreteProjectionLaw(Component):
+class DiscreteProjectionLaw(_Discretized):
     """The discrete adaptive law (module docstring): an Euler step of ``Proj`` at every
     sample, with the held ``phi^s``, then the clip to ``Omega_delta``.
 
@@ -476,19 +483,7 @@ class DiscreteProjectionLaw(Component):
     def __post_init__(self):
         from adaptctl.components.adaptation import ProjectionLaw
 
-        if not isinstance(self.base, ProjectionLaw):
-            raise ParameterError(f"DiscreteProjectionLaw needs a ProjectionLaw, got "
-                                 f"{type(self.base).__name__}")
-
-    @property
-    def name(self) -> str:
-        return self.base.name
-
-    def __getattr__(self, attr):
-        # omega, omega_delta, names, p, theta0, param_vector, ...: the continuous law's
-        if attr.startswith("_") or attr == "base":
-            raise AttributeError(attr)
-        return getattr(self.base, attr)
+        self._check_base(ProjectionLaw, "ProjectionLaw")
 
     def declare(self, context: Mapping) -> Declaration:
         d = self.base.declare(context)
@@ -507,7 +502,7 @@ class DiscreteProjectionLaw(Component):
 
 
 @dataclass(frozen=True)
-class DiscreteLinearReference(Component):
+class DiscreteLinearReference(_Discretized):
     """The bilinear (Tustin) discretisation of a reference model (module docstring).
 
     Parameters
@@ -523,18 +518,7 @@ class DiscreteLinearReference(Component):
     def __post_init__(self):
         from adaptctl.components.reference import LinearReferenceModel
 
-        if not isinstance(self.base, LinearReferenceModel):
-            raise ParameterError(f"DiscreteLinearReference needs a LinearReferenceModel, got "
-                                 f"{type(self.base).__name__}")
-
-    @property
-    def name(self) -> str:
-        return self.base.name
-
-    def __getattr__(self, attr):
-        if attr.startswith("_") or attr == "base":
-            raise AttributeError(attr)
-        return getattr(self.base, attr)
+        self._check_base(LinearReferenceModel, "LinearReferenceModel")
 
     def declare(self, context: Mapping) -> Declaration:
         d = self.base.declare(context)
