@@ -285,3 +285,76 @@ def test_the_spline_controller_under_sanitizers(tmp_path):
     r = subprocess.run([str(exe)], input=inp, capture_output=True, text=True)
     assert r.returncode == 0 and "runtime error" not in r.stderr, r.stderr[-2000:]
     assert np.abs(_read_u(r.stdout) - u_sim).max() <= codegen.TOLERANCE
+
+
+def _c_matches_numba(kernel, args_spec, n_in, n_out, tmp_path, ret=None):
+    """Translate ``kernel`` with ``in[..]`` / ``out[..]`` places, compile it in a C main
+    that reads the inputs from argv, and compare in and out with numba's on a few points."""
+    em = kernel_c.Emitter()
+    kernel_c.translate_call(em, kernel, args_spec, "test", ret=ret)
+    src = ("#include <math.h>\n#include <stdio.h>\n#include <stdlib.h>\n"
+           "int main(int argc, char **argv) { double in[4], out[4]; int i; (void)argc;\n"
+           "for (i = 0; i < 4; i++) { in[i] = atof(argv[1 + i]); out[i] = 0.25; }\n"
+           + "\n".join(em.lines)
+           + '\nfor (i = 0; i < 4; i++) printf("%.17g %.17g ", in[i], out[i]);\n'
+           'return 0; }\n')
+    (tmp_path / "k.c").write_text(src)
+    exe = compile_files([tmp_path / "k.c"], tmp_path / "k")
+    for vals in ((0.7, -0.3, 2.0, 0.0), (-2.5, 0.4, -0.1, 1.0), (1.5, 2.0, -3.0, 0.5)):
+        got = np.array(subprocess.run([str(exe), *map(repr, vals)], capture_output=True,
+                                      text=True, check=True).stdout.split(), float)
+        i2, o2 = np.array(vals), np.full(4, 0.25)
+        if ret is not None:
+            o2[0] = kernel(*[i2[k] for k in range(len(args_spec))])
+        else:
+            kernel(*([i2[:n_in], o2[:n_out]] if n_out else [i2[:n_in]]))
+        np.testing.assert_array_equal(got, np.column_stack([i2, o2]).ravel())
+
+
+@njit
+def _clamp_param(u, umax):
+    if u > umax:
+        u = umax
+    return u
+
+
+@njit
+def _swap(x, out):
+    a = x[0]
+    b = x[1]
+    a, b = b, a + b
+    out[0] = a
+    out[1] = b
+
+
+@njit
+def _swap_entries(x):
+    x[0], x[1] = x[1], x[0]
+
+
+@njit
+def _writer(v, x):
+    x[0] = 100.0
+    return v + x[0]
+
+
+@njit
+def _caller(x, out):
+    out[0] = _writer(x[0] * 2.0, x)
+
+
+def test_translation_keeps_python_semantics_in_the_corner_cases(tmp_path):
+    # found by review: a parameter reassigned in one branch, tuple assignment, an argument
+    # expression over a place the callee writes
+    R, A = kernel_c.Real, kernel_c.Arr
+    _c_matches_numba(_clamp_param, [R("in[0]"), R("in[1]")], 2, 0, tmp_path, ret="out[0]")
+    _c_matches_numba(_swap, [A(("in[0]", "in[1]")), A(("out[0]", "out[1]"))], 2, 2, tmp_path)
+    _c_matches_numba(_swap_entries, [A(("in[0]", "in[1]"))], 2, 0, tmp_path)
+    _c_matches_numba(_caller, [A(("in[0]", "in[1]")), A(("out[0]",))], 2, 1, tmp_path)
+
+
+def test_prefix_cannot_take_the_shims_names():
+    with pytest.raises(ParameterError, match="verification shim's own"):
+        codegen.check_prefix("adaptctl_pil")
+    with pytest.raises(ParameterError):
+        codegen.generate("khalil-ex1-unknown", None, {"Ts": "1e-3", "discrete_law": "abc"})

@@ -74,7 +74,8 @@ def run(args) -> int:
             print(f"error: the verification run stopped early ({v.status})", file=sys.stderr)
             return EXIT_FAILED
         if not v.init_matches:
-            print("error: the C initial state differs from the simulator's", file=sys.stderr)
+            print("error: the C initial state or default parameters differ from the "
+                  "simulator's", file=sys.stderr)
             return EXIT_FAILED
         if tol is not None and v.max_abs_du > tol:
             print(f"error: max |u_C - u_sim| = {v.max_abs_du:.3g} is above the tolerance "

@@ -38,7 +38,6 @@ def add_parser(sub) -> None:
 
 @reports_compiles
 def run(args) -> int:
-    from adaptctl import io
     from adaptctl.scenarios import get, parse_assignments
     from adaptctl.studies.observers import observer_study, plot_observer_study
 
@@ -50,8 +49,8 @@ def run(args) -> int:
     if "observer" in overrides:
         raise ParameterError("give the observers with --observer, not --set observer=...")
     sc.resolve(overrides)
-    out = io.prepare_output_dir(Path(args.out) if args.out
-                                else Path("results") / f"{sc.name}-observers")
+    # created by the study once the values are checked: a refused call leaves no folder
+    out = Path(args.out) if args.out else Path("results") / f"{sc.name}-observers"
     rows_seen = RowProgress("observer study", args.quiet)
     done = []
 

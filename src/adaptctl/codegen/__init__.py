@@ -45,6 +45,9 @@ def check_prefix(name: str) -> str:
         raise ParameterError(f"--name {name!r} is not a C identifier of at most 31 "
                              "characters", hint="letters, digits and underscores, not starting "
                              "with a digit, e.g. --name ctrl")
+    if name.startswith("adaptctl_pil"):
+        raise ParameterError(f"--name {name!r}: names starting adaptctl_pil are the "
+                             "verification shim's own", hint="e.g. --name ctrl")
     return name
 
 
@@ -72,6 +75,8 @@ def _resolve(scenario, overrides):
     sc = get(scenario) if isinstance(scenario, (str, Path)) else scenario
     over = dict(overrides or {})
     dl = over.get("discrete_law")
+    if dl is not None:
+        dl = sc.resolve({"discrete_law": dl}).get("discrete_law")  # checked: a number 0 or 1
     if dl is not None and float(dl) != 1.0:
         raise ParameterError("the C code is the fully discrete controller: discrete_law must "
                              "be 1", hint="leave discrete_law out (codegen sets it)")

@@ -199,11 +199,12 @@ class _Function:
         em.emit("{  /* " + self.name + " */")
         em.depth += 1
         mark = len(em.lines)
-        places = {el for _, v in self.params if isinstance(v, Arr) for el in v.elems}
+        places = {el for _, v in self.params if isinstance(v, Arr) and v.writable
+                  for el in v.elems}
         for name, val in self.params:
-            if isinstance(val, Real) and val.text in places:
+            if isinstance(val, Real) and any(pl in val.text for pl in places):
                 # a scalar argument is passed by value: a copy where the kernel could write
-                # the same place through an array argument
+                # a place it reads through an array argument (unused copies are dropped)
                 self.env[name] = Real(self._new_local(name, val.text))
             elif isinstance(val, Bool):
                 self.env[name] = Real(self._new_local(name, self.real_text(val, self.fdef)))
@@ -349,6 +350,11 @@ class _Function:
             if _is_num(v):
                 self.env[name] = Real(self._new_local(name, em.lit(v)))
                 self.cvars.add(name)
+            elif isinstance(v, (Real, Bool)) and name not in self.cvars:
+                # a scalar argument (or a value bound without a local): the branch not
+                # taken must still see it
+                self.env[name] = Real(self._new_local(name, self.real_text(v, st)))
+                self.cvars.add(name)
         before = {k: v for k, v in self.env.items() if isinstance(v, (int, bool))}
         em.emit(f"if ({test.text}) {{")
         for k, branch in enumerate((st.body, st.orelse)):
@@ -378,7 +384,10 @@ class _Function:
         if isinstance(target, ast.Tuple):
             if not isinstance(value, tuple) or len(value) != len(target.elts):
                 self.fail(node, "a tuple assignment that does not match")
-            for t, v in zip(target.elts, value):
+            # the right side is evaluated whole before any target is written (a, b = b, a)
+            snap = [Real(self._new_local("tup", v.text)) if isinstance(v, Real) else v
+                    for v in value]
+            for t, v in zip(target.elts, snap):
                 self.assign(t, v, node)
             return
         if isinstance(target, ast.Name):

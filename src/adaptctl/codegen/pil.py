@@ -265,9 +265,13 @@ def verify(setup, src: CSource, prefix: str, workdir: Path | None = None,
         lib = load(src, prefix, Path(workdir))
         x0c, pdef = lib.initial()
         part = src.partition
-        init_ok = (np.array_equal(x0c, np.asarray(plan.x0)[list(part.states)])
-                   if src_real(src) == "double" else
-                   np.allclose(x0c, np.asarray(plan.x0)[list(part.states)], rtol=1e-6))
+        want_x0 = np.asarray(plan.x0)[list(part.states)]
+        want_p = np.asarray(p, dtype=float)[list(part.params)]
+        if src_real(src) == "double":  # PREFIX_init and PREFIX_default_params, as designed
+            init_ok = np.array_equal(x0c, want_x0) and np.array_equal(pdef, want_p)
+        else:
+            init_ok = (np.allclose(x0c, want_x0, rtol=1e-6)
+                       and np.allclose(pdef, want_p, rtol=1e-6, equal_nan=True))
         loop, pv = board_loop(engine, src, lib, p)
         est = [plan.state_names[i] for i in part.states if plan.state_names[i].startswith(
             "theta_hat.")]

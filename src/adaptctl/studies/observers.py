@@ -168,10 +168,13 @@ def observer_study(scenario, observers: Sequence[str], eps_values: Sequence[floa
                              + ", ".join(OBSERVERS))
     eps = [float(e) for e in eps_values]
     noise = [float(v) for v in noise_values]
-    if not eps or any(not (e > 0) for e in eps):
-        raise ParameterError("--eps needs values > 0", hint="e.g. --eps 0.02,0.01,0.005")
+    if not eps or any(not (0 < e < math.inf) for e in eps):
+        raise ParameterError("--eps needs finite values > 0", hint="e.g. --eps 0.02,0.01,0.005")
     if not noise or any(not (v >= 0) or not math.isfinite(v) for v in noise):
-        raise ParameterError("--noise needs values >= 0", hint="e.g. --noise 0,1e-4,1e-3")
+        raise ParameterError("--noise needs finite values >= 0", hint="e.g. --noise 0,1e-4,1e-3")
+    for what, vals in (("--observer", obs), ("--eps", eps), ("--noise", noise)):
+        if len(set(vals)) != len(vals):
+            raise ParameterError(f"{what} repeats a value: {vals}", hint="give each value once")
     if "observer" not in sc.param_names:
         raise ParameterError(f"scenario {sc.name} has no observer slot of the family",
                              hint="the study takes the Khalil scenarios and files")
