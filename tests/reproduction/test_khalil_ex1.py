@@ -133,3 +133,23 @@ def test_default_rk4_is_figure_accurate_and_converges(python_reference):
 def test_bad_input_is_refused_clearly(override, match):
     with pytest.raises((DesignError, ParameterError), match=match):
         get("khalil-ex1-unknown").build(override)
+
+
+def test_without_excitation_the_error_vanishes_and_the_estimates_stop_elsewhere():
+    # slides 17-20: with r = 0 the regressor along y_r = 0 is zero (not persistently
+    # exciting); the tracking error still converges (slide 14), the estimates do not
+    from adaptctl.scenarios import get
+
+    sc = get("khalil-ex1-no-pe")
+    setup, values = sc.build({})
+    res = sc.simulate(setup)
+    assert res.ok
+    last = res.t >= res.t[-1] - 10
+    assert np.abs(res.tracking_error[last]).max() < 1e-6
+    m = sc.metrics(res, setup, values)
+    assert m["excitation"]["exciting"] is False and m["excitation"]["level"] == 0.0
+    assert m["excitation"]["verdict"].startswith("insufficient")
+    assert max(abs(v) for v in m["parameter_error"].values()) > 0.1
+    # the estimates have stopped: no drift over the last 10 s
+    for v in res.estimates.values():
+        assert np.ptp(v[last]) < 1e-6

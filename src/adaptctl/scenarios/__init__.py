@@ -28,6 +28,10 @@ _REGISTRY: dict[str, tuple[str, str, str]] = {
     "khalil-ex1-unknown": (
         "adaptctl.scenarios.khalil_ex1", "UNKNOWN",
         "Example 1, c/(s(s+a)) with a = -1, c = 2 both adapted, y(0) = 1 (slides 33-35)"),
+    "khalil-ex1-no-pe": (
+        "adaptctl.scenarios.khalil_ex1", "NO_PE",
+        "Example 1 with r = 0: no persistent excitation, e -> 0 while theta_hat stops "
+        "away from theta (slides 17-20)"),
     "khalil-ex2": (
         "adaptctl.scenarios.khalil_ex2", "EX2",
         "Example 2, xi1' = xi2 + theta xi1^2 (n = 3, m = 1), theta = 1, y_r = 0.1 sin t "

@@ -33,6 +33,8 @@ as an independent oracle and by the benchmark as the peers' right-hand side.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from adaptctl.components import (
@@ -391,4 +393,56 @@ UNKNOWN = Scenario(
     report=lambda values: report(values, known_c=False),
     loop_names={**_LOOP_NAMES, "c": "plant.c"},
     point_check=lambda values: _check_truth(values, known_c=False),
+)
+
+
+# -- tracking without persistent excitation (Khalil, Lecture 4, slides 17-20, 43-47) -----
+
+#: Example 1 with both parameters unknown and the command r = 0: the reference y_r = 0
+#: excites nothing, so the regressor along it vanishes
+NO_PE_PARAMS = tuple(replace(p, default=0.0, doc="command r(t) = r_amp sin(r_freq t); 0 here: "
+                             "y_r = 0, no excitation")
+                     if p.name == "r_amp" else p for p in UNKNOWN_PARAMS)
+
+
+def _no_pe_metrics(res, setup, values) -> dict:
+    """The excitation level along the reference (slides 17-20) and the estimates' errors:
+    tracking converges (e -> 0) while theta_hat stops at a point that is not theta."""
+    from adaptctl.analysis.excitation import excitation_level, regressor_along_reference
+
+    loop = setup.loop
+    T = float(values["T"])
+    t = np.linspace(0.0, T, 2001)
+    w, _, _ = regressor_along_reference(loop.controller.model, setup.theta_true,
+                                        loop.reference, t)
+    window = min(T, 2 * np.pi / float(values["r_freq"]))
+    level = excitation_level(t, w, window=window)
+    final = {k: float(v[-1]) for k, v in res.estimates.items()}
+    verdict = ("sufficient" if level.exciting else "insufficient: the regressor along the "
+               "reference is not persistently exciting, so theta_hat need not converge to "
+               "theta (slides 17-20)")
+    return {"excitation": {**level.as_dict(), "verdict": verdict},
+            "parameter_error": {k: final[k] - setup.theta_true[k] for k in final}}
+
+
+def _fig_no_pe(res, setup, values):
+    fig = _fig_unknown(res, setup, values)
+    title = fig._suptitle.get_text() if fig._suptitle is not None else ""  # it names the mode
+    fig.suptitle(f"Without excitation (r = {values['r_amp']:g}): e -> 0, theta_hat stops away "
+                 f"from theta (slides 17-20)\n{title}")
+    return fig
+
+
+NO_PE = Scenario(
+    name="khalil-ex1-no-pe",
+    summary="Example 1 with r = 0: no persistent excitation, e -> 0 while theta_hat stops "
+    "away from theta (slides 17-20)",
+    citation=CITATION,
+    params=NO_PE_PARAMS,
+    builder=lambda values, fb: _build(values, fb, known_c=False),
+    figure=_fig_no_pe,
+    report=lambda values: report(values, known_c=False),
+    loop_names={**_LOOP_NAMES, "c": "plant.c"},
+    point_check=lambda values: _check_truth(values, known_c=False),
+    metrics=_no_pe_metrics,
 )
