@@ -39,6 +39,8 @@ def _two_values(p):
     if p.choices is not None:
         others = [c for c in p.choices if c != p.default]
         return (p.default, others[0]) if others else (p.default,)
+    if p.text is not None:  # a text parameter (the steps of a command): another valid text
+        return (p.default, "0:0.5,0.1:-0.5")
     d = float(p.default)
     lo = p.lo if p.lo is not None else -math.inf
     hi = p.hi if p.hi is not None else math.inf
@@ -77,6 +79,10 @@ def test_sweep_row_equals_the_single_run(scenario, param):
     p = next(q for q in sc.params if q.name == param)
     values = _two_values(p)
     base = {} if param == "T" else {"T": T_SHORT}
+    if param == "steps":  # a command's steps: runs.parquet's "steps" column is taken
+        with pytest.raises(AdaptctlError, match="has its own column 'steps'"):
+            sweep(sc, grid={param: list(values)}, overrides=base, progress=False)
+        return
     singles = [_single(sc, {**base, param: v}) for v in values]
     try:
         res = sweep(sc, grid={param: list(values)}, overrides=base, progress=False)

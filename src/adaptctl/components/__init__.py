@@ -21,6 +21,7 @@ from adaptctl.components.reference import (
     MultiSineCommand,
     MultiSineReference,
     SineCommand,
+    StepsCommand,
     SinusoidReference,
 )
 from adaptctl.components.sampled import (DiscreteHighGainObserver, DiscreteLinearReference,
@@ -45,6 +46,7 @@ __all__ = [
     "SampledController",
     "Sampler",
     "SineCommand",
+    "StepsCommand",
     "SinusoidReference",
     "StateSpaceReference",
     "TrackingError",

@@ -29,7 +29,7 @@ from adaptctl._jit import kernel
 from adaptctl.components._base import as_tuple, finite_array, finite_number
 from adaptctl.design.polynomials import check_hurwitz
 from adaptctl.errors import ParameterError
-from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal
+from adaptctl.sim.contract import Call, Component, Declaration, ParamGroup, Signal, Switches
 
 
 @kernel
@@ -60,7 +60,9 @@ class _Reference(Component):
                  Call(self.signals, ("t", "x", "r", "p.ref", "out:YR"))]
         if len(self.states):
             calls.append(Call(self.rhs, ("t", "x", "r", "p.ref", "dx")))
+        sw = getattr(cmd, "switches", None)  # a piecewise command's jumps (StepsCommand)
         return Declaration(
+            switches=Switches(sw, ("t", "p.cmd"), cmd.n_switches) if sw is not None else None,
             states=tuple(f"{self.name}.{s}" for s in self.states), x0=self.x0,
             params=(ParamGroup("cmd", tuple(f"cmd.{c}" for c in cmd_names), cmd_vals),
                     ParamGroup("ref", self.ref_param_names, tuple(self.param_vector()))),
@@ -104,6 +106,109 @@ def _multisine_vector(obj) -> np.ndarray:
 @kernel
 def _constant_value(t, p):
     return p[0]
+
+
+@kernel
+def _steps_value(t, p):
+    # p = [t_1 .. t_k, l_1 .. l_k]: r(t) = l_j on [t_j, t_(j+1)), 0 before t_1 (slide 3:
+    # a piecewise-continuous command)
+    k = p.size // 2
+    r = 0.0
+    for j in range(k):
+        if t >= p[j]:
+            r = p[k + j]
+    return r
+
+
+@kernel
+def _steps_switches(t, p, g):
+    # the command's jumps (contract item 14): t - t_j changes sign at each step time
+    k = p.size // 2
+    for j in range(k):
+        g[j] = t - p[j]
+
+
+#: The most steps a StepsCommand takes.
+MAX_STEPS = 64
+
+
+def parse_steps(text: str, what: str = "steps") -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """``"t1:l1,t2:l2,.."`` -> ``(times, levels)``: finite numbers, times >= 0 and increasing
+    (plain text, split and converted number by number: never evaluated)."""
+    if not isinstance(text, str) or not text.strip():
+        raise ParameterError(f"{what} is empty", hint='e.g. "0:1,10:-1,20:0.5"')
+    times, levels = [], []
+    for item in text.split(","):
+        parts = item.split(":")
+        if len(parts) != 2:
+            raise ParameterError(f"{what}: {item.strip()!r} is not TIME:LEVEL",
+                                 hint='e.g. "0:1,10:-1,20:0.5" (the level from each time on)')
+        try:
+            t, lv = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise ParameterError(f"{what}: {item.strip()!r} is not two numbers TIME:LEVEL",
+                                 hint='e.g. "0:1,10:-1"') from None
+        if not (math.isfinite(t) and math.isfinite(lv) and t >= 0):
+            raise ParameterError(f"{what}: {item.strip()!r} needs a finite time >= 0 and a "
+                                 "finite level")
+        if times and not t > times[-1]:
+            raise ParameterError(f"{what}: the times must increase ({times[-1]:g} then {t:g})")
+        times.append(t)
+        levels.append(lv)
+    if len(times) > MAX_STEPS:
+        raise ParameterError(f"{what}: {len(times)} steps, at most {MAX_STEPS}")
+    return tuple(times), tuple(levels)
+
+
+@dataclass(frozen=True)
+class StepsCommand:
+    """A piecewise-constant command: ``r(t) = levels[j]`` on ``[times[j], times[j+1])``, 0
+    before ``times[0]`` (Khalil, Lecture 4, slide 3: a piecewise-continuous command).
+
+    Its jumps are declared as switching functions (``t - t_j``), so the adaptive steps stop
+    on them; after each jump the loop peaks and saturates again, as at ``t = 0``.
+
+    Parameters
+    ----------
+    times : tuple of float, shape (k,)
+        Increasing, >= 0.
+    levels : tuple of float, shape (k,)
+    """
+
+    times: tuple[float, ...]
+    levels: tuple[float, ...]
+
+    value = staticmethod(_steps_value)
+    switches = staticmethod(_steps_switches)
+
+    def __post_init__(self):
+        text = ",".join(f"{t!r}:{lv!r}" for t, lv in zip(self.times, self.levels))
+        if len(self.times) != len(self.levels) or not len(self.times):
+            raise ParameterError("a steps command needs as many levels as times (at least one)")
+        times, levels = parse_steps(text)
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "levels", levels)
+
+    @classmethod
+    def from_text(cls, text: str) -> StepsCommand:
+        """From ``"t1:l1,t2:l2,.."`` (:func:`parse_steps`)."""
+        return cls(*parse_steps(text))
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        k = len(self.times)
+        return (tuple(f"time_{j + 1}" for j in range(k))
+                + tuple(f"level_{j + 1}" for j in range(k)))
+
+    def param_vector(self) -> np.ndarray:
+        return np.array(self.times + self.levels, dtype=float)
+
+    @property
+    def n_switches(self) -> int:
+        return len(self.times)
+
+    def __call__(self, t: float) -> float:
+        return float(_steps_value(float(t), self.param_vector()))
 
 
 @dataclass(frozen=True)
@@ -214,7 +319,7 @@ class LinearReferenceModel(_Reference):
         Hurwitz coefficients ``a_1..a_k``.
     gain : float
         ``b0``.
-    command : SineCommand or ConstantCommand
+    command : SineCommand, MultiSineCommand, ConstantCommand or StepsCommand
     x0 : tuple of float, shape (k,)
     """
 

@@ -162,10 +162,13 @@ class Param:
     hi: float | None = None
     positive: bool = False
     integer: bool = False
+    #: for a text parameter (a list such as ``steps = "0:1,10:-1"``): a function that checks
+    #: the text and returns it normalised, raising ParameterError; never an evaluation
+    text: Callable | None = None
 
     def limits(self) -> str:
         """The limits in words, e.g. ``"1e-06 <= eps <= 1"`` (``""`` for a string parameter)."""
-        if self.choices is not None:
+        if self.choices is not None or self.text is not None:
             return ""
         left = f"{self.lo:g} <= " if self.lo is not None else ""
         if self.positive and (self.lo is None or self.lo <= 0):
@@ -176,7 +179,7 @@ class Param:
 
     def parse(self, text: str) -> float | int | str:
         """Parse a ``--set`` value and :meth:`check` it."""
-        if self.choices is not None:
+        if self.choices is not None or self.text is not None:
             return self.check(text)
         try:
             v = float(text)
@@ -197,6 +200,10 @@ class Param:
             if not isinstance(value, str) or value not in self.choices:
                 raise ParameterError(f"{self.name}={value!r} is not one of: " + ", ".join(self.choices))
             return value
+        if self.text is not None:
+            if not isinstance(value, str):
+                raise ParameterError(f"{self.name} = {value!r}: expected text ({self.doc})")
+            return self.text(value)
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
             raise ParameterError(f"{self.name} = {value!r}: not a number ({self.doc})",
                                  hint=f"e.g. {self.name} = {self.default}")

@@ -90,6 +90,10 @@ _COMMON = (
           "C", lo=0.0, hi=1e6),
     Param("r_amp", 1.0, "command r(t) = r_amp sin(r_freq t)", "G", lo=-1e6, hi=1e6),
     Param("r_freq", 1.0, "command frequency [rad/s]", "G", positive=True, hi=1e4),
+    Param("command", "sine", "the command r: sine (r_amp sin(r_freq t)) or steps (the "
+          "piecewise-constant levels of steps, slide 3)", "G", choices=("sine", "steps")),
+    Param("steps", "0:1,10:-1,20:0.5,30:0", "with command=steps: TIME:LEVEL pairs, r = LEVEL "
+          "from TIME on (0 before the first)", "G", text=lambda v: _steps_text(v)),
     Param("ydot0", 0.0, "initial y'", "C", lo=-1e6, hi=1e6),
     Param("a_hat0", 0.0, "initial estimate of a", "C", lo=-1e6, hi=1e6),
     Param("d", 0.0, "disturbance bound: d sin(d_freq t) added to y'' (slides 46-47)",
@@ -122,6 +126,22 @@ UNKNOWN_PARAMS = (
     Param("c_min", 1.1, "Omega: lower bound of c", "C", lo=-1e6, hi=1e6),
     Param("c_max", 2.9, "Omega: upper bound of c", "C", lo=-1e6, hi=1e6),
 ) + _COMMON
+
+
+def _steps_text(value: str) -> str:
+    from adaptctl.components.reference import parse_steps
+
+    times, levels = parse_steps(value, "steps")
+    return ",".join(f"{t:g}:{lv:g}" for t, lv in zip(times, levels))
+
+
+def _command(v: dict):
+    """The command r of the reference model: the sine, or the steps (slide 3)."""
+    if v.get("command", "sine") == "steps":
+        from adaptctl.components.reference import StepsCommand
+
+        return StepsCommand.from_text(v["steps"])
+    return SineCommand(v["r_amp"], v["r_freq"])
 
 
 def design(zeta: float, omega: float, alpha: float) -> dict[str, np.ndarray]:
@@ -167,8 +187,7 @@ def report(values: dict, known_c: bool, *, explain_printed: bool = True):
         yr_bounds=[v["yr_bound"]] * 3, E0=[v["e0"], v["e0"]], c4=v["c4"],
         observer_alpha=(v["alpha1"], v["alpha2"]), eps=v["eps"], printed=printed,
         initial_errors=[e0], explain_printed=explain_printed,
-        reference=LinearReferenceModel.second_order(v["zeta"], v["omega"],
-                                                    SineCommand(v["r_amp"], v["r_freq"])),
+        reference=LinearReferenceModel.second_order(v["zeta"], v["omega"], _command(v)),
         theta_true=[v["a"]] if known_c else [v["a"], v["c"]],
         pe_window=4 * np.pi / v["r_freq"], pe_horizon=60.0,
         title="Khalil Lecture 4, Example 1" + (" (c known)" if known_c else "")
@@ -215,7 +234,7 @@ def _build(values: dict, feedback: str, known_c: bool) -> Setup:
     law = ProjectionLaw(omega_set, v["delta"], v["gamma"], theta0)
     obs = HighGainObserver(tuple(observer_gains([v["alpha1"], v["alpha2"]])), v["eps"])
     ref = LinearReferenceModel.second_order(v["zeta"], v["omega"],
-                                            SineCommand(v["r_amp"], v["r_freq"]))
+                                            _command(v))
     ctrl = CertaintyEquivalenceController(model, K=tuple(d["K"]), P=d["P"], S=S,
                                           S_phi=S_phi)
     plant = servo_plant(v["a"], v["c"], y0=v["y0"], ydot0=v["ydot0"])

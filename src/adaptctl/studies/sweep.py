@@ -130,7 +130,7 @@ def _classify(sc, names, base_loop) -> dict[str, _Swept]:
             p = by_name[name]
             ln = loop_names.get(name)
             out[name] = _Swept(name, ln if ln in pnames else None, p.check,
-                               p.choices is not None)
+                               p.choices is not None or getattr(p, "text", None) is not None)
             continue
         dotted = LOOP_ALIASES.get(name, name)
         if dotted in pnames:
@@ -231,6 +231,10 @@ def _progress_bar(total: int, initial: int, enabled):
 
     # a tqdm bar on a terminal; separate lines (a tenth of the runs, or 10 s) in a file
     return bar(total, desc="sweep", unit="run", initial=initial)
+
+
+#: names of runs.parquet's own columns that a scenario parameter could also have
+_OWN_COLUMNS = frozenset({"run", "status", "message", "steps"})
 
 
 def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = None,
@@ -335,6 +339,12 @@ def sweep(scenario, *, grid: Mapping[str, Sequence] | Sequence[str] | None = Non
     if len(set(names)) != len(names):
         raise ParameterError("a parameter is swept twice: " + ", ".join(
             sorted({x for x in names if names.count(x) > 1})), hint="give each name once")
+    taken = sorted(set(names) & _OWN_COLUMNS)
+    if taken:  # runs.parquet has a column of that name already (a contract: it stays)
+        raise ParameterError(f"--grid {taken[0]}: runs.parquet has its own column "
+                             f"{taken[0]!r} (the integrator's steps), so it cannot be swept",
+                             hint=f"run one study per {taken[0]} value (--set "
+                             f"{taken[0]}=...)")
     n = 1 if n is None else n
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ParameterError(f"-n {n!r}: the number of draws must be a whole number >= 1")
