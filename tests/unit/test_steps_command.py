@@ -65,3 +65,24 @@ def test_steps_in_the_sampled_loop_and_in_the_generated_code(tmp_path):
         pytest.skip("no C compiler (cc)")
     v = codegen.verify(codegen.generate("khalil-ex1-unknown", tmp_path, over))
     assert v.status == "ok" and v.max_abs_du <= codegen.TOLERANCE
+
+
+def test_a_scenario_file_takes_a_steps_command(tmp_path):
+    from tests.cli.test_documented_commands import ROOT
+
+    text = (ROOT / "examples" / "pendulum.toml").read_text()
+    old = 'type = "multisine"\namplitudes = [0.8, 0.4]\nfrequencies = [1.0, 2.3]'
+    assert old in text
+    new = ('type = "model"\nden = [2.0, 1.0]\ngain = 1.0\n'
+           'command = {type = "steps", steps = "0:0.5,3:-0.5"}')
+    f = tmp_path / "pendulum_steps.toml"
+    f.write_text(text.replace(old, new))
+    sc = get(str(f))
+    setup, _ = sc.build({"T": "6"})
+    r = sc.simulate(setup)
+    assert r.ok
+    assert r.signal("r")[r.t.searchsorted(4.0)] == -0.5
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace(old, new.replace("3:-0.5", "2:1,1:0")))
+    with pytest.raises(ParameterError, match=r"command: steps: the times must increase"):
+        get(str(bad)).build({"T": "1"})

@@ -319,8 +319,9 @@ _NUM_OR_NUMS = _AnyOf(_NUM, _List(_NUM, 1))
 _EXPR = _Expr()
 _PAIR = _List(_NUM, 2, 2)
 
-_COMMAND = _Table({"type": _Choice("sine", "multisine"), "amplitude": _NUM, "frequency": _NUM,
-                   "amplitudes": _List(_NUM, 1), "frequencies": _List(_NUM, 1)})
+_COMMAND = _Table({"type": _Choice("sine", "multisine", "steps"), "amplitude": _NUM,
+                   "frequency": _NUM, "amplitudes": _List(_NUM, 1),
+                   "frequencies": _List(_NUM, 1), "steps": _Text()})
 
 #: the sections and the kind of each key
 SCHEMA: dict[str, object] = {

@@ -126,6 +126,14 @@ def _reference(r: dict, path: Path):
         cmd = r.get("command", {"type": "sine"})
         if cmd.get("type", "sine") == "sine":
             c = SineCommand(float(cmd.get("amplitude", 1.0)), float(cmd.get("frequency", 1.0)))
+        elif cmd.get("type") == "steps":  # "t1:l1,t2:l2,..." (slide 3), parsed, never run
+            from adaptctl.components.reference import StepsCommand
+
+            try:
+                c = StepsCommand.from_text(_need(cmd, "steps", f"{path}: [reference] command"))
+            except ParameterError as exc:
+                raise ParameterError(f"{path}: [reference] command: {exc.message}",
+                                     hint=exc.hint) from None
         else:
             c = MultiSineCommand(tuple(_need(cmd, "amplitudes", f"{path}: [reference] command")),
                                  tuple(_need(cmd, "frequencies", f"{path}: [reference] command")))
