@@ -6,7 +6,9 @@ result bit for bit as it was. Regenerate it only for a change that is *meant* to
 numbers, and say so in the commit: ``python tests/data/make_engine_reference.py``.
 
 The reference in the repository was written by commit 3758970 (the per-loop driver
-template), before the engine became a pipeline with one cached driver.
+template), before the engine became a pipeline with one cached driver. A scenario added
+since gets its cases appended by the current engine (``khalil-ex1-no-pe``, with the code
+generator's stop): they guard later changes, the old cases stay as 3758970 wrote them.
 """
 
 from __future__ import annotations
