@@ -86,3 +86,19 @@ def test_a_scenario_file_takes_a_steps_command(tmp_path):
     bad.write_text(text.replace(old, new.replace("3:-0.5", "2:1,1:0")))
     with pytest.raises(ParameterError, match=r"command: steps: the times must increase"):
         get(str(bad)).build({"T": "1"})
+
+
+def test_a_square_wave_command():
+    from adaptctl.components import SquareCommand
+
+    cmd = SquareCommand(2.0, np.pi, 0.5)  # period 2 s
+    for t, want in ((0.0, 2.5), (0.5, 2.5), (1.5, -1.5), (2.5, 2.5)):
+        assert cmd(t) == want
+    sc = get("khalil-ex1-unknown")
+    setup, _ = sc.build({"command": "square", "r_freq": "0.5", "T": "20"})
+    assert any(s.component == "reference" for s in setup.loop.engine.plan.switches)
+    r = simulate(setup.loop, 20.0, options=setup.options, dt_save=1e-3, params=setup.params)
+    assert r.ok and set(np.unique(r.signal("r"))) == {-1.0, 1.0}
+    # r = sign(sin(0.5 t)): it jumps at t = 2 pi; u jumps with y_r'' there
+    k = int(round(2 * np.pi / 1e-3))
+    assert abs(r.signal("u")[k + 2] - r.signal("u")[k - 2]) > 0.3

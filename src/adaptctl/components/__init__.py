@@ -21,6 +21,7 @@ from adaptctl.components.reference import (
     MultiSineCommand,
     MultiSineReference,
     SineCommand,
+    SquareCommand,
     StepsCommand,
     SinusoidReference,
 )
@@ -46,6 +47,7 @@ __all__ = [
     "SampledController",
     "Sampler",
     "SineCommand",
+    "SquareCommand",
     "StepsCommand",
     "SinusoidReference",
     "StateSpaceReference",

@@ -128,6 +128,47 @@ def _steps_switches(t, p, g):
         g[j] = t - p[j]
 
 
+@kernel
+def _square_value(t, p):
+    # p = [amplitude, frequency, offset]: amplitude sign(sin(frequency t)) + offset, the
+    # sign of 0 taken as +1 (so r(0) = amplitude + offset)
+    s = math.sin(p[1] * t)
+    return (p[0] if s >= 0.0 else -p[0]) + p[2]
+
+
+@kernel
+def _square_switches(t, p, g):
+    # the square wave's jumps: the zeros of sin(frequency t)
+    g[0] = math.sin(p[1] * t)
+
+
+@dataclass(frozen=True)
+class SquareCommand:
+    """``r(t) = amplitude sign(sin(frequency t)) + offset``: a square wave (slide 3: a
+    piecewise-continuous command), its jumps declared as a switching function."""
+
+    amplitude: float = 1.0
+    frequency: float = 1.0
+    offset: float = 0.0
+
+    value = staticmethod(_square_value)
+    switches = staticmethod(_square_switches)
+    param_names = ("amplitude", "frequency", "offset")
+    n_switches = 1
+
+    def __post_init__(self):
+        for f in self.param_names:
+            finite_number(getattr(self, f), f"square command {f}")
+        if not self.frequency > 0:
+            raise ParameterError(f"square command frequency must be > 0, got {self.frequency}")
+
+    def param_vector(self) -> np.ndarray:
+        return np.array([self.amplitude, self.frequency, self.offset], dtype=float)
+
+    def __call__(self, t: float) -> float:
+        return float(_square_value(float(t), self.param_vector()))
+
+
 #: The most steps a StepsCommand takes.
 MAX_STEPS = 64
 

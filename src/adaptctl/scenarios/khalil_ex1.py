@@ -90,8 +90,10 @@ _COMMON = (
           "C", lo=0.0, hi=1e6),
     Param("r_amp", 1.0, "command r(t) = r_amp sin(r_freq t)", "G", lo=-1e6, hi=1e6),
     Param("r_freq", 1.0, "command frequency [rad/s]", "G", positive=True, hi=1e4),
-    Param("command", "sine", "the command r: sine (r_amp sin(r_freq t)) or steps (the "
-          "piecewise-constant levels of steps, slide 3)", "G", choices=("sine", "steps")),
+    Param("command", "sine", "the command r: sine (r_amp sin(r_freq t)), square (r_amp "
+          "sign(sin(r_freq t))) or steps (the piecewise-constant levels of steps); square and "
+          "steps are slide 3's piecewise-continuous commands", "G",
+          choices=("sine", "square", "steps")),
     Param("steps", "0:1,10:-1,20:0.5,30:0", "with command=steps: TIME:LEVEL pairs, r = LEVEL "
           "from TIME on (0 before the first)", "G", text=lambda v: _steps_text(v)),
     Param("ydot0", 0.0, "initial y'", "C", lo=-1e6, hi=1e6),
@@ -136,11 +138,15 @@ def _steps_text(value: str) -> str:
 
 
 def _command(v: dict):
-    """The command r of the reference model: the sine, or the steps (slide 3)."""
+    """The command r of the reference model: the sine, the square wave or the steps."""
     if v.get("command", "sine") == "steps":
         from adaptctl.components.reference import StepsCommand
 
         return StepsCommand.from_text(v["steps"])
+    if v.get("command") == "square":
+        from adaptctl.components.reference import SquareCommand
+
+        return SquareCommand(v["r_amp"], v["r_freq"])
     return SineCommand(v["r_amp"], v["r_freq"])
 
 
