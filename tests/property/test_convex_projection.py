@@ -103,3 +103,18 @@ def test_the_ellipsoid_law_in_example_1s_loop():
     P = np.array([law.P(x) for x in th])
     assert P.max() <= law.delta + 1e-6 and P.max() > 0  # it used the layer, never left it
     assert np.abs(r.signal("y") - r.signal("yr"))[r.t > 15].max() < 0.05
+
+
+def test_the_ellipsoid_law_fills_a_khalil_scenarios_adaptation_slot():
+    from adaptctl.scenarios import get
+
+    sc = get("khalil-ex1-unknown")
+    law = EllipsoidProjectionLaw(center=(0.0, 2.0), E=np.diag([1 / 1.9**2, 1 / 0.9**2]),
+                                 delta=0.1, gamma=10.0, theta0=(0.0, 1.2), names=("a", "c"))
+    setup, _ = sc.build({"T": "10"}, adaptation=law)
+    r = sc.simulate(setup)
+    assert r.ok and type(setup.loop.adaptation).__name__ == "EllipsoidProjectionLaw"
+    th = np.column_stack([r.state("theta_hat.a"), r.state("theta_hat.c")])
+    assert max(law.P(x) for x in th) <= law.delta + 1e-6
+    with pytest.raises(ParameterError, match="no discrete-time form"):
+        sc.build({"T": "1", "Ts": "1e-3", "discrete_law": "1"}, adaptation=law)

@@ -28,10 +28,12 @@ Kernel contract: ``rhs(th, phi, p, dth)`` with ``p = [gamma(q), c(q), E(q*q) row
 delta]``.
 
 The ellipsoid law is a component with the box law's state and signal names
-(``theta_hat.<name>``, ``phi_s`` read), so it fills the law's slot. The Khalil design (its
+(``theta_hat.<name>``, ``phi_s`` read), so it fills the Khalil loop's ``adaptation`` slot
+(``Scenario.build(..., adaptation=EllipsoidProjectionLaw(...))``). The design (the
 saturation levels over ``Omega_delta``, the sign condition on ``g0 + theta'g``) is still
-computed over boxes: :meth:`EllipsoidProjectionLaw.bounding_box` gives the box that holds
-``Omega_delta``.
+computed over boxes: the loop checks the sign condition over :attr:`omega_delta`, the box
+that holds ``Omega_delta``, and a scenario's levels stay those of its own box (valid for an
+ellipsoid inside it).
 """
 
 from __future__ import annotations
@@ -146,12 +148,25 @@ class EllipsoidProjectionLaw(Component):
         return (tuple(f"gamma.{n}" for n in self.names) + tuple(f"center.{n}" for n in self.names)
                 + tuple(f"E_{i + 1}{j + 1}" for i in range(q) for j in range(q)) + ("delta",))
 
-    def bounding_box(self) -> Box:
-        """The smallest box holding ``Omega_delta`` (``|theta_i - c_i| <= sqrt((1 + delta)
-        (E^-1)_ii)``), for the design computed over boxes."""
-        r = np.sqrt((1.0 + self.delta) * np.diag(np.linalg.inv(np.asarray(self.E))))
+    def bounding_box(self, level: float | None = None) -> Box:
+        """The smallest box holding ``{P <= level}`` (default ``Omega_delta``:
+        ``|theta_i - c_i| <= sqrt((1 + level) (E^-1)_ii)``), for the design computed over
+        boxes."""
+        lv = self.delta if level is None else float(level)
+        r = np.sqrt((1.0 + lv) * np.diag(np.linalg.inv(np.asarray(self.E))))
         c = np.asarray(self.center)
         return Box(tuple(c - r), tuple(c + r), self.names)
+
+    @property
+    def omega(self) -> Box:
+        """The box that holds Omega (what a design over boxes uses)."""
+        return self.bounding_box(0.0)
+
+    @property
+    def omega_delta(self) -> Box:
+        """The box that holds ``Omega_delta`` (the sign condition on ``g0 + theta'g`` is
+        checked over it: conservative)."""
+        return self.bounding_box()
 
     def declare(self, context: Mapping) -> Declaration:
         ranges = {f"gamma.{n}": POSITIVE for n in self.names}

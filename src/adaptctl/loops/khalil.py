@@ -98,7 +98,7 @@ class KhalilLoop(AssemblyPickle):
         feedback it still runs (so that its estimate can be compared) but the controller
         does not see it.
     controller : CertaintyEquivalenceController
-    adaptation : ProjectionLaw
+    adaptation : ProjectionLaw or EllipsoidProjectionLaw
     feedback : {"output", "state"}
     disturbance : Disturbance, optional
         Bounded disturbance added to the plant's vector field.
@@ -143,12 +143,16 @@ class KhalilLoop(AssemblyPickle):
     RECORD = ("y", "y_meas", "yr", "u", "v", "r", "d", "psi", "psi_s")
 
     def __post_init__(self):
+        from adaptctl.components.convex_projection import EllipsoidProjectionLaw
+
         for what, obj, cls in (("plant", self.plant, Plant),
                                ("controller", self.controller, CertaintyEquivalenceController),
-                               ("adaptation", self.adaptation, ProjectionLaw)):
+                               ("adaptation", self.adaptation,
+                                (ProjectionLaw, EllipsoidProjectionLaw))):
             if not isinstance(obj, cls):
-                raise ParameterError(f"{what} must be a {cls.__name__}, got "
-                                     f"{type(obj).__name__}")
+                names = " or ".join(c.__name__ for c in (cls if isinstance(cls, tuple)
+                                                          else (cls,)))
+                raise ParameterError(f"{what} must be a {names}, got {type(obj).__name__}")
         if self.disturbance is not None and not isinstance(self.disturbance, Disturbance):
             raise ParameterError(f"disturbance must be a Disturbance, got "
                                  f"{type(self.disturbance).__name__}")
@@ -209,6 +213,10 @@ class KhalilLoop(AssemblyPickle):
                                      "has no discrete-time form",
                                      hint="use the high-gain observer, or discrete_law=0")
             if self.discrete_law:
+                if not isinstance(self.adaptation, ProjectionLaw):
+                    raise ParameterError(f"discrete_law: the adaptive law "
+                                         f"({type(self.adaptation).__name__}) has no "
+                                         "discrete-time form", hint="use the box law")
                 law = DiscreteProjectionLaw(self.adaptation)
                 if len(getattr(reference, "states", ())):
                     if not isinstance(reference, LinearReferenceModel):
