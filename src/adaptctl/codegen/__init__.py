@@ -23,12 +23,9 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from adaptctl.codegen.c_printer import CodegenError, CSource, partition, print_c
+from adaptctl.codegen.c_printer import _C_KEYWORDS, CodegenError, CSource, partition, print_c
 from adaptctl.codegen.pil import Verification
 from adaptctl.errors import ParameterError
-
-#: The files :func:`generate` writes, besides ``PREFIX.h`` and ``PREFIX.c``.
-OTHER_FILES = ("main.c", "Makefile", "README.md", "codegen.json")
 
 #: The double build's tolerance on ``max |u_C - u_sim|``.
 TOLERANCE = 1e-9
@@ -41,7 +38,7 @@ FLOAT_REL_TOLERANCE = 1e-2
 def check_prefix(name: str) -> str:
     """``name`` if it is a C identifier usable as a prefix (at most 31 characters)."""
     if (not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,30}", name)
-            or keyword.iskeyword(name) or name in _RESERVED):
+            or keyword.iskeyword(name) or name in _C_KEYWORDS or name == "main"):
         raise ParameterError(f"--name {name!r} is not a C identifier of at most 31 "
                              "characters", hint="letters, digits and underscores, not starting "
                              "with a digit, e.g. --name ctrl")
@@ -50,9 +47,6 @@ def check_prefix(name: str) -> str:
                              "verification shim's own", hint="e.g. --name ctrl")
     return name
 
-
-_RESERVED = {"main", "int", "double", "float", "void", "static", "struct", "if", "for",
-             "while", "return", "const", "char", "long", "short", "signed", "unsigned"}
 
 
 @dataclass

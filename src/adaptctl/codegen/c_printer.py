@@ -297,6 +297,7 @@ class CSource:
     fields: dict
     param_names: dict  # flat index -> C member
     partition: Partition
+    real: str = "double"
 
 
 def print_c(plan, prefix: str, real: str = "double", defaults=None, x0=None,
@@ -425,7 +426,7 @@ def print_c(plan, prefix: str, real: str = "double", defaults=None, x0=None,
     for k, i in enumerate(part.params):
         sh.append(f"    pv[{k}] = (double){P}_default_params.{pnames[i]};")
     sh += ["}", ""]
-    return CSource("\n".join(H), "\n".join(body), "\n".join(sh), fields, pnames, part)
+    return CSource("\n".join(H), "\n".join(body), "\n".join(sh), fields, pnames, part, real)
 
 
 def _signal_name(plan, i: int) -> str:

@@ -226,8 +226,6 @@ class Verification:
     def rel_du(self) -> float:
         return self.max_abs_du / self.max_abs_u if self.max_abs_u > 0 else self.max_abs_du
 
-    def passed(self, tol: float) -> bool:
-        return self.status == "ok" and self.init_matches and self.max_abs_du <= tol
 
     def as_dict(self) -> dict:
         d = dict(self.__dict__)
@@ -267,7 +265,7 @@ def verify(setup, src: CSource, prefix: str, workdir: Path | None = None,
         part = src.partition
         want_x0 = np.asarray(plan.x0)[list(part.states)]
         want_p = np.asarray(p, dtype=float)[list(part.params)]
-        if src_real(src) == "double":  # PREFIX_init and PREFIX_default_params, as designed
+        if src.real == "double":  # PREFIX_init and PREFIX_default_params, as designed
             init_ok = np.array_equal(x0c, want_x0) and np.array_equal(pdef, want_p)
         else:
             init_ok = (np.allclose(x0c, want_x0, rtol=1e-6)
@@ -284,13 +282,10 @@ def verify(setup, src: CSource, prefix: str, workdir: Path | None = None,
         dth = max((np.abs(ref.state(k)[:n] - pil.state(k)[:n]).max() for k in est),
                   default=0.0)
         status = ref.status if ref.status != "ok" else pil.status
-        return Verification(src_real(src), int(n), float(du.max()),
+        return Verification(src.real, int(n), float(du.max()),
                             float(np.abs(ref.signal("u")[:n]).max()), float(dy.max()),
                             float(dth), bool(init_ok), status, T)
     finally:
         if tmp is not None:
             tmp.cleanup()
 
-
-def src_real(src: CSource) -> str:
-    return "float" if "typedef float" in src.header else "double"

@@ -188,10 +188,6 @@ class _BlockObserver(Component):
             calls=(Call(_block_rhs, ("x", self.measurement, "yr", "p", "dx")),
                    Call(est, ("x", "out:e_hat"))))
 
-    def error_matrix(self) -> np.ndarray:
-        """The linear error dynamics on the chain, shape (2n-2, 2n-2)."""
-        return low_power_error_matrix(self.k1, self.k2, 1.0 / self.eps, self.coupling)
-
     def fastest_rate(self, block) -> float:
         m = len(self.k1)
         k1, k2 = block[3:3 + m], block[3 + m:3 + 2 * m]

@@ -143,12 +143,6 @@ class ExtendedHighGainObserver(Component):
     def fastest_rate(self, block) -> float:
         return fastest_pole(tuple(block[1:self.n + 2]), float(block[0]))
 
-    def dynamics(self, x, e1: float) -> np.ndarray:
-        """Checked vector field, shape (n+1,)."""
-        x = finite_array(x, "observer state", self.n + 1)
-        dx = np.empty(self.n + 1)
-        _hgo_rhs(x, float(e1), np.array((self.eps,) + self.alpha), dx)
-        return dx
 
 
 @kernel

@@ -14,9 +14,10 @@ the design's set ``E1 = {e'Pe <= c4}`` (slides 15-16), never typed in:
   its error matrix at ``ell = 1`` has the standard observer's ``n`` poles plus its first
   ``n - 2`` again (the error poles are then ``ell`` times those, as for the standard
   observer over ``eps``);
-- :func:`low_power_error_matrix` and :func:`cascade_error_matrix`: the linear error
-  dynamics of the chain ``e_i' = e_(i+1)``, ``e_n' = 0``, written from the equations of
-  ``docs/observers.md``; tests compare them with the kernels' Jacobians;
+- :func:`low_power_error_matrix`: the linear error dynamics of the chain ``e_i' =
+  e_(i+1)``, ``e_n' = 0`` of the low-power observer (and, without the coupling, of the
+  cascade one), written from the equations of ``docs/observers.md``: what the gains are
+  placed on, and the observers' fastest rate;
 - :func:`switch_time`: when the switched-gain observer lowers its gain: ``ln(1e6) eps /
   min|roots(alpha)|``, the time its slowest error mode needs to shrink by 1e6.
 """
@@ -72,11 +73,6 @@ def low_power_error_matrix(k1: Sequence[float], k2: Sequence[float], ell: float 
     return M
 
 
-def cascade_error_matrix(k1: Sequence[float], k2: Sequence[float], ell: float = 1.0):
-    """:func:`low_power_error_matrix` without the coupling: the cascade observer."""
-    return low_power_error_matrix(k1, k2, ell, coupling=False)
-
-
 def low_power_gains(alpha: Sequence[float]) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """``(k1, k2)``, ``n - 1`` each: the low-power observer's error poles at ``ell = 1`` are
     the roots of ``alpha`` and the first ``n - 2`` of them again.
@@ -119,5 +115,5 @@ def switch_time(alpha: Sequence[float], eps: float) -> float:
     return float(math.log(1e6) * eps / np.min(np.abs(roots(a))))
 
 
-__all__ = ["cascade_error_matrix", "estimate_levels", "extended_alpha", "low_power_error_matrix",
+__all__ = ["estimate_levels", "extended_alpha", "low_power_error_matrix",
            "low_power_gains", "switch_time"]

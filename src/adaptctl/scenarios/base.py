@@ -602,7 +602,9 @@ def sampled_setup(setup: Setup, Ts: float, discrete_law: bool = False) -> Setup:
     loop = to_sampled(Ts, discrete_law=True) if discrete_law else to_sampled(Ts)
     obs = loop.engine.component("observer")
     design = dict(setup.design)
-    if type(obs).__name__ == "EulerSampled":  # a controller side without its own form
+    from adaptctl.sim.euler import EulerSampled
+
+    if isinstance(obs, EulerSampled):  # a controller side without its own form
         design["sampling"] = {
             "Ts": Ts, "controller": "forward Euler of the observer and the controller at "
             "t_k = k Ts, their signals held (adaptctl.sim.euler)", "discrete_law": 1}

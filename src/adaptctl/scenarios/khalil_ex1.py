@@ -458,16 +458,8 @@ def _fig_no_pe(res, setup, values):
     return fig
 
 
-NO_PE = Scenario(
-    name="khalil-ex1-no-pe",
+NO_PE = replace(
+    UNKNOWN, name="khalil-ex1-no-pe",
     summary="Example 1 with r = 0: no persistent excitation, e -> 0 while theta_hat stops "
     "away from theta (slides 17-20)",
-    citation=CITATION,
-    params=NO_PE_PARAMS,
-    builder=lambda values, fb: _build(values, fb, known_c=False),
-    figure=_fig_no_pe,
-    report=lambda values: report(values, known_c=False),
-    loop_names={**_LOOP_NAMES, "c": "plant.c"},
-    point_check=lambda values: _check_truth(values, known_c=False),
-    metrics=_no_pe_metrics,
-)
+    params=NO_PE_PARAMS, figure=_fig_no_pe, metrics=_no_pe_metrics)
