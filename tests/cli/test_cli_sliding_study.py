@@ -80,20 +80,25 @@ def test_sliding_rows_equal_runs_done_one_by_one(short_reference):
         assert [row[c] for c in NUM] == want, change  # bit for bit
 
 
-def test_sliding_ctrl_c_then_resume_loses_and_duplicates_nothing(short_reference, tmp_path,
-                                                                 monkeypatch):
-    _, want = short_reference
-    out = tmp_path / "s"
+def _interrupt_metrics_at(monkeypatch, k):
+    """Make the k-th run's metrics call raise KeyboardInterrupt (as Ctrl-C would)."""
     calls = []
     orig = sl._metrics
 
     def interrupted(*a):
         calls.append(1)
-        if len(calls) == 3:
+        if len(calls) == k:
             raise KeyboardInterrupt
         return orig(*a)
 
     monkeypatch.setattr(sl, "_metrics", interrupted)
+
+
+def test_sliding_ctrl_c_then_resume_loses_and_duplicates_nothing(short_reference, tmp_path,
+                                                                 monkeypatch):
+    _, want = short_reference
+    out = tmp_path / "s"
+    _interrupt_metrics_at(monkeypatch, 3)
     with pytest.raises(KeyboardInterrupt):
         sl.sliding_study([NOMINAL], SHORT, out_dir=out)
     kept = _csv_rows(out)
@@ -128,22 +133,14 @@ def test_sliding_cli_ctrl_c_exits_130_and_the_same_command_resumes(tmp_path, mon
                                                                    capsys):
     out = tmp_path / "s"
     argv = ["sliding-study", "--scenario", NOMINAL, "--out", str(out), "--quiet"]
-    calls = []
-    orig = sl._metrics
-
-    def interrupted(*a):
-        calls.append(1)
-        if len(calls) == 5:
-            raise KeyboardInterrupt
-        return orig(*a)
-
-    monkeypatch.setattr(sl, "_metrics", interrupted)
+    _interrupt_metrics_at(monkeypatch, 5)
     assert main(argv) == 130
     err = capsys.readouterr().err
     assert "interrupted" in err and "resume" in err and "Traceback" not in err
     assert len(list(csv.DictReader((out / "sliding_study.csv").open()))) == 4
     monkeypatch.undo()
-    calls.clear()
+    calls = []
+    orig = sl._metrics
     monkeypatch.setattr(sl, "_metrics", lambda *a: calls.append(1) or orig(*a))
     assert main(argv) == 0
     assert len(calls) == len(ROWS) - 4  # only the missing rows
