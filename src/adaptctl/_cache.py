@@ -143,8 +143,19 @@ _ROOTS: set[str] = set()
 _CHECKED: dict[str, str | None] = {}
 
 
+def one_line(text: str) -> str:
+    """``text`` with every non-printable character escaped (``\\n``, ``\\x1b``, ...).
+
+    A note quotes exception messages, and those can hold bytes read from a damaged file
+    (``invalid load key, '\\n'``): escaped, a note stays one line on the terminal and
+    cannot carry a terminal control sequence.
+    """
+    return "".join(c if c.isprintable() else ascii(c)[1:-1] for c in text)
+
+
 def note(message: str) -> None:
-    """Print ``adaptctl: message`` on stderr, once per process and message."""
+    """Print ``adaptctl: message`` on stderr, one line, once per process and message."""
+    message = one_line(message)
     if message not in _NOTED:
         _NOTED.add(message)
         print(f"adaptctl: {message}", file=sys.stderr)

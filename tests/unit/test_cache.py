@@ -304,7 +304,9 @@ def k_empty(x):
 '''
 DAMAGE = {  # kernel -> (file to damage, how)
     "k_index": (".nbi", lambda b: b[:20]),  # truncated index: UnpicklingError
-    "k_garbage": (".nbc", lambda b: os.urandom(500)),  # garbage data
+    # garbage starting with pickle's PERSID opcode, whose error message holds a newline:
+    # the note must still be one line (random garbage hit this 1 run in 256 and failed CI)
+    "k_garbage": (".nbc", lambda b: b"P" + bytes(range(256)) * 2),
     "k_empty": (".nbc", lambda b: b""),  # empty data file: EOFError
 }
 
@@ -337,6 +339,20 @@ def test_damaged_package_kernel_entries_are_rebuilt(tmp_path):
     assert [k for k in DAMAGE if any(f"kmod.{k}-" in n for n in notes)] == list(DAMAGE)
     out, err = run()
     assert out[2::3] == ["1"] * 3 and err == ""  # the rebuilt entries load
+
+
+def test_notes_quoting_damaged_bytes_stay_one_printable_line(capsys):
+    """pickle quotes a damaged file's bytes raw ("could not convert string to float:
+    '\\x1b[2J...'"); a note escapes them, so it is one line and no terminal control."""
+    import pickle
+
+    with pytest.raises(ValueError) as exc:
+        pickle.loads(b"F\x1b[2J\x07\t.\n")
+    assert "\x1b" in str(exc.value)  # the raw bytes reach the message
+    _cache.note(f"entry was damaged ({exc.value}); deleted")
+    err = capsys.readouterr().err
+    assert err.endswith("\n") and err.count("\n") == 1
+    assert err[:-1].isprintable() and "\\x1b[2J\\x07\\t." in err
 
 
 def _cli_run(cache: Path, out: Path):
