@@ -15,9 +15,13 @@ def test_list(capsys):
 
 
 def test_run_writes_contract_files(tmp_path, capsys):
+    import matplotlib.pyplot as plt
+
     out = tmp_path / "r"
+    before = set(plt.get_fignums())
     rc = main(["run", "khalil-ex1-unknown", "--set", "T=12", "--out", str(out), "--plot", "--quiet"])
     assert rc == 0
+    assert set(plt.get_fignums()) == before  # the figure is written and closed, not kept
     with open(out / "trajectory.csv") as fh:
         rows = list(csv.reader(fh))
     assert rows[0] == ["t", "y", "yr", "u", "theta_hat.a", "theta_hat.c", "e_hat.1", "e_hat.2"]

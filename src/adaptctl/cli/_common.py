@@ -285,14 +285,22 @@ def floats(text: str, name: str) -> list[float]:
 
 
 def write_png(draw, path) -> None:
-    """``draw()``'s figure written atomically to ``path``; the non-interactive backend is
-    chosen before ``draw`` imports pyplot."""
+    """``draw()``'s figure written atomically to ``path``, then closed (pyplot keeps every
+    open figure: a command run in-process again and again, from a notebook or a test,
+    would hold them all); the non-interactive backend is chosen before ``draw`` imports
+    pyplot."""
     import matplotlib
 
     matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     from adaptctl import io
 
-    io.write_figure(draw(), path, dpi=110)
+    fig = draw()
+    try:
+        io.write_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 STRICT_HELP = ("refuse (exit 2) a start outside the design's sets (the initial tracking error "
