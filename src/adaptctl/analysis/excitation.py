@@ -28,7 +28,7 @@ import numpy as np
 
 from adaptctl.analysis.reference_set import reference_bounds, reference_trajectory
 from adaptctl.errors import DesignError
-from adaptctl.components.evaluate import model_values
+from adaptctl.components.evaluate import gain_values, model_values
 
 __all__ = ["ExcitationLevel", "excitation_level", "reference_bounds", "regressor_along_reference"]
 
@@ -62,6 +62,15 @@ def regressor_along_reference(model, theta: Sequence[float] | Mapping[str, float
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
         raise DesignError("t must be an increasing grid of at least 2 times")
+    if model.state_dependent_gain:  # slide 7 (m = 0): the gain along the reference
+        YR = reference_trajectory(reference, t, n)
+        G = gain_values(model, YR[:, :n])
+        gn = G[:, 0] + G[:, 1:] @ th
+        if np.any(gn == 0):
+            raise DesignError("g0 + theta'g = 0 along the reference at the given theta")
+        f0, f = model_values(model, YR[:, :n])
+        w = f + G[:, 1:] * ((YR[:, n] - f0 - f @ th) / gn)[:, None]
+        return w, YR, np.zeros((t.size, 0))
     gn = model.g0 + th @ np.asarray(model.g)
     if gn == 0:
         raise DesignError("g0 + theta'g = 0 at the given theta: the model is not controllable there")

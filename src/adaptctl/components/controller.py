@@ -15,13 +15,20 @@ Kernel contract: ``control(e, YR, th, f0v, fv, p, out)`` with
 ``out = [psi, psi^s, phi(q), phi^s(q)]``, shape (2 + 2q,) (:data:`OUTPUT_LAYOUT`, the one
 place this layout is written; :func:`output_slices` gives the slices).
 
+A state-dependent gain (slide 7: ``g0(X, z) + theta'g(X, z)``, :class:`IOModel` with a
+``gain`` kernel) is read as a signal instead: the model's ``gain`` kernel writes
+``gain = [g0(X, z), g(X, z)]`` and the kernel is
+``control_gain(e, YR, th, f0v, fv, gain, p, out)`` with ``p = [K(n), 2Pb(n), S, S_i(q)]``
+(:func:`gain_offsets`); a constant gain keeps the kernel and layout above, bit for bit.
+
 Loop declaration (:mod:`adaptctl.sim.contract`): states ``z.1 .. z.m``; parameter groups
 ``model`` (the model's known constants, ``controller.model.<name>``) and ``ctrl``
-(``controller.K_i``, ``controller.Pb2_i``, ``controller.g0``, ``controller.g.<theta>``,
-``controller.S``, ``controller.S.<theta>``); reads ``e_hat`` (the true error ``e`` in the
+(``controller.K_i``, ``controller.Pb2_i``, ``controller.g0``, ``controller.g.<theta>``
+(constant gain only), ``controller.S``, ``controller.S.<theta>``); reads ``e_hat`` (the true error ``e`` in the
 explicit state-feedback mode), ``YR`` and ``theta_hat``; writes ``X = e + Y_R`` (labels
 ``X.d0 ..``), ``f0``, ``f`` (``f.<theta>``), the output block ``ce`` and its views ``psi``,
-``psi_s``, ``phi`` (``phi.<theta>``), ``phi_s`` (``phi_s.<theta>``), ``v = psi^s`` and the
+``psi_s``, ``phi`` (``phi.<theta>``), ``phi_s`` (``phi_s.<theta>``), ``gain`` (``gain.g0``,
+``gain.<theta>``; a state-dependent gain only), ``v = psi^s`` and the
 plant input ``u`` (``u = v`` for ``m = 0``, ``u = z_1`` otherwise), and ``z``, the view of
 its integrators. Switching functions (contract item 14): ``|psi| - S`` and ``|phi_i| - S_i``,
 the saturations' kinks.
@@ -104,6 +111,46 @@ def _ce_core(e, YR, th, f0v, fv, sig, p, out):
 
 
 @kernel
+def _ce_core_gain(e, YR, th, f0v, fv, gv, p, out):
+    # _ce_core with the gain read from the signal gv = [g0(X, z), g(X, z)] (slide 7) and
+    # p = [K(n), 2Pb(n), S, S_i(q)]. A copy, not a shared core: _ce_core's arithmetic and
+    # the C printer's translation of it stay exactly as they are for a constant gain
+    n = e.size
+    q = th.size
+    num = YR[n] - f0v
+    pbe = 0.0
+    for i in range(n):
+        num -= p[i] * e[i]
+        pbe += p[n + i] * e[i]
+    den = gv[0]
+    for j in range(q):
+        num -= th[j] * fv[j]
+        den += th[j] * gv[1 + j]
+    psi = num / den
+    out[0] = psi
+    out[1] = _clip(psi, p[2 * n])
+    for j in range(q):
+        ph = pbe * (fv[j] + gv[1 + j] * psi)
+        out[2 + j] = ph
+        out[2 + q + j] = _clip(ph, p[2 * n + 1 + j])
+
+
+@kernel
+def _ce_control_gain(e, YR, th, f0v, fv, gv, p, out):
+    _ce_core_gain(e, YR, th, f0v, fv, gv, p, out)
+
+
+@kernel
+def _ce_switches_gain(ce, p, g):
+    # as _ce_switches, for p = [K(n), 2Pb(n), S, S_i(q)]
+    q = (ce.size - 2) // 2
+    n = (p.size - 1 - q) // 2
+    g[0] = abs(ce[0]) - p[2 * n]
+    for j in range(q):
+        g[1 + j] = abs(ce[2 + j]) - p[2 * n + 1 + j]
+
+
+@kernel
 def _ce_control(e, YR, th, f0v, fv, p, out):
     _ce_core(e, YR, th, f0v, fv, 0.0, p, out)
 
@@ -178,6 +225,10 @@ class CertaintyEquivalenceController(Component):
             if not lev > 0:
                 raise ParameterError(f"saturation level {name} must be > 0, got {lev}")
         object.__setattr__(self, "S_phi", as_tuple(S_phi))
+        if self.reject_sigma and self.model.state_dependent_gain:
+            raise ParameterError("disturbance rejection (observer=extended-rejection) needs a "
+                                 "constant gain g0 + theta'g",
+                                 hint="use another observer, or give g0 and g as numbers")
         m = self.model.m
         z0 = self.z0 if len(self.z0) else np.zeros(m)
         object.__setattr__(self, "z0", as_tuple(finite_array(z0, "z0 = (u, ..., u^(m-1))(0)", m)))
@@ -193,15 +244,25 @@ class CertaintyEquivalenceController(Component):
         _, b, _ = chain_matrices(self.model.n)
         return 2.0 * np.asarray(self.P) @ b
 
+    @property
+    def control_kernel(self):
+        """The kernel this controller's ``ce`` block comes from: :func:`_ce_control`, or
+        :func:`_ce_control_gain` (one more argument, the ``gain`` signal) for a
+        state-dependent gain."""
+        return _ce_control_gain if self.model.state_dependent_gain else _ce_control
+
     def param_vector(self) -> np.ndarray:
         m = self.model
+        if m.state_dependent_gain:
+            return np.concatenate([self.K, self.Pb2, [self.S], self.S_phi])
         return np.concatenate([self.K, self.Pb2, [m.g0], m.g, [self.S], self.S_phi])
 
     @property
     def param_names(self) -> tuple[str, ...]:
         n, th = self.model.n, self.model.theta_names
+        gains = () if self.model.state_dependent_gain else ("g0",) + tuple(f"g.{t}" for t in th)
         return (tuple(f"K_{i + 1}" for i in range(n)) + tuple(f"Pb2_{i + 1}" for i in range(n))
-                + ("g0",) + tuple(f"g.{t}" for t in th) + ("S",) + tuple(f"S.{t}" for t in th))
+                + gains + ("S",) + tuple(f"S.{t}" for t in th))
 
     @property
     def param_ranges(self) -> dict[str, ParamRange]:
@@ -237,10 +298,21 @@ class CertaintyEquivalenceController(Component):
             Call(_state_estimate, ("e_hat", "YR", "out:X")),
             Call(mdl.f0, ("X", "z", "p.model"), returns="f0"),
             Call(mdl.f, ("X", "z", "p.model", "out:f")),
-            Call(_ce_control_rejecting, ("e_hat", "YR", "theta_hat", "f0", "f", "sigma_hat",
-                                         "p.ctrl", "out:ce")) if self.reject_sigma else
-            Call(_ce_control, ("e_hat", "YR", "theta_hat", "f0", "f", "p.ctrl", "out:ce")),
         ]
+        switches = Switches(_ce_switches, ("ce", "p.ctrl"), 1 + q)
+        if mdl.state_dependent_gain:  # slide 7: the gain is a signal of (X, z)
+            signals.insert(3, Signal("gain", shape=1 + q,
+                                     labels=("gain.g0",) + tuple(f"gain.{t}" for t in th)))
+            calls += [Call(mdl.gain, ("X", "z", "p.model", "out:gain")),
+                      Call(_ce_control_gain, ("e_hat", "YR", "theta_hat", "f0", "f", "gain",
+                                              "p.ctrl", "out:ce"))]
+            switches = Switches(_ce_switches_gain, ("ce", "p.ctrl"), 1 + q)
+        elif self.reject_sigma:
+            calls.append(Call(_ce_control_rejecting, ("e_hat", "YR", "theta_hat", "f0", "f",
+                                                      "sigma_hat", "p.ctrl", "out:ce")))
+        else:
+            calls.append(Call(_ce_control, ("e_hat", "YR", "theta_hat", "f0", "f", "p.ctrl",
+                                            "out:ce")))
         if m > 0:
             calls.append(Call(_integrator_chain, ("x", "v", "dx")))
         model_names = tuple(f"model.{k}" for k in mdl.params) or ("model.unused",)
@@ -250,8 +322,7 @@ class CertaintyEquivalenceController(Component):
                     ParamGroup("ctrl", self.param_names, tuple(self.param_vector()),
                                ranges=self.param_ranges)),
             signals=tuple(signals), calls=tuple(calls),
-            state_feedback={"e_hat": "e"},
-            switches=Switches(_ce_switches, ("ce", "p.ctrl"), 1 + q))
+            state_feedback={"e_hat": "e"}, switches=switches)
 
     def evaluate(self, e, YR, theta_hat, z=()) -> dict[str, np.ndarray | float]:
         """Checked ``psi, psi^s, phi, phi^s`` at ``(e, Y_R, theta_hat, z)``; ``z`` shape (m,)."""
@@ -261,6 +332,11 @@ class CertaintyEquivalenceController(Component):
         th = finite_array(theta_hat, "theta_hat", m.p)
         f0v, fv = m.evaluate(e + YR[: m.n], z)
         out = np.empty(2 + 2 * m.p)
-        _ce_control(e, YR, th, f0v, fv, self.param_vector(), out)
+        if m.state_dependent_gain:
+            g0v, gv = m.gain_values(e + YR[: m.n], z)
+            _ce_control_gain(e, YR, th, f0v, fv, np.concatenate([[g0v], gv]),
+                             self.param_vector(), out)
+        else:
+            _ce_control(e, YR, th, f0v, fv, self.param_vector(), out)
         sl = output_slices(m.p)
         return {"psi": out[0], "psi_s": out[1], "phi": out[sl["phi"]], "phi_s": out[sl["phi_s"]]}

@@ -37,11 +37,39 @@ def _control_batch(E, Z, YR, TH, pm, pk, out):
         ctl(E[k], YR[k], TH[k], f0v, fv, pk, out[k])
 '''
 
+# a state-dependent gain (slide 7): the model's gain kernel, read by the controller as a signal
+_BODY_GAIN = '''
+@njit(cache=True, error_model='numpy')
+def _gain_batch(X, Z, pm, G):
+    for k in range(X.shape[0]):
+        mdl_gain(X[k], Z[k], pm, G[k])
+
+
+@njit(cache=True, error_model='numpy')
+def _control_batch(E, Z, YR, TH, pm, pk, out):
+    n = E.shape[1]
+    X = np.empty(n)
+    fv = np.empty(TH.shape[1])
+    gv = np.empty(TH.shape[1] + 1)
+    for k in range(E.shape[0]):
+        for i in range(n):
+            X[i] = E[k, i] + YR[k, i]
+        f0v = mdl_f0(X, Z[k], pm)
+        mdl_f(X, Z[k], pm, fv)
+        mdl_gain(X, Z[k], pm, gv)
+        ctl(E[k], YR[k], TH[k], f0v, fv, gv, pk, out[k])
+'''
+
 
 def _module(model, controller=None):
     imp = {"mdl_f0": kernel_ref(model.f0), "mdl_f": kernel_ref(model.f)}
-    imp["ctl"] = kernel_ref(controller.control) if controller is not None else imp["mdl_f0"]
+    imp["ctl"] = (kernel_ref(controller.control_kernel) if controller is not None
+                  else imp["mdl_f0"])
     body = _BODY if controller is not None else _BODY.split("\n\n\n@njit")[0]
+    if model.state_dependent_gain:
+        imp["mdl_gain"] = kernel_ref(model.gain)
+        body = _BODY.split("\n\n\n@njit")[0] + "\n\n" + (
+            _BODY_GAIN if controller is not None else _BODY_GAIN.split("\n\n\n@njit")[0])
     return codegen.load_kernels(body, prefix="adaptctl_batch", imports=imp)
 
 
@@ -73,6 +101,25 @@ def model_values(model, X, Z=None) -> tuple[np.ndarray, np.ndarray]:
     F = np.empty((N, model.p))
     _module(model)._model_batch(X, Z, model.param_vector(), F0, F)
     return F0, F
+
+
+def gain_values(model, X, Z=None) -> np.ndarray:
+    """``[g0(X, z), g(X, z)]`` of an :class:`~adaptctl.components.IOModel` at many points,
+    shape (N, 1 + p); the constants repeated for a constant gain.
+
+    Parameters
+    ----------
+    X : array_like, shape (N, n)
+    Z : array_like, shape (N, m), optional when ``m = 0``
+    """
+    X = _rows(X, model.n, "X")
+    N = X.shape[0]
+    if not model.state_dependent_gain:
+        return np.tile(np.concatenate([[model.g0], model.g]), (N, 1))
+    Z = _rows(Z if Z is not None else np.zeros((N, model.m)), model.m, "Z", N)
+    G = np.empty((N, 1 + model.p))
+    _module(model)._gain_batch(X, Z, model.param_vector(), G)
+    return G
 
 
 def controller_values(controller, E, Z, YR, TH) -> np.ndarray:

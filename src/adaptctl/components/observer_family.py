@@ -79,6 +79,10 @@ def make_observer(name: str, base: HighGainObserver, design_values: Mapping | No
         model = dv.get("model")
         if model is None:
             raise ParameterError("observer=extended-rejection needs the controller's model")
+        if model.state_dependent_gain:
+            raise ParameterError("observer=extended-rejection needs a constant gain "
+                                 "g0 + theta'g (its model of y^(n) holds numbers)",
+                                 hint="use another observer, or give g0 and g as numbers")
         return ExtendedHighGainObserver(design.extended_alpha(a), eps, tuple(x0) + (0.0,),
                                         model_gains=(model.g0,) + tuple(model.g), **kw)
     if name == "saturated":

@@ -80,7 +80,7 @@ integrating in continuous time between the samples.
     A :class:`~adaptctl.components.controller.CertaintyEquivalenceController` evaluated at
     the samples from the observer's estimate, the reference and ``theta_hat`` there, with
     every output held: ``X``, ``f0``, ``f``, ``psi``, ``psi_s``, ``phi``, ``phi_s`` (and so
-    ``v = psi_s``) are its discrete states, recorded under the continuous controller's
+    ``v = psi_s``; and ``gain`` for a state-dependent gain, slide 7) are its discrete states, recorded under the continuous controller's
     labels. For ``m = 0`` the plant input ``u = psi_s`` is piecewise constant; for ``m > 0``
     the held signal is ``v = u^(m)`` and the integrator chain ``z`` (the dynamic extension of
     slide 5) integrates it in continuous time, so ``u = z_1`` is piecewise polynomial.
@@ -106,6 +106,7 @@ from adaptctl.components.adaptation import proj_rate
 from adaptctl.components.controller import (
     CertaintyEquivalenceController,
     _ce_control,
+    _ce_control_gain,
     _state_estimate,
     output_slices,
 )
@@ -392,9 +393,11 @@ class SampledController(Component):
         """Names of the held states, the continuous controller's signal labels."""
         th = self.model.theta_names
         n = self.model.n
+        gain = (("gain.g0",) + tuple(f"gain.{t}" for t in th)
+                if self.model.state_dependent_gain else ())
         return (tuple(f"X.d{i}" for i in range(n)) + ("f0",) + tuple(f"f.{t}" for t in th)
                 + ("psi", "psi_s") + tuple(f"phi.{t}" for t in th)
-                + tuple(f"phi_s.{t}" for t in th))
+                + tuple(f"phi_s.{t}" for t in th) + gain)
 
     def declare(self, context: Mapping) -> Declaration:
         base, mdl = self.base, self.model
@@ -427,9 +430,16 @@ class SampledController(Component):
             Call(_state_estimate, ("e_hat", "YR", "out:X"), at="sample"),
             Call(mdl.f0, ("X", "z", "p.model"), returns="f0", at="sample"),
             Call(mdl.f, ("X", "z", "p.model", "out:f"), at="sample"),
-            Call(_ce_control, ("e_hat", "YR", "theta_hat", "f0", "f", "p.ctrl", "out:ce"),
-                 at="sample"),
         ]
+        if mdl.state_dependent_gain:  # slide 7: the gain at the sample, held with the rest
+            ig = ice + 2 + 2 * q
+            signals.append(Signal("gain", shape=1 + q, source=at(ig, ig + 1 + q)))
+            calls += [Call(mdl.gain, ("X", "z", "p.model", "out:gain"), at="sample"),
+                      Call(_ce_control_gain, ("e_hat", "YR", "theta_hat", "f0", "f", "gain",
+                                              "p.ctrl", "out:ce"), at="sample")]
+        else:
+            calls.append(Call(_ce_control, ("e_hat", "YR", "theta_hat", "f0", "f", "p.ctrl",
+                                            "out:ce"), at="sample"))
         if m > 0 and self.discrete_chain:
             calls.insert(0, Call(_chain_step, ("out:z", "v", repr(float(m)), "Ts"),
                                  at="sample", held=("v",)))

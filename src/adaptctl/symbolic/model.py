@@ -1,9 +1,11 @@
 """Khalil's input-output model given symbolically (Lecture 4, slides 2-6; spec A.1-A.2).
 
-    y^(n) = f0(X, z) + theta' f(X, z) + (g0 + theta' g) u^(m),
+    y^(n) = f0(X, z) + theta' f(X, z) + (g0(X, z) + theta' g(X, z)) u^(m),
     X = (y, ..., y^(n-1)),  z = (u, ..., u^(m-1))
 
-The user writes ``f0`` and ``f`` in the signal names of :mod:`adaptctl.symbolic.signals`
+``g0`` and ``g`` are numbers (slide 2) or, as slide 7 allows, expressions of the state
+(then ``m = 0``: the change of variables below divides by a constant gain). The user
+writes ``f0``, ``f`` (and expressions of ``g0``, ``g``) in the signal names of :mod:`adaptctl.symbolic.signals`
 (``y, dy, d2y, ...``, ``u, du, ...``) and the names of known constants; this module
 
 - compiles them into the kernels of :class:`adaptctl.components.IOModel`
@@ -46,9 +48,12 @@ class SymbolicIOModel:
         :mod:`adaptctl.symbolic.safe_parse`; an expression is checked against it.
     f : mapping theta name -> str or sympy.Expr
         Regressor entry multiplying each unknown parameter; the keys name the parameters.
-    g0 : float
-    g : mapping theta name -> float, or sequence of float, shape (p,)
-        Known high-frequency-gain coefficients; missing names count as 0.
+    g0 : float or str or sympy.Expr
+        Known part of the high-frequency gain; an expression of ``X`` (and the
+        parameters) makes the gain state-dependent (slide 7; needs ``m = 0``).
+    g : mapping theta name -> float or expression, or sequence, shape (p,)
+        Known high-frequency-gain coefficients, numbers or expressions as ``g0``;
+        missing names count as 0.
     params : mapping str -> float, optional
         Known constants used in ``f0`` and ``f``.
     description : str
@@ -89,21 +94,45 @@ class SymbolicIOModel:
         allowed = {str(s): s for s in self.X + self.Z + self.param_symbols}
         self.f0 = printer.to_expr(f0, allowed, "f0")
         self.f = tuple(printer.to_expr(f[k], allowed, f"f[{k}]") for k in self.theta_names)
-        self.g0 = float(g0)
+        self.g0, self.g, self.gain_exprs = self._gains(g0, g, allowed)
+        if self.state_dependent_gain and m > 0:
+            raise ParameterError("a state-dependent gain g0(X, z), g(X, z) needs m = 0 (no "
+                                 "input derivatives)",
+                                 hint="the normal form of slide 6 divides by a constant "
+                                      "g0 + theta'g; give g0 and g as numbers")
+
+    def _gains(self, g0, g, allowed):
+        """``(g0, g, exprs)``: floats when every entry is a constant (the compiled model then
+        carries them as numbers, exactly as before), else the expressions; ``exprs`` is
+        ``(g0, g_1, ..., g_p)`` as SymPy expressions either way."""
         if g is None:
-            gv = [0.0] * len(self.theta_names)
+            gin = [0.0] * len(self.theta_names)
         elif isinstance(g, Mapping):
             bad = set(g) - set(self.theta_names)
             if bad:
                 raise ParameterError(f"g names {sorted(bad)} are not unknown parameters",
                                      hint="unknown parameters: " + ", ".join(self.theta_names))
-            gv = [float(g.get(k, 0.0)) for k in self.theta_names]
+            gin = [g.get(k, 0.0) for k in self.theta_names]
         else:
-            gv = [float(x) for x in g]
-            if len(gv) != len(self.theta_names):
-                raise ParameterError(f"g has {len(gv)} entries, there are "
+            gin = list(g)
+            if len(gin) != len(self.theta_names):
+                raise ParameterError(f"g has {len(gin)} entries, there are "
                                      f"{len(self.theta_names)} unknown parameters")
-        self.g = tuple(gv)
+        raw = [g0] + gin
+        names = ["g0"] + [f"g[{k}]" for k in self.theta_names]
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw):
+            vals = [float(v) for v in raw]  # constants: as before, never through SymPy
+            return vals[0], tuple(vals[1:]), tuple(sp.nsimplify(v) for v in vals)
+        exprs = tuple(printer.to_expr(v, allowed, what) for v, what in zip(raw, names))
+        if not any(e.free_symbols for e in exprs):
+            vals = [float(e) for e in exprs]
+            return vals[0], tuple(vals[1:]), tuple(sp.nsimplify(v) for v in vals)
+        return exprs[0], exprs[1:], exprs
+
+    @property
+    def state_dependent_gain(self) -> bool:
+        """True when ``g0`` or ``g`` depends on the state (slide 7)."""
+        return not isinstance(self.g0, float)
 
     @property
     def p(self) -> int:
@@ -116,15 +145,23 @@ class SymbolicIOModel:
         args = [("X", self.X), ("z", self.Z), ("p", self.param_symbols)]
         srcs = [printer.kernel_source("f0", args, [self.f0], None),
                 printer.kernel_source("f", args, list(self.f), "out")]
+        if self.state_dependent_gain:
+            srcs.append(printer.kernel_source("gain", args, list(self.gain_exprs), "out"))
+            mod = printer.compile_module(srcs, "model")
+            return IOModel(n=self.n, m=self.m, theta_names=self.theta_names, f0=mod.f0,
+                           f=mod.f, g0=0.0, g=(0.0,) * self.p, params=self.params,
+                           description=self.description, gain=mod.gain)
         mod = printer.compile_module(srcs, "model")
         return IOModel(n=self.n, m=self.m, theta_names=self.theta_names, f0=mod.f0, f=mod.f,
                        g0=self.g0, g=self.g, params=self.params, description=self.description)
 
     # -- symbolic quantities ---------------------------------------------------------------
     def gain(self, theta=None) -> sp.Expr:
-        """``g0 + theta'g`` (with the parameter symbols, or at ``theta``)."""
+        """``g0 + theta'g`` (with the parameter symbols, or at ``theta``); an expression of
+        ``X`` for a state-dependent gain."""
         th = self.theta if theta is None else theta
-        return sp.nsimplify(self.g0) + sum(sp.nsimplify(gi) * t for gi, t in zip(self.g, th))
+        g0, g = self.gain_exprs[0], self.gain_exprs[1:]
+        return g0 + sum(gi * t for gi, t in zip(g, th))
 
     def highest_derivative(self, theta=None) -> sp.Expr:
         """``y^(n) = f0 + theta'f + (g0 + theta'g) v`` with ``v = u^(m)``."""
@@ -172,8 +209,9 @@ class SymbolicIOModel:
         sub = {self.X[i]: e[i] + yr[i] for i in range(n)}
         f0 = self.f0.xreplace(sub)
         f = [fi.xreplace(sub) for fi in self.f]
+        g = [gi.xreplace(sub) for gi in self.gain_exprs[1:]]
         Ke = sum(sp.nsimplify(k) * ei for k, ei in zip(K, e))
-        psi = (-Ke + yr[n] - f0 - sum(t * fi for t, fi in zip(th, f))) / self.gain(th)
+        psi = (-Ke + yr[n] - f0 - sum(t * fi for t, fi in zip(th, f))) / self.gain(th).xreplace(sub)
         pbe = sum(sp.nsimplify(c) * ei for c, ei in zip(Pb2, e))
-        phi = tuple(pbe * (fi + sp.nsimplify(gi) * psi) for fi, gi in zip(f, self.g))
+        phi = tuple(pbe * (fi + gi * psi) for fi, gi in zip(f, g))
         return {"e": e, "yr": yr, "theta_hat": th, "psi": psi, "phi": phi}
