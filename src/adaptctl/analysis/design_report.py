@@ -36,7 +36,8 @@ from adaptctl.components.controller import CertaintyEquivalenceController
 from adaptctl.design.lyapunov import lyapunov_P
 from adaptctl.design.maxima import ellipsoid_extent, maximize_abs
 from adaptctl.design.polynomials import chain_matrices, check_hurwitz, observer_poles, tracking_matrix
-from adaptctl.design.sets import Box, c1_box, c2_box
+from adaptctl.design.gain import gain_range
+from adaptctl.design.sets import Box, Ellipsoid, c1_box, c2_box, c2_ellipsoid
 from adaptctl.errors import DesignError
 from adaptctl.components.controller import output_slices
 from adaptctl.components.evaluate import controller_values
@@ -124,9 +125,11 @@ class DesignReport:
         return "\n".join(lines)
 
 
-def _saturation_fun(ctrl, n, m, p):
+def _saturation_fun(ctrl, n, m, p, ellipsoid=None):
+    # ellipsoid: theta_hat in Omega_delta itself, from the cube [-1, 1]^p (Ellipsoid.from_cube)
     def fun(E, W):
-        out = controller_values(ctrl, E, W[:, :m], W[:, m:m + n + 1], W[:, m + n + 1:])
+        TH = W[:, m + n + 1:] if ellipsoid is None else ellipsoid.from_cube(W[:, m + n + 1:])
+        out = controller_values(ctrl, E, W[:, :m], W[:, m:m + n + 1], TH)
         sl = output_slices(p)  # psi and the unsaturated phi_i, by the controller's layout
         return out[:, [sl["psi"].start] + list(range(sl["phi"].start, sl["phi"].stop))]
     return fun
@@ -149,10 +152,15 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
     ----------
     model : IOModel
     K : sequence of float, shape (n,)
-    omega : Box
-        ``Omega``, the set of the true parameter.
+    omega : Box or Ellipsoid
+        ``Omega``, the set of the true parameter. An ellipsoid (the smooth projection of
+        Pomet and Praly) is used as itself: ``c2`` and the gain's extremes over ``theta``
+        in closed form, the saturation maxima over ``theta_hat`` in the ellipsoid
+        ``Omega_delta`` (sampled and refined through :meth:`Ellipsoid.from_cube`); only
+        the zero-dynamics bound (``m > 0``) uses its bounding box.
     delta : float
-        Projection margin; ``Omega_delta = Omega`` enlarged by ``delta``.
+        Projection margin; ``Omega_delta = Omega`` enlarged by ``delta`` (for an
+        ellipsoid, ``{P <= delta}``: the level ``1 + delta``).
     gamma : float or sequence, shape (p,)
         ``Gamma = diag(gamma)``.
     yr_bounds : sequence of float, shape (n + 1,)
@@ -244,10 +252,16 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
     lamP = np.linalg.eigvalsh(Pm)
     add("eig(P)", lamP, "eigenvalues of P")
     add("2Pb", 2 * Pm @ b, "so that 2 e'Pb = (2Pb) . e")
+    ell = omega if isinstance(omega, Ellipsoid) else None
     od = omega.enlarged(delta)
     add("Omega", str(omega), "given")
-    add("Omega_delta", str(od), "Omega enlarged by delta (slide 12)")
-    add("min|g0+theta'g|", model.check_gain(od), "over the vertices of Omega_delta (slide 3)")
+    add("Omega_delta", str(od), "Omega enlarged by delta (slide 12)" if ell is None else
+        "{P <= delta}, P = (theta - c)'E(theta - c) - 1 (Pomet and Praly, 1992)")
+    if ell is None and not model.state_dependent_gain:
+        add("min|g0+theta'g|", model.check_gain(od), "over the vertices of Omega_delta (slide 3)")
+    elif not model.state_dependent_gain:
+        gr = gain_range(model, None, 1.0, np.zeros(n + 1), od)
+        add("min|g0+theta'g|", gr.g_min, "over the ellipsoid Omega_delta (slide 3)", gr.method)
     if c1 is None:
         if E0 is None:
             raise DesignError("give E0 (a box of initial errors) or c1 (E0 = {e'Pe <= c1})")
@@ -256,8 +270,13 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
     else:
         c1v = float(c1)
         add("c1", c1v, "chosen: E0 = {e'Pe <= c1}")
-    c2v = c2_box(omega, delta, gamma)
-    add("c2", c2v, "sum_i (b_i - a_i + delta)^2 / (2 gamma_i) (exact, separable; slide 14)")
+    if ell is None:
+        c2v = c2_box(omega, delta, gamma)
+        add("c2", c2v, "sum_i (b_i - a_i + delta)^2 / (2 gamma_i) (exact, separable; slide 14)")
+    else:
+        c2v = c2_ellipsoid(omega, delta, gam)
+        add("c2", c2v, "(1 + sqrt(1 + delta))^2 lambda_max(L^-1 Gamma^-1 L^-T) / 2, E = LL' "
+            "(exact over the ellipsoids; slide 14)")
     if c4 is None:
         c4v = 1.1 * (c1v + c2v)
         c4_note = "chosen: 1.1 (c1 + c2)"
@@ -286,10 +305,20 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
             "does not cover it")
     yb = np.broadcast_to(np.asarray(yr_bounds, dtype=float), (n + 1,))
     data = {"P": Pm, "Q": Qm, "K": K, "c1": c1v, "c2": c2v, "c3": c3v, "c4": c4v}
+    if model.state_dependent_gain:  # slide 7: the sign condition over E1 x Y_R x Omega_delta
+        say("design: the sign of g0(X, z) + theta'g(X, z) over E1 x Y_R x Omega_delta")
+        gr = gain_range(model, Pm, c4v, yb, od, seed=seed)
+        data["gain_range"] = gr.as_dict()
+        add("min|g0+theta'g|", gr.g_min, "over E1 x Y_R x Omega_delta, X = e + Y_r "
+            "(slides 3, 7)", gr.method)
+        add("range g0+theta'g", [gr.lo, gr.hi], "its smallest and largest values there",
+            "the sign condition holds")
     zb = np.zeros(m)
     if m > 0:
         say(f"design: zero-dynamics bound over E1 x Y_R x Omega (m = {m})")
-        zr = zero_dynamics_bound(model, Pm, c4v, yb[:n], omega, z0_bounds, seed=seed)
+        zr = zero_dynamics_bound(model, Pm, c4v, yb[:n],
+                                 omega if ell is None else ell.bounding_box(), z0_bounds,
+                                 seed=seed)
         data["zero_dynamics"] = zr.as_dict()
         add("zero dynamics", "contracting" if zr.contracting else "NOT shown bounded",
             f"max mu(dF/dzeta) = {-zr.rate:.4g} over {zr.n_samples} samples", zr.method)
@@ -311,9 +340,10 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
                                    "assumption of slide 6")
     # saturation levels
     ctrl = CertaintyEquivalenceController(model, K=tuple(K), P=Pm)
-    lo_w = np.concatenate([-zb, -yb, od.lo])
-    hi_w = np.concatenate([zb, yb, od.hi])
-    fun = _saturation_fun(ctrl, n, m, p)
+    th_lo, th_hi = (od.lo, od.hi) if ell is None else (-np.ones(p), np.ones(p))
+    lo_w = np.concatenate([-zb, -yb, th_lo])
+    hi_w = np.concatenate([zb, yb, th_hi])
+    fun = _saturation_fun(ctrl, n, m, p, None if ell is None else od)
     say(f"design: saturation levels S, {'S_1' if p == 1 else f'S_1..S_{p}'}: maxima over "
         f"E1 x Y_R x Omega_delta"
         f"{' x Z' if m else ''} ({n_samples} samples, then local refinement)")
@@ -327,6 +357,8 @@ def khalil_design(model, *, K: Sequence[float], omega: Box, delta: float, gamma,
         if pv is not None:
             note += ("; printed level is a valid bound" if pv >= r.value * (1 - 1e-9) else
                      "; printed level is BELOW the maximum")
+        if ell is not None:
+            note += "; theta_hat over the ellipsoid Omega_delta itself (from the cube)"
         E.append(Entry(name, r.value, f"max {w} over E1 x Y_R x Omega_delta{zs}", pv, note))
     data["saturation_maxima"] = {nm: r.as_dict() for nm, r in zip(names, res)}
     if explain_printed:

@@ -22,7 +22,7 @@ from adaptctl.design.polynomials import (
     tracking_matrix,
 )
 from adaptctl.design.sliding import equivalent_matrix, observer_gamma, theta_gains
-from adaptctl.design.sets import Box, c1_box, c2_box, check_gain_nonvanishing
+from adaptctl.design.sets import Box, Ellipsoid, c1_box, c2_box, c2_ellipsoid, check_gain_nonvanishing
 
 _LAZY = ("ApproximationSetup", "SKDesign", "advised_eps", "approximation_setup",
          "approximator_for", "robust_rho", "robust_term", "seshagiri_khalil_design")
@@ -48,8 +48,10 @@ __all__ = [
     "robust_term",
     "seshagiri_khalil_design",
     "Box",
+    "Ellipsoid",
     "c1_box",
     "c2_box",
+    "c2_ellipsoid",
     "equivalent_matrix",
     "observer_gamma",
     "theta_gains",
