@@ -319,6 +319,25 @@ _NUM_OR_NUMS = _AnyOf(_NUM, _List(_NUM, 1))
 _EXPR = _Expr()
 _PAIR = _List(_NUM, 2, 2)
 
+class _Omega:
+    """``[design] Omega``: a box (a table of unknowns to ``[lo, hi]``) or an ellipsoid
+    (``{type = "ellipsoid", center = {..}, E = [[..], ..]}`` or ``semi_axes = {..}``); the
+    sizes, symmetry and definiteness are checked where the unknowns are known
+    (:mod:`adaptctl.scenarios.from_file`)."""
+
+    _box = _Map(_PAIR, 1)
+    _ellipsoid = _Table({"type": _Choice("ellipsoid"), "center": _Map(_NUM, 1),
+                         "E": _List(_List(_NUM, 1), 1), "semi_axes": _Map(_NUM, 1)})
+    desc = ("a table of unknowns to [lo, hi], or {type = \"ellipsoid\", center = {...}, "
+            "E = [[...], ...]} (or semi_axes = {...})")
+
+    def check(self, v, where, path):
+        if isinstance(v, dict) and "type" in v:
+            self._ellipsoid.check(v, where, path)
+        else:
+            self._box.check(v, where, path)
+
+
 _COMMAND = _Table({"type": _Choice("sine", "multisine", "steps"), "amplitude": _NUM,
                    "frequency": _NUM, "amplitudes": _List(_NUM, 1),
                    "frequencies": _List(_NUM, 1), "steps": _Text()})
@@ -328,7 +347,7 @@ SCHEMA: dict[str, object] = {
     "name": _Name(), "summary": _Text(), "citation": _Text(),
     "model": _Section("model", {
         "n": _Int(1, MAX_ORDER), "m": _Int(0, MAX_ORDER - 1), "f0": _EXPR,
-        "f": _Map(_EXPR, 1), "g0": _NUM, "g": _Map(_NUM), "params": _Map(_NUM),
+        "f": _Map(_EXPR, 1), "g0": _EXPR, "g": _Map(_EXPR), "params": _Map(_NUM),
         "description": _Text()}),
     "plant": _Section("plant", {
         "states": _List(_Ident(), 1), "rhs": _AnyOf(_Map(_EXPR, 1), _List(_EXPR, 1)),
@@ -336,7 +355,7 @@ SCHEMA: dict[str, object] = {
         "input": _Ident()}),
     "design": _Section("design", {
         "K": _List(_NUM, 1), "K_poly": _List(_NUM, 1), "Q": _List(_List(_NUM, 1), 1),
-        "Omega": _Map(_PAIR, 1), "delta": _NUM_OR_NUMS, "gamma": _NUM_OR_NUMS,
+        "Omega": _Omega(), "delta": _NUM_OR_NUMS, "gamma": _NUM_OR_NUMS,
         "E0": _NUMS, "c1": _NUM, "c4": _NUM, "Z0": _NUMS, "z0": _NUMS, "yr_bounds": _NUMS,
         "saturation": _AnyOf(_Choice("computed"), _Map(_NUM, 1))}),
     "observer": _Section("observer", {"alpha": _NUM_OR_NUMS, "eps": _NUM,

@@ -71,6 +71,7 @@ from adaptctl.components import (
     SineCommand,
     SinusoidReference,
 )
+from adaptctl.components.convex_projection import EllipsoidProjectionLaw
 from adaptctl.design import Box, gain_for_polynomial, lyapunov_P, observer_gains, tracking_matrix
 from adaptctl.errors import AdaptctlError, DesignError, ParameterError
 from adaptctl.loops import KhalilLoop
@@ -141,6 +142,61 @@ def _reference(r: dict, path: Path):
                                     float(_need(r, "gain", f"{path}: [reference]")), c)
     raise ParameterError(f"{path}: [reference] type = {kind!r} is not one of sinusoid, "
                          "multisine, model")
+
+
+def _ellipsoid(tab: dict, names: tuple, path: Path):
+    """``[design] Omega = {type = "ellipsoid", center = {..}, E = [[..]] or semi_axes = {..}}``
+    as an :class:`~adaptctl.design.sets.Ellipsoid` (``E``'s rows and columns in the order
+    of the unknowns, the keys of ``[model] f``)."""
+    from adaptctl.design import Ellipsoid
+
+    where = f"{path}: [design] Omega"
+    p = len(names)
+
+    def keys_of(key):
+        t = tab.get(key)
+        if t is None:
+            return None
+        missing = [k for k in names if k not in t]
+        extra = [k for k in t if k not in names]
+        if missing or extra:
+            raise ParameterError(
+                f"{where}.{key}: " + "; ".join(
+                    ([f"no entry for {missing}"] if missing else [])
+                    + ([f"{extra} are not unknowns"] if extra else [])),
+                hint="one entry per unknown: " + ", ".join(names))
+        return [float(t[k]) for k in names]
+
+    center = keys_of("center")
+    if center is None:
+        raise ParameterError(f"{where}: an ellipsoid needs its center, e.g. center = "
+                             "{" + ", ".join(f"{k} = ..." for k in names) + "}")
+    axes = keys_of("semi_axes")
+    if ("E" in tab) == (axes is not None):
+        raise ParameterError(f"{where}: give exactly one of E (the matrix of "
+                             "(theta - c)'E(theta - c) <= 1) and semi_axes",
+                             hint="semi_axes = {a = r_a, ...} is E = diag(1/r^2)")
+    if axes is not None:
+        bad = [k for k, r in zip(names, axes) if not r > 0]
+        if bad:
+            raise ParameterError(f"{where}.semi_axes: {bad} must be > 0")
+        E = np.diag(1.0 / np.square(axes))
+    else:
+        rows = tab["E"]
+        if len(rows) != p or any(len(r) != p for r in rows):
+            raise ParameterError(f"{where}.E must be a {p} x {p} matrix (rows and columns "
+                                 f"in the order {', '.join(names)}), got "
+                                 f"{[len(r) for r in rows]} entries per row")
+        E = np.asarray(rows, dtype=float)
+        asym = float(np.max(np.abs(E - E.T)))
+        if asym > 1e-12 * max(1.0, float(np.max(np.abs(E)))):
+            raise ParameterError(f"{where}.E must be symmetric: max |E - E'| = {asym:.3g}")
+        lam = float(np.linalg.eigvalsh(E).min())
+        if not lam > 0:
+            raise ParameterError(f"{where}.E must be positive definite (an ellipsoid): its "
+                                 f"smallest eigenvalue is {lam:.4g}",
+                                 hint="e.g. E = diag(1/r_i^2) for semi-axes r_i")
+    return Ellipsoid(tuple(center), tuple(map(tuple, E)), tuple(names))
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -223,7 +279,7 @@ def _load(path: Path) -> Scenario:
     f_tab = _need(md, "f", at["model"])
     with _in(path, "[model]"):
         sym_model = SymbolicIOModel(n, m, f0=md.get("f0", "0"), f=f_tab,
-                                    g0=float(md.get("g0", 0.0)), g=md.get("g"),
+                                    g0=md.get("g0", 0.0), g=md.get("g"),
                                     params=md.get("params"), description=md.get("description", ""))
     theta_names = sym_model.theta_names
     p = len(theta_names)
@@ -243,11 +299,23 @@ def _load(path: Path) -> Scenario:
                           f"residual up to {chk['max_residual']:.3g} at random points",
                           hint="check [model] f0, f, g against [plant] rhs and theta")
     omega_tab = _need(de, "Omega", at["design"])
-    missing = [k for k in theta_names if k not in omega_tab]
-    if missing:
-        raise ParameterError(f"{at['design']} Omega has no interval for {missing}")
-    lo = tuple(float(omega_tab[k][0]) for k in theta_names)
-    hi = tuple(float(omega_tab[k][1]) for k in theta_names)
+    ellipsoid = _ellipsoid(omega_tab, theta_names, path) if "type" in omega_tab else None
+    if ellipsoid is None:
+        missing = [k for k in theta_names if k not in omega_tab]
+        if missing:
+            raise ParameterError(f"{at['design']} Omega has no interval for {missing}")
+        lo = tuple(float(omega_tab[k][0]) for k in theta_names)
+        hi = tuple(float(omega_tab[k][1]) for k in theta_names)
+    else:
+        box = ellipsoid.bounding_box()
+        lo, hi = box.lo, box.hi
+        if isinstance(de.get("delta"), list):
+            raise ParameterError(f"{at['design']} delta: an ellipsoidal Omega takes one "
+                                 "number (Omega_delta = {P <= delta}), not a list")
+
+    def omega_set():
+        return Box(lo, hi, theta_names) if ellipsoid is None else ellipsoid
+
     with _in(path, "[plant]"):
         compiled_plant = sym_plant.plant(n, m)
     plant_params = dict(sym_plant.params)
@@ -356,16 +424,17 @@ def _load(path: Path) -> Scenario:
 
         ref = _reference(doc.get("reference", {}), path)
         yb = de.get("yr_bounds") or list(reference_bounds(ref, n))  # for all t >= 0
-        omega = Box(lo, hi, theta_names)
+        omega = omega_set()
         printed = {k: de["saturation"][k] for k in de["saturation"]} if isinstance(sat, dict) else {}
-        return khalil_design(
-            sym_model.io_model, K=K_of(), Q=de.get("Q"), omega=omega,
-            delta=delta_vec or v["delta"], gamma=gamma_vec or v["gamma"], yr_bounds=yb,
-            E0=de.get("E0"), c1=de.get("c1"), c4=de.get("c4"), z0_bounds=de.get("Z0"),
-            observer_alpha=tuple(alpha),
-            eps=v.get("eps"), printed=printed, reference=ref if excitation else None,
-            theta_true=true_theta(v),
-            explain_printed=explain_printed, title=f"{doc.get('name', path.stem)}: design")
+        with _in(path, "[design]"):  # a design that fails says which file
+            return khalil_design(
+                sym_model.io_model, K=K_of(), Q=de.get("Q"), omega=omega,
+                delta=delta_vec or v["delta"], gamma=gamma_vec or v["gamma"], yr_bounds=yb,
+                E0=de.get("E0"), c1=de.get("c1"), c4=de.get("c4"), z0_bounds=de.get("Z0"),
+                observer_alpha=tuple(alpha),
+                eps=v.get("eps"), printed=printed, reference=ref if excitation else None,
+                theta_true=true_theta(v),
+                explain_printed=explain_printed, title=f"{doc.get('name', path.stem)}: design")
 
     # what the saturation levels depend on besides the parameter values: the file's model,
     # plant, sets, observer and reference (not its [simulation], [disturbance] or texts)
@@ -393,24 +462,34 @@ def _load(path: Path) -> Scenario:
         from dataclasses import replace
 
         model = sym_model.io_model
-        omega = Box(lo, hi, theta_names)
+        omega = omega_set()
         th = true_theta(v)
         omega.check_contains(list(th), "the true theta (from [plant] theta) must lie in Omega")
         K = K_of()
         Q = np.eye(n) if de.get("Q") is None else np.asarray(de["Q"], dtype=float)
         P = lyapunov_P(tracking_matrix(K), Q)
+        key = tuple(sorted((k, x) for k, x in v.items()
+                           if k not in ("eps", "d", "d_freq", "method", "h", "dt_save", "T",
+                                        "locate_switches")))
         if isinstance(sat, dict):
             S = float(sat["S"])
             S_phi = tuple(float(sat[f"S_{i + 1}"]) for i in range(len(theta_names)))
             c4 = de.get("c4")
+            if model.state_dependent_gain:
+                levels(key)  # the design checks the gain's sign over the sets (slide 7)
         else:
-            S, S_phi, c4 = levels(tuple(sorted((k, x) for k, x in v.items()
-                                               if k not in ("eps", "d", "d_freq", "method", "h",
-                                                            "dt_save", "T", "locate_switches"))))
+            S, S_phi, c4 = levels(key)
         ctrl = CertaintyEquivalenceController(model, K=tuple(K), P=P, S=S, S_phi=S_phi,
                                               z0=tuple(de.get("z0", ())))
         th0 = sim.get("theta_hat0", [0.5 * (a + c) for a, c in zip(lo, hi)])
-        law = ProjectionLaw(omega, delta_vec or v["delta"], gamma_vec or v["gamma"], tuple(th0))
+        if ellipsoid is None:
+            law = ProjectionLaw(omega, delta_vec or v["delta"], gamma_vec or v["gamma"],
+                                tuple(th0))
+        else:  # the smooth projection of Pomet and Praly (slides 12-13)
+            with _in(path, "[simulation] theta_hat0"):
+                law = EllipsoidProjectionLaw(ellipsoid.center, ellipsoid.E, v["delta"],
+                                             tuple(gamma_vec or [v["gamma"]] * len(theta_names)),
+                                             tuple(th0), theta_names)
         obs = HighGainObserver(tuple(observer_gains(alpha)), v["eps"])
         plant = replace(compiled_plant, params={k: v[k] for k in plant_params},
                         x0=tuple(pl.get("x0", [0.0] * len(sym_plant.state_names))))
