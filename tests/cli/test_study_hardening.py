@@ -45,23 +45,42 @@ def reference(tmp_path_factory):
     return table
 
 
+EX2_RECORD = ["y", "yr", "psi", "psi_s", "phi.theta", "phi_s.theta", "theta_hat.theta",
+              "e.1", "e.2", "e.3", "e_hat.1", "e_hat.2", "e_hat.3"]
+
+
 def test_rows_equal_runs_done_one_by_one(reference):
-    # each point rebuilt and simulated on its own (sc.run), the numbers recomputed here
+    # each point rebuilt and simulated on its own, the numbers recomputed here by hand
+    from adaptctl.analysis.orders import decay_rate
+
     sc = get("khalil-ex2")
     for d in (0.0, 0.1):
         sf, _, _ = sc.run({"T": "1", "d": str(d)}, feedback="state")
         for eps in (0.02, 0.01):
-            of, _, _ = sc.run({"T": "1", "d": str(d), "eps": str(eps)})
+            setup, _ = sc.build({"T": "1", "d": str(d), "eps": str(eps)})
+            of = sc.simulate(setup, record=EX2_RECORD)
             assert np.array_equal(of.t, sf.t)
-            late = of.t >= 0.2  # t_skip: 20 % of T
+            t = of.t
+            late = t >= 0.2  # t_skip: 20 % of T
+            last = t >= 1 - 0.8 / 4  # the last quarter of the window
             e = of.signal("y") - of.signal("yr")
             dev = np.abs(of.signal("y") - sf.signal("y"))
+            sat = ((of.signal("psi") != of.signal("psi_s"))
+                   | (of.signal("phi.theta") != of.signal("phi_s.theta")))
+            e_vec = np.array([of.signal(f"e.{i}") for i in (1, 2, 3)])
+            eta = np.max([np.abs(of.signal(f"e.{i}") - of.signal(f"e_hat.{i}")) / eps ** (3 - i)
+                          for i in (1, 2, 3)], axis=0)
+            e_inf = np.abs(e_vec).max(axis=0)
+            th = np.abs(of.signal("theta_hat.theta") - 1.0)  # the truth, theta = 1
+            re, rt = decay_rate(t, e_inf, 0.2), decay_rate(t, th, 0.2)
             want = [eps, d, np.mean(e[late] ** 2), np.sqrt(np.mean(e[late] ** 2)),
                     np.max(np.abs(e[late])), np.mean(dev[late] ** 2), dev.max(),
-                    dev[late].max()]
+                    dev[late].max(), np.mean(e**2), t[sat].max(), eta[late].max(),
+                    re.rate, re.ci, rt.rate, rt.ci, e_inf[last].max(), th[last].max()]
             got, status = reference[(eps, d)]
             assert status == "ok"
             np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
+            assert 0 < t[sat].max() < 0.5  # saturated during the peaking only (slide 29)
 
 
 def test_files_and_the_definition(tmp_path):

@@ -29,7 +29,8 @@ included, so it always holds every finished point.
 
 ``study.csv`` columns (a contract, see :data:`STUDY_COLUMNS`)::
 
-    eps, d, mse, rms, max_abs_e, msd_sf, sup_dev_y, sup_dev_y_after, status, wall_s
+    eps, d, mse, rms, max_abs_e, msd_sf, sup_dev_y, sup_dev_y_after, status, wall_s,
+    mse_all, T1, eta_after, rate_e, rate_e_ci, rate_theta, rate_theta_ci, ball_e, ball_theta
 
 ``mse`` and ``rms`` are ``mean(e^2)`` and its root over the save points in ``[t_skip, T]``;
 ``max_abs_e`` is ``max |e|`` there; ``msd_sf`` is ``mean((y_of - y_sf)^2)`` over
@@ -38,6 +39,19 @@ included, so it always holds every finished point.
 ``d``); ``status`` is the run's (``ok``, or why it stopped), with ``/sf:<status>`` appended
 when the reference stopped early; ``wall_s`` the run's seconds in the compiled loop. The
 same numbers are columns of ``runs.parquet`` beside the sweep's own metrics.
+
+The last nine columns measure the lecture's theorems (:mod:`adaptctl.analysis.orders`
+defines each): ``mse_all`` is ``mean(e^2)`` over the whole run; ``T1`` the last save time
+at which a saturation (``psi`` or a ``phi_i``) is active (slide 29); ``eta_after`` is
+``sup |eta|`` over ``[t_skip, T]``, ``eta_i = (e_i - e_hat_i) / eps^(n-i)`` (slide 19);
+``rate_e`` and ``rate_theta`` are the exponential rates [1/s] of ``max_i |e_i|`` and
+``max_k |theta_hat_k - theta_k|`` fitted from ``t_skip`` on, ``*_ci`` the half-widths of
+their 95 % intervals (slide 30); ``ball_e`` and ``ball_theta`` the sups of the same two over
+the last quarter of ``[t_skip, T]`` (the ball of slide 47). A column the loop cannot give
+(no saturation, no observer, no adapted theta) is NaN. The state-feedback reference of
+each ``d`` gets the same measurements (``EpsilonStudy.settings["state_feedback"]``; its
+``T1`` is 0, slide 16), and :meth:`EpsilonStudy.order` fits an order in ``eps`` only over
+the range where the quantity is monotone, and says which.
 
 What to expect: ``mean(e^2) <= V(0)/T_w + k eps + k' d`` over a window ``T_w``, so the
 ``eps``-dependence shows once the window excludes the transient; under persistent
@@ -61,7 +75,12 @@ from adaptctl.errors import ParameterError
 from adaptctl.sim import simulate
 
 STUDY_COLUMNS = ("eps", "d", "mse", "rms", "max_abs_e", "msd_sf", "sup_dev_y",
-                 "sup_dev_y_after", "status", "wall_s")
+                 "sup_dev_y_after", "status", "wall_s", "mse_all", "T1", "eta_after",
+                 "rate_e", "rate_e_ci", "rate_theta", "rate_theta_ci", "ball_e",
+                 "ball_theta")
+#: The columns that measure the lecture's theorems (:mod:`adaptctl.analysis.orders`),
+#: after the first ten (which keep their places).
+THEOREM_COLUMNS = STUDY_COLUMNS[10:]
 _HEADER = ",".join(STUDY_COLUMNS)
 _FEEDBACK = ("output", "state")
 
@@ -80,12 +99,30 @@ class EpsilonStudy:
         return np.array([x["eps"] for x in r]), np.array([x[key] for x in r], dtype=float)
 
     def slope(self, d: float = 0.0, key: str = "mse") -> float:
-        """Least-squares slope of ``log key`` against ``log eps`` (1 means ``O(eps)``)."""
+        """Least-squares slope of ``log key`` against ``log eps`` over every point (1 means
+        ``O(eps)``); :meth:`order` fits only where ``key`` is monotone."""
         e, v = self.table(key, d)
         ok = (e > 0) & (v > 0) & np.isfinite(v)
         if ok.sum() < 2:
             return math.nan
         return float(np.polyfit(np.log(e[ok]), np.log(v[ok]), 1)[0])
+
+    def order(self, key: str = "sup_dev_y_after", d: float = 0.0):
+        """The order of ``key`` in ``eps`` at one ``d``, fitted only over the range of
+        ``eps`` where ``key`` increases with ``eps`` (:func:`adaptctl.analysis.orders.order_fit`;
+        the range is in the result)."""
+        from adaptctl.analysis.orders import order_fit
+
+        return order_fit(*self.table(key, d))
+
+    def d_order(self, key: str = "ball_e", eps: float | None = None):
+        """The order of ``key`` in ``d`` at one ``eps`` (default the smallest), over the
+        ``d > 0`` where ``key`` increases with ``d``."""
+        from adaptctl.analysis.orders import order_fit
+
+        eps = min(r["eps"] for r in self.rows) if eps is None else eps
+        r = sorted((x for x in self.rows if x["eps"] == eps), key=lambda x: x["d"])
+        return order_fit([x["d"] for x in r], [x[key] for x in r])
 
 
 def _check_values(name: str, values: Sequence[float], positive: bool) -> list[float]:
@@ -115,7 +152,7 @@ def _point_values(scenario, base_values: Mapping, eps: float, d: float) -> dict:
 
 
 def _run_point(scenario, base_values: Mapping, eps: float, d: float, feedback: str,
-               built: dict | None = None):
+               built: dict | None = None, record=None):
     """Simulate the study's point ``(eps, d)`` under ``feedback``; the one place a point is run.
 
     When the scenario maps ``eps`` (and ``d``) to loop parameters (``Scenario.loop_names``)
@@ -132,6 +169,8 @@ def _run_point(scenario, base_values: Mapping, eps: float, d: float, feedback: s
     feedback : {"output", "state"}
     built : dict, optional
         The study's cache of built set-ups, by feedback mode.
+    record : sequence of str, optional
+        Labels to record (default: the set-up's), with a built set-up only.
 
     Returns
     -------
@@ -153,8 +192,9 @@ def _run_point(scenario, base_values: Mapping, eps: float, d: float, feedback: s
         if has_d:
             over[names["d"]] = d
         p = setup.loop.params(setup.params, **over)
+        kw = {"record": list(record)} if record is not None else {}
         res = simulate(setup.loop, setup.t_final, options=setup.options,
-                       dt_save=setup.dt_save, params=p)
+                       dt_save=setup.dt_save, params=p, **kw)
     else:
         res, _, _ = scenario.run(_point_values(scenario, base_values, eps, d), feedback=feedback)
     if res.status == "interrupted":
@@ -168,7 +208,42 @@ def _run_point(scenario, base_values: Mapping, eps: float, d: float, feedback: s
 
 #: The study's columns in ``runs.parquet`` (after the sweep's own metrics).
 _POST_COLUMNS = ("mse", "rms", "max_abs_e", "msd_sf", "sup_dev_y", "sup_dev_y_after",
-                 "wall_s")
+                 "wall_s") + THEOREM_COLUMNS
+
+
+@dataclass(frozen=True)
+class _Roles:
+    """The labels a run records for the theorem columns, read from the output-feedback
+    loop (any of them may be missing: the column is then NaN)."""
+
+    sat: tuple[tuple[str, str], ...]  # (unsaturated, saturated): psi, psi_s; phi.k, phi_s.k
+    e: tuple[str, ...]  # e.1..e.n, the true tracking error (a monitor's, privileged)
+    e_hat: tuple[str, ...]  # e_hat.1..e_hat.n
+    theta: tuple[tuple[str, float], ...]  # (theta_hat.k, true value)
+
+    @classmethod
+    def of(cls, setup) -> _Roles:
+        labels = set(setup.loop.labels)
+        names = list(setup.theta_true)
+        sat = [(a, b) for a, b in [("psi", "psi_s")] + [(f"phi.{k}", f"phi_s.{k}")
+                                                         for k in names]
+               if a in labels and b in labels]
+        e = [f"e.{i}" for i in range(1, 100) if f"e.{i}" in labels]
+        e_hat = [f"e_hat.{i}" for i in range(1, len(e) + 1) if f"e_hat.{i}" in labels]
+        if len(e_hat) != len(e):
+            e_hat = []
+        theta = [(f"theta_hat.{k}", float(v)) for k, v in setup.theta_true.items()
+                 if f"theta_hat.{k}" in labels]
+        return cls(tuple(sat), tuple(e), tuple(e_hat), tuple(theta))
+
+    @property
+    def record(self) -> tuple[str, ...]:
+        return tuple(dict.fromkeys(["y", "yr", *(x for p in self.sat for x in p), *self.e,
+                                    *self.e_hat, *(k for k, _ in self.theta)]))
+
+    def to_json(self) -> dict:
+        return {"saturations": [list(p) for p in self.sat], "e": list(self.e),
+                "e_hat": list(self.e_hat), "theta": [k for k, _ in self.theta]}
 
 
 def _metrics(t, y, yr, y_sf, t_skip: float) -> dict:
@@ -184,30 +259,72 @@ def _metrics(t, y, yr, y_sf, t_skip: float) -> dict:
     dev = np.abs(y[:n] - y_sf[:n])
     late = both & (t[:n] >= t_skip)
     nan = math.nan
+    every = (y - yr)[reached]
     return {"mse": float(np.mean(err**2)) if err.size else nan,
             "rms": float(np.sqrt(np.mean(err**2))) if err.size else nan,
             "max_abs_e": float(np.max(np.abs(err))) if err.size else nan,
             "msd_sf": float(np.mean(dev[late] ** 2)) if np.any(late) else nan,
             "sup_dev_y": float(dev[both].max()) if np.any(both) else nan,
-            "sup_dev_y_after": float(dev[late].max()) if np.any(late) else nan}
+            "sup_dev_y_after": float(dev[late].max()) if np.any(late) else nan,
+            "mse_all": float(np.mean(every**2)) if every.size else nan}
 
 
-def _reference(scenario, base, d_values, t_grid, built: dict) -> dict:
-    """The state-feedback run of each ``d``: ``d -> (y on t_grid, status)`` (one loop
-    built, kept in ``built``)."""
+def _theorem_metrics(t, traj, roles: _Roles, eps: float, t_skip: float, T: float) -> dict:
+    """``T1``, ``eta_after``, the rates and the final balls of one run
+    (:mod:`adaptctl.analysis.orders`; the module docstring defines each)."""
+    from adaptctl.analysis import orders
+
+    nan = math.nan
+    out = dict.fromkeys(THEOREM_COLUMNS[1:], nan)
+    reached = np.isfinite(traj["y"])
+    out["T1"] = (orders.last_saturated(t, [(traj[a], traj[b]) for a, b in roles.sat])
+                 if roles.sat else nan)
+    after = reached & (t >= t_skip)
+    last = reached & (t >= T - (T - t_skip) / 4)
+    if roles.e:
+        e = np.max([np.abs(traj[k]) for k in roles.e], axis=0)
+        r = orders.decay_rate(t, e, t_skip)
+        out["rate_e"], out["rate_e_ci"] = r.rate, r.ci
+        out["ball_e"] = float(e[last].max()) if last.any() else nan
+        if roles.e_hat and after.any():
+            eta = orders.scaled_observer_error([traj[k] for k in roles.e],
+                                               [traj[k] for k in roles.e_hat], eps)
+            out["eta_after"] = float(eta[after].max())
+    if roles.theta:
+        th = np.max([np.abs(traj[k] - v) for k, v in roles.theta], axis=0)
+        r = orders.decay_rate(t, th, t_skip)
+        out["rate_theta"], out["rate_theta_ci"] = r.rate, r.ci
+        out["ball_theta"] = float(th[last].max()) if last.any() else nan
+    return out
+
+
+#: The theorem columns also measured on the state-feedback reference (slide 16: its
+#: saturations are never active, so its ``T1`` is 0).
+SF_COLUMNS = ("T1", "rate_e", "rate_e_ci", "rate_theta", "rate_theta_ci", "ball_e",
+              "ball_theta")
+
+
+def _reference(scenario, base, d_values, t_grid, built: dict, t_skip: float) -> dict:
+    """The state-feedback run of each ``d``: ``d -> (y on t_grid, status, metrics)``, the
+    metrics those of :data:`SF_COLUMNS` (one loop built, kept in ``built``)."""
     from adaptctl.analysis.design_cache import reporting_to
 
     refs = {}
     if "state" not in built:
         with reporting_to(None):
             built["state"] = scenario.build(dict(base), "state")[0]
+        built["state_roles"] = _Roles.of(built["state"])
+    roles = built["state_roles"]
+    roles = _Roles(roles.sat, roles.e, (), roles.theta)  # no observer under state feedback
     for d in d_values:
-        sf = _run_point(scenario, base, base["eps"], d, "state", built)
+        sf = _run_point(scenario, base, base["eps"], d, "state", built, record=roles.record)
         y = np.full(t_grid.size, np.nan)
         n = min(sf.t.size, t_grid.size)
         n -= n > 0 and sf.t[n - 1] != t_grid[n - 1]  # a last state between save times
         y[:n] = sf.signal("y")[:n]
-        refs[float(d)] = (y, sf.status)
+        traj = {k: sf.signal(k) for k in roles.record}
+        m = _theorem_metrics(sf.t, traj, roles, float(base["eps"]), t_skip, float(base["T"]))
+        refs[float(d)] = (y, sf.status, {k: m[k] for k in SF_COLUMNS})
     return refs
 
 
@@ -342,9 +459,14 @@ def _run(scenario, base, eps_values, d_values, has_d, T, t_skip, overrides, out,
     :func:`epsilon_study`, which checked the values and holds the directory's lock)."""
     from adaptctl.studies.sweep import SweepInterrupted, TrajectoryMetrics, sweep
 
+    from adaptctl.analysis.design_cache import reporting_to
+
     sf_built: dict = {}
     refs: dict = {}
     total = len(eps_values) * len(d_values)
+    with reporting_to(None):  # the labels the theorem columns read, from the loop itself
+        of_setup = scenario.build(dict(base), "output")[0]
+    roles = _Roles.of(of_setup)
     from adaptctl.studies.sweep_store import finished_rows
 
     started, written = finished_rows(out)  # rows of earlier calls, counted in the progress
@@ -353,9 +475,10 @@ def _run(scenario, base, eps_values, d_values, has_d, T, t_skip, overrides, out,
     def compute(point, t, traj, row):
         d = float(point.get("d", 0.0))
         if d not in refs:  # on the first row of this d: a complete resumed study runs none
-            refs.update(_reference(scenario, base, [d], t, sf_built))
-        y_sf, sf_status = refs[d]
+            refs.update(_reference(scenario, base, [d], t, sf_built, t_skip))
+        y_sf, sf_status, _ = refs[d]
         m = _metrics(t, traj["y"], traj["yr"], y_sf, t_skip)
+        m.update(_theorem_metrics(t, traj, roles, float(point["eps"]), t_skip, T))
         m["wall_s"] = row["wall_s"]
         status = row["status"] if sf_status == "ok" else f"{row['status']}/sf:{sf_status}"
         if callable(progress):
@@ -365,9 +488,9 @@ def _run(scenario, base, eps_values, d_values, has_d, T, t_skip, overrides, out,
         return {**m, "status": status}
 
     post = TrajectoryMetrics(
-        columns=_POST_COLUMNS, record=("y", "yr"), compute=compute,
+        columns=_POST_COLUMNS, record=roles.record, compute=compute,
         spec={"study": "epsilon", "t_skip": t_skip, "reference": "state feedback per d",
-              "columns": list(STUDY_COLUMNS)})
+              "columns": list(STUDY_COLUMNS), "theorem_labels": roles.to_json()})
     grid = ([("d", list(d_values))] if has_d else []) + [("eps", list(eps_values))]
     interrupted = None
     try:
@@ -383,9 +506,50 @@ def _run(scenario, base, eps_values, d_values, has_d, T, t_skip, overrides, out,
         _write_csv(out / "study.csv", rows)
     if interrupted is not None:
         raise KeyboardInterrupt("the study was interrupted; its finished rows are written")
+    sf = {d: refs[float(d)][2] for d in d_values if float(d) in refs}
+    key = {"scenario": scenario.name, "sweep": res.definition.to_json(), "t_skip": t_skip}
+    stored = _read_references(out, key)
+    missing = [d for d in d_values if d not in sf and d not in stored]
+    if missing and rows:  # a resumed study whose references were never written
+        refs.update(_reference(scenario, base, missing, np.zeros(1), sf_built, t_skip))
+        sf.update((d, refs[float(d)][2]) for d in missing)
+    sf = {d: sf[d] if d in sf else stored[d] for d in d_values if d in sf or d in stored}
+    if out is not None and sf and any(d not in stored for d in sf):
+        _write_references(out, key, sf)
     settings = {"scenario": scenario.name, "eps": eps_values, "d": d_values, "T": T,
-                "t_skip": t_skip, "feedback": list(_FEEDBACK), "sweep": res.definition.to_json()}
+                "t_skip": t_skip, "feedback": list(_FEEDBACK), "sweep": res.definition.to_json(),
+                "state_feedback": sf, "dt_save": of_setup.dt_save}
     return EpsilonStudy(scenario=scenario.name, rows=tuple(rows), settings=settings)
+
+
+_REFERENCES = "state_feedback.json"
+
+
+def _read_references(out: Path | None, key: dict) -> dict:
+    """The state-feedback measurements an earlier call wrote for this very study, by ``d``
+    (none when the file is absent, damaged or of other settings: they are run again)."""
+    from adaptctl import io
+    from adaptctl.errors import AdaptctlError
+
+    if out is None or not (out / _REFERENCES).is_file():
+        return {}
+    try:
+        doc = io.read_json(out / _REFERENCES)
+        if doc.get("key") != json.loads(json.dumps(key)):
+            return {}
+        return {float(d): {k: math.nan if m[k] is None else float(m[k]) for k in SF_COLUMNS}
+                for d, m in doc["d"].items()}
+    except (AdaptctlError, AttributeError, KeyError, TypeError, ValueError):
+        return {}
+
+
+def _write_references(out: Path, key: dict, sf: dict) -> None:
+    from adaptctl import io
+
+    doc = {"key": key, "d": {repr(float(d)): {k: None if not math.isfinite(v) else v
+                                              for k, v in m.items()}
+                             for d, m in sf.items()}}
+    io.atomic_write_text(out / _REFERENCES, json.dumps(doc, indent=1) + "\n")
 
 
 def _is_sweep(meta: Path) -> bool:
@@ -399,28 +563,60 @@ def _is_sweep(meta: Path) -> bool:
 
 
 def plot_epsilon_study(study: EpsilonStudy):
-    """Mean-square error against eps (log-log, one line per d), against d, and the OF-SF gap."""
+    """Four panels: the mean-square error against eps (one line per d) and against d; the
+    output- against state-feedback gap and the scaled observer error eta after ``t_skip``
+    against eps; ``T1`` against eps. Each legend gives the slope fitted where the quantity
+    is monotone (:meth:`EpsilonStudy.order`) and that range."""
     import matplotlib.pyplot as plt
 
+    ts = study.settings["t_skip"]
     ds = sorted({r["d"] for r in study.rows})
-    fig, ax = plt.subplots(1, 3, figsize=(14, 4.2), constrained_layout=True)
-    for d in ds:
+    fig, ax = plt.subplots(2, 2, figsize=(12, 8.5), constrained_layout=True)
+    for i, d in enumerate(ds):
+        c = f"C{i % 10}"
         e, v = study.table("mse", d)
-        ax[0].loglog(e, v, "o-", label=f"d = {d:g} (slope {study.slope(d):.2f})")
-        e, g = study.table("sup_dev_y", d)
-        ax[2].loglog(e, g, "o-", label=f"d = {d:g} (slope {study.slope(d, 'sup_dev_y'):.2f})")
-    ax[0].set(xlabel="eps", ylabel=f"mean e^2 over [{study.settings['t_skip']:g}, T]",
-              title="mean-square tracking error vs eps (slide 22: O(eps))")
-    ax[0].legend()
+        ax[0, 0].loglog(e, v, "o-", color=c, label=f"d = {d:g}, over [{ts:g}, T]: "
+                        f"slope {_short(study.order('mse', d))}")
+        e, v = study.table("mse_all", d)
+        ax[0, 0].loglog(e, v, "s:", color=c, label=f"d = {d:g}, over [0, T]: "
+                        f"slope {_short(study.order('mse_all', d))}")
+        e, g = study.table("sup_dev_y_after", d)
+        ax[1, 0].loglog(e, g, "o-", color=c, label=f"sup|y_of - y_sf|, d = {d:g}: "
+                        f"{_short(study.order('sup_dev_y_after', d))}")
+        e, g = study.table("eta_after", d)
+        ax[1, 0].loglog(e, g, "^--", color=c, label=f"sup|eta|, d = {d:g}: "
+                        f"{_short(study.order('eta_after', d))}")
+        e, g = study.table("T1", d)
+        ax[1, 1].loglog(e, np.where(g > 0, g, np.nan), "o-", color=c,
+                        label=f"d = {d:g}: {_short(study.order('T1', d))}")
+    ax[0, 0].set(xlabel="eps", ylabel="mean e^2",
+                 title="mean-square tracking error (slides 22, 29: O(eps))")
+    ax[0, 0].legend(fontsize=7)
     epss = sorted({r["eps"] for r in study.rows})
-    for e in epss:
-        r = sorted((x for x in study.rows if x["eps"] == e), key=lambda x: x["d"])
-        ax[1].plot([x["d"] for x in r], [x["mse"] for x in r], "o-", label=f"eps = {e:g}")
-    ax[1].set(xlabel="disturbance bound d", ylabel="mean e^2", yscale="log",
-              title="vs the disturbance bound (slide 47: O(eps + d))")
-    ax[1].legend(fontsize=8)
-    ax[2].set(xlabel="eps", ylabel="sup |y_of - y_sf|",
-              title="output vs state feedback (slide 25)")
-    ax[2].legend()
-    fig.suptitle(f"{study.scenario}: epsilon / disturbance study")
+    if len(ds) > 1:
+        for e in epss:
+            r = sorted((x for x in study.rows if x["eps"] == e), key=lambda x: x["d"])
+            ax[0, 1].plot([x["d"] for x in r], [x["mse"] for x in r], "o-",
+                          label=f"eps = {e:g}")
+        ax[0, 1].legend(fontsize=7)
+    else:
+        ax[0, 1].text(0.5, 0.5, f"one disturbance bound (d = {ds[0]:g}):\n"
+                      "give --d 0,0.05,0.1 to see the O(eps + d) of slide 47",
+                      ha="center", va="center", transform=ax[0, 1].transAxes)
+    ax[0, 1].set(xlabel="disturbance bound d", ylabel=f"mean e^2 over [{ts:g}, T]",
+                 yscale="log", title="vs the disturbance bound (slide 47: O(eps + d))")
+    ax[1, 0].set(xlabel="eps", ylabel=f"sup over [{ts:g}, T]",
+                 title="output vs state feedback (slide 25) and eta (slides 23-24): O(eps)")
+    ax[1, 0].legend(fontsize=7)
+    ax[1, 1].set(xlabel="eps", ylabel="T1 [s]",
+                 title="T1, the last time a saturation is active (slide 29)")
+    ax[1, 1].legend(fontsize=7)
+    fig.suptitle(f"{study.scenario}: epsilon / disturbance study (slopes fitted where "
+                 "monotone)")
     return fig
+
+
+def _short(fit) -> str:
+    if not math.isfinite(fit.slope):
+        return "not monotone"
+    return f"{fit.slope:.2f} on [{fit.lo:g}, {fit.hi:g}]"
