@@ -137,3 +137,19 @@ def test_the_ellipsoid_closed_forms_against_samples():
 def test_a_bad_ellipsoid_is_refused(E, what):
     with pytest.raises(DesignError, match=what):
         Ellipsoid((0.0, 0.0), E, ("a", "c"))
+
+
+def test_a_constant_gain_is_checked_over_the_ellipsoid_not_its_box():
+    # g0 + theta'g = a + c on an ellipse elongated along (1, -1): 2 -+ 0.5 sqrt(2 (1 + delta))
+    # keeps one sign, while the bounding box's corner (-1.25, -1.25) gives -2.5
+    from adaptctl.components.convex_projection import EllipsoidProjectionLaw
+
+    R = np.array([[1.0, 1.0], [-1.0, 1.0]]) / math.sqrt(2.0)   # columns: the axes
+    E = R @ np.diag([1 / 9.0, 4.0]) @ R.T
+    law = EllipsoidProjectionLaw((1.0, 1.0), E, 0.1, 1.0, (1.0, 1.0), ("a", "c"))
+    mdl = SymbolicIOModel(2, 0, f0="0", f={"a": "0", "c": "0"}, g0=0.0, g={"a": 1.0, "c": 1.0})
+    gr = gain_range(mdl.io_model, None, 1.0, np.zeros(3), law.ellipsoid)
+    half = 0.5 * math.sqrt(2.0 * 1.1)
+    assert (gr.lo, gr.hi) == (pytest.approx(2 - half, rel=1e-12), pytest.approx(2 + half, rel=1e-12))
+    with pytest.raises(DesignError, match="vanishes on Omega_delta"):
+        mdl.io_model.check_gain(law.omega_delta)

@@ -29,11 +29,13 @@ delta]``.
 
 The ellipsoid law is a component with the box law's state and signal names
 (``theta_hat.<name>``, ``phi_s`` read), so it fills the Khalil loop's ``adaptation`` slot
-(``Scenario.build(..., adaptation=EllipsoidProjectionLaw(...))``). The design (the
-saturation levels over ``Omega_delta``, the sign condition on ``g0 + theta'g``) is still
-computed over boxes: the loop checks the sign condition over :attr:`omega_delta`, the box
-that holds ``Omega_delta``, and a scenario's levels stay those of its own box (valid for an
-ellipsoid inside it).
+(``Scenario.build(..., adaptation=EllipsoidProjectionLaw(...))``), and a scenario file
+declares it with ``[design] Omega = {type = "ellipsoid", ...}``. The loop checks the sign
+condition on a constant ``g0 + theta'g`` over the ellipsoid ``Omega_delta`` itself
+(:attr:`ellipsoid`; closed form). A file's design (:func:`adaptctl.analysis.khalil_design`
+with an :class:`~adaptctl.design.sets.Ellipsoid`) computes ``c2`` and the saturation
+levels over the ellipsoid; a built-in scenario given this law from Python keeps the
+levels of its own box, valid for an ellipsoid inside it.
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ import numpy as np
 
 from adaptctl._jit import kernel
 from adaptctl.components._base import as_tuple, finite_array
-from adaptctl.design.sets import Box
+from adaptctl.design.sets import Box, Ellipsoid
 from adaptctl.errors import ParameterError
 from adaptctl.sim.contract import POSITIVE, Call, Component, Declaration, ParamGroup, Signal
 
@@ -158,14 +160,18 @@ class EllipsoidProjectionLaw(Component):
         return Box(tuple(c - r), tuple(c + r), self.names)
 
     @property
+    def ellipsoid(self) -> Ellipsoid:
+        """``Omega_delta`` itself, ``{(theta - c)'E(theta - c) <= 1 + delta}``."""
+        return Ellipsoid(self.center, self.E, self.names, 1.0 + self.delta)
+
+    @property
     def omega(self) -> Box:
         """The box that holds Omega (what a design over boxes uses)."""
         return self.bounding_box(0.0)
 
     @property
     def omega_delta(self) -> Box:
-        """The box that holds ``Omega_delta`` (the sign condition on ``g0 + theta'g`` is
-        checked over it: conservative)."""
+        """The box that holds ``Omega_delta``."""
         return self.bounding_box()
 
     def declare(self, context: Mapping) -> Declaration:

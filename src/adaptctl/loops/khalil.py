@@ -6,8 +6,9 @@
 
 The assembly checks what the lecture's design needs (an observer writing ``e_hat`` of the
 model's order ``n`` from the measurement, the law's names = the model's unknowns, a
-reference with ``y_r^(n)``, ``g0 + theta'g != 0`` on ``Omega_delta``, a plant with
-``output_derivatives`` for state feedback) and hands the components to the generic
+reference with ``y_r^(n)``, a constant ``g0 + theta'g != 0`` on ``Omega_delta`` (a box, or
+an ellipsoid itself; a state-dependent gain, slide 7, is checked by the design over the
+sets of ``X`` too), a plant with ``output_derivatives`` for state feedback) and hands the components to the generic
 :class:`adaptctl.sim.ClosedLoop`, adding a
 :class:`~adaptctl.components.monitor.TrackingError` when the plant gives its true output
 derivatives, so that the true error ``e.i`` is recorded (and read by the controller in the
@@ -180,7 +181,12 @@ class KhalilLoop(AssemblyPickle):
         if self.noise is not None and not isinstance(self.noise, MeasurementNoise):
             raise ParameterError(f"noise must be a MeasurementNoise, got "
                                  f"{type(self.noise).__name__}")
-        model.check_gain(self.adaptation.omega_delta)
+        if isinstance(self.adaptation, EllipsoidProjectionLaw) and not model.state_dependent_gain:
+            from adaptctl.design.gain import gain_range  # over the ellipsoid itself (exact)
+
+            gain_range(model, None, 1.0, (0.0,) * (n + 1), self.adaptation.ellipsoid)
+        else:
+            model.check_gain(self.adaptation.omega_delta)
         object.__setattr__(self, "Ts", check_period(self.Ts))
         if not isinstance(self.discrete_observer, bool):
             raise ParameterError(f"discrete_observer must be True or False, got "
