@@ -88,7 +88,11 @@ def test_gain_range_over_the_sets_is_its_closed_form(model):
     assert gr.lo == pytest.approx(2.0 - r, rel=1e-7)
     assert gr.hi == pytest.approx(1.5 * (2.0 + r), rel=1e-7)
     assert gr.g_min == gr.lo
-    assert abs(math.cos(gr.at_lo["X"][0])) < 1e-3 and od.contains(gr.at_lo["theta"], 1e-12)
+    assert abs(math.cos(gr.at_lo["X"][0])) < 1e-3
+    for at, val in ((gr.at_lo, gr.lo), (gr.at_hi, gr.hi)):  # the points are where they are
+        assert od.value(at["theta"]) == pytest.approx(1.1, rel=1e-12)
+        G = gain_values(model.io_model, [at["X"]])[0]
+        assert G[0] + G[1:] @ at["theta"] == pytest.approx(val, rel=1e-12)
     # a box: the vertices in theta
     box = Box((6.0, 1.1), (14.0, 2.9), ("a", "c")).enlarged(0.1)
     gb = gain_range(model.io_model, P, 0.6179, yb, box, n_samples=20_000)

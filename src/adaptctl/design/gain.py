@@ -73,7 +73,7 @@ def _theta_extremes(G, omega):
         r = np.sqrt(omega.level * np.maximum(np.einsum("ij,ij->i", g, W), 0.0))
         mid = g0 + g @ c
         nz = np.where(r > 0, r, 1.0)[:, None]
-        step = np.sqrt(omega.level) * W / nz
+        step = omega.level * W / nz       # sqrt(r) E^-1 g / sqrt(g'E^-1 g)
         return mid - r, mid + r, c - step, c + step
     lo, hi = np.asarray(omega.lo), np.asarray(omega.hi)
     th_lo = np.where(g > 0, lo, hi)
