@@ -34,7 +34,9 @@ OVERRIDES = {"farrell-polycarpou": {"N": 40, "T": 15.0},
              "seshagiri-khalil": {"N": 40, "T": 15.0},
              # the Van der Pol files over their first seconds, the peaking included (the
              # 30 s Seshagiri-Khalil reference at rtol 1e-11 took 71 s)
-             "vanderpol_sk.toml": {"T": 3.0}, "vanderpol_fp.toml": {"T": 5.0}}
+             "vanderpol_sk.toml": {"T": 3.0}, "vanderpol_fp.toml": {"T": 5.0},
+             # the peaking and the estimates' excursion to the edge of the ellipse
+             "pendulum_ellipsoid.toml": {"T": 20.0}}
 #: checked in this feedback mode instead of output feedback: Farrell-Polycarpou is the
 #: slides' state-feedback design (and its loop is the one its other tests compile)
 FEEDBACK = {"farrell-polycarpou": "state"}
