@@ -13,15 +13,38 @@ lo_g - delta_g = k_0`` on the whole trajectory (slide 55). The slide prints
 ``theta_hat' = gamma psi``, which omits the factor ``2 e'PB`` that the Lyapunov derivative
 of slide 57 needs [X].
 
+Robust modifications beside projection (``robust``; docs/approximation-control.md, "Robust
+adaptive laws"). With ``tau_i = 2 gamma_i s psi_i`` (``s = e'PB``, ``gamma_i`` gamma or
+gamma_g) the projection acts on::
+
+    projection:  tau_i                                                (slides 13, 57)
+    sigma:       tau_i - gamma_i sigma (theta_i - c_i)                (Ioannou and Sun 1996, 8.5.2)
+    emod:        tau_i - gamma_i nu 2|s| (theta_i - c_i)              (Narendra and Annaswamy 1987;
+                                                                       Ioannou and Sun 8.5.3)
+    deadzone:    2 gamma_i D(s) psi_i,  D(s) = s - s0 sat(s / s0)     (Ioannou and Sun 8.5.4,
+                                                                       continuous form)
+
+with ``c = (lo + hi)/2`` the centre of the box Theta (the prior's weights for
+Seshagiri-Khalil). Farrell and Polycarpou (2006), ch. 5 ("robust parameter estimation")
+give the same three for approximators. The modifications bound the weights without
+persistent excitation against a residual ``delta`` (the approximation error): the leakage
+terms make ``V' < 0`` for large ``theta~``, the dead zone stops adaptation where the error
+is of the order of the residual. Each is combined with the projection, which keeps
+``G_hat >= k_0`` (the control law's division), so the modification changes the motion
+only inside ``Omega_delta``. ``robust = projection`` computes exactly what it computed
+before (bit for bit).
+
 Cost per evaluation: ``O(N)``, no allocation.
 
 Kernel contract: ``_approx_law(th, phi, v, s, p, dth)`` with ``p = [gamma, gamma_g,
-delta_f, delta_g, lo (N+1), hi (N+1)]``.
+delta_f, delta_g, lo (N+1), hi (N+1), mode, sigma, nu, s0]`` (mode 0 projection, 1 sigma,
+2 emod, 3 deadzone).
 
 Loop declaration: states ``w.1 .. w.N`` (the F weights) and ``theta_hat.g``; parameters
 ``law.gamma``, ``law.gamma_g``, ``law.delta_f``, ``law.delta_g``, ``law.lo.<i>``,
-``law.hi.<i>`` (``i = 1 .. N`` then ``g``); reads ``phi_f``, ``v`` and ``ePB``; writes
-``theta_w`` (a view of all ``N + 1`` weights).
+``law.hi.<i>`` (``i = 1 .. N`` then ``g``), ``law.mode``, ``law.sigma``, ``law.nu``,
+``law.s0``; reads ``phi_f``, ``v`` and ``ePB``; writes ``theta_w`` (a view of all ``N + 1``
+weights).
 """
 
 from __future__ import annotations
@@ -34,13 +57,28 @@ import numpy as np
 from adaptctl._jit import kernel
 from adaptctl.components._base import finite_array
 from adaptctl.errors import ParameterError
-from adaptctl.sim.contract import POSITIVE, Call, Component, Declaration, ParamGroup, Signal
+from adaptctl.sim.contract import (NONNEGATIVE, POSITIVE, Call, Component, Declaration, ParamGroup,
+                                   ParamRange, Signal)
+
+
+#: the modes of ``robust`` and their codes in the parameter ``law.mode``
+ROBUST_MODES = {"projection": 0, "sigma": 1, "emod": 2, "deadzone": 3}
 
 
 @kernel
 def _approx_law(th, phi, u, s, p, dth):
     N = phi.size
     q = N + 1
+    r = 4 + 2 * q
+    mode = p[r]
+    if mode == 3.0:  # dead zone, continuous: D(s) = s - s0 sat(s / s0)
+        s0 = p[r + 3]
+        if s > s0:
+            s = s - s0
+        elif s < -s0:
+            s = s + s0
+        else:
+            s = 0.0
     for i in range(q):
         if i < N:
             g = p[0]
@@ -53,6 +91,10 @@ def _approx_law(th, phi, u, s, p, dth):
         a = p[4 + i]
         b = p[4 + q + i]
         t = th[i]
+        if mode == 1.0:  # sigma-modification towards the box's centre
+            tau -= g * p[r + 1] * (t - 0.5 * (a + b))
+        elif mode == 2.0:  # e-modification
+            tau -= g * p[r + 2] * 2.0 * abs(s) * (t - 0.5 * (a + b))
         if t > b and tau > 0.0:
             dth[i] = (1.0 + (b - t) / d) * tau
         elif t < a and tau < 0.0:
@@ -76,6 +118,15 @@ class ApproximationLaw(Component):
     delta_f, delta_g : float
         Projection margins (> 0).
     name : str
+    robust : {"projection", "sigma", "emod", "deadzone"}
+        The modification combined with the projection (module docstring).
+    sigma : float, >= 0
+        The sigma-modification's leakage [1] (``robust="sigma"``).
+    nu : float, >= 0
+        The e-modification's gain, in the units of the regressor ``psi``
+        (``robust="emod"``).
+    s0 : float, >= 0
+        The dead zone's half-width in ``s = e'PB`` (``robust="deadzone"``).
     """
 
     theta0: tuple[float, ...]
@@ -86,6 +137,10 @@ class ApproximationLaw(Component):
     delta_f: float
     delta_g: float
     name: str = "law"
+    robust: str = "projection"
+    sigma: float = 0.0
+    nu: float = 0.0
+    s0: float = 0.0
 
     kind = "law"
 
@@ -108,6 +163,14 @@ class ApproximationLaw(Component):
             if not (np.isfinite(v) and v > 0):
                 raise ParameterError(f"{what} must be a finite number > 0, got {v!r}")
             object.__setattr__(self, what, v)
+        if self.robust not in ROBUST_MODES:
+            raise ParameterError(f"robust must be one of {', '.join(ROBUST_MODES)}, got "
+                                 f"{self.robust!r}")
+        for what in ("sigma", "nu", "s0"):
+            v = float(getattr(self, what))
+            if not (np.isfinite(v) and v >= 0):
+                raise ParameterError(f"{what} must be a finite number >= 0, got {v!r}")
+            object.__setattr__(self, what, v)
         for what, v in (("theta0", th0), ("lo", lo), ("hi", hi)):
             object.__setattr__(self, what, tuple(float(x) for x in v))
 
@@ -123,11 +186,13 @@ class ApproximationLaw(Component):
     def param_names(self) -> tuple[str, ...]:
         idx = [str(i + 1) for i in range(self.N)] + ["g"]
         return (("gamma", "gamma_g", "delta_f", "delta_g") + tuple(f"lo.{i}" for i in idx)
-                + tuple(f"hi.{i}" for i in idx))
+                + tuple(f"hi.{i}" for i in idx) + ("mode", "sigma", "nu", "s0"))
 
     def param_vector(self) -> np.ndarray:
         return np.array((self.gamma, self.gamma_g, self.delta_f, self.delta_g)
-                        + self.lo + self.hi, dtype=float)
+                        + self.lo + self.hi
+                        + (float(ROBUST_MODES[self.robust]), self.sigma, self.nu, self.s0),
+                        dtype=float)
 
     def declare(self, context: Mapping) -> Declaration:
         idx = [str(i + 1) for i in range(self.N)] + ["g"]
@@ -135,8 +200,10 @@ class ApproximationLaw(Component):
             states=self.states, x0=self.theta0,
             # gains and margins > 0; Theta a box lo < hi (slide 13)
             params=(ParamGroup("", self.param_names, tuple(self.param_vector()),
-                               ranges={k: POSITIVE for k in ("gamma", "gamma_g", "delta_f",
-                                                             "delta_g")},
+                               ranges={**{k: POSITIVE for k in ("gamma", "gamma_g", "delta_f",
+                                                                "delta_g")},
+                                       "mode": ParamRange(lo=0.0, hi=3.0, integer=True),
+                                       **{k: NONNEGATIVE for k in ("sigma", "nu", "s0")}},
                                ordered=tuple((f"lo.{i}", f"hi.{i}") for i in idx)),),
             signals=(Signal("theta_w", shape=self.N + 1, source="x"),),
             calls=(Call(_approx_law, ("x", "phi_f", "v", "ePB", "p", "dx")),))

@@ -185,7 +185,7 @@ class ApproximationLoop(AssemblyPickle):
                          eps: float, alpha=None, feedback: str = "output",
                          noise: MeasurementNoise | None = None,
                          monitor: ApproximationMonitor | None = None,
-                         z0=()) -> ApproximationLoop:
+                         z0=(), law_options: dict | None = None) -> ApproximationLoop:
         """The loop of a :func:`~adaptctl.design.seshagiri_khalil_design` (slides 53-61).
 
         Parameters
@@ -205,6 +205,10 @@ class ApproximationLoop(AssemblyPickle):
             With the true F, G of the input-output form (needed with a Plant).
         z0 : tuple of float, shape (m,)
             The integrators' initial state (default 0).
+        law_options : dict, optional
+            The robust modification of the law: ``robust``, ``sigma``, ``nu``, ``s0`` of
+            :class:`~adaptctl.components.approx_law.ApproximationLaw` (default: the
+            projection alone, as slide 57; the design's certificate is for that law).
         """
         from math import comb
 
@@ -215,7 +219,8 @@ class ApproximationLoop(AssemblyPickle):
         law = ApproximationLaw(tuple(s.theta_prior) + (s.g_initial,),
                                tuple(s.theta_lo) + (s.g_lo,), tuple(s.theta_hi) + (s.g_hi,),
                                gamma=design.gamma, gamma_g=design.gamma_g,
-                               delta_f=s.delta_f, delta_g=s.delta_g)
+                               delta_f=s.delta_f, delta_g=s.delta_g,
+                               **(law_options or {}))
         ctrl = ApproximationController(tuple(design.K), tuple(design.PB), lam=s.lam, k0=s.k0,
                                        mu=design.mu, robust=True, e_sat=tuple(design.e_sat),
                                        m=design.m, z0=tuple(z0))
