@@ -10,7 +10,7 @@ import scipy.linalg
 from scipy.stats import qmc
 
 from adaptctl.approx import FAMILIES, BSplines, Domain, GaussianRBF, fit
-from adaptctl.approx.fit import fit_points
+from adaptctl.approx.fit import fit_points, sample_domain
 from adaptctl.design import (
     approximation_setup,
     approximator_for,
@@ -275,3 +275,30 @@ def test_design_errors():
         seshagiri_khalil_design(F, 1.0, family="poly", N=28, **{**PENDULUM, "K": [-1, 4]})
     with pytest.raises(ParameterError, match="g_initial"):
         seshagiri_khalil_design(F, 1.0, family="poly", N=28, **{**PENDULUM, "g_initial": 3})
+
+
+def test_smooth_gains_cap_the_weights_speed_and_report_the_certificate(design):
+    """gains="smooth" (issue 29): the F and G weights' linearised speed is capped at
+    2 pi weights_hz; mu is the certified one; the inequalities are reported, not raised."""
+    from adaptctl.design.approximation import advised_eps
+
+    sm = seshagiri_khalil_design(F, 1.0, family="poly", N=28, gains="smooth",
+                                 weights_hz=0.5, yrn_bound=1.0, **PENDULUM)
+    assert sm.gamma < design.gamma and sm.gamma_g < design.gamma_g and sm.mu == design.mu
+    assert advised_eps(sm)["adaptation_rate"] == pytest.approx(2 * np.pi * 0.5, rel=1e-12)
+    # u_scale: sum |K_i| e_sat_i + |y_r''| + max |F_prior fit| over X, divided by g_initial
+    phi = sm.setup.approximator.basis(
+        sample_domain(sm.setup.approximator, 2000, seed=0, halton=True))
+    u = (4 * sm.e_sat.sum() + 1.0 + np.abs(phi @ sm.setup.theta_prior).max()) / 0.689
+    assert sm.u_scale == pytest.approx(u, rel=1e-12)
+    pb = abs(sm.P[-1, -1])
+    assert 2 * sm.gamma_g * u ** 2 * pb == pytest.approx((2 * np.pi * 0.5) ** 2, rel=1e-12)
+    theta_term = sm.c2_f / sm.gamma + sm.c2_g / sm.gamma_g
+    assert sm.certified_bound == pytest.approx(np.sqrt((theta_term + sm.robust_term)
+                                                       / sm.lmin_P), rel=1e-12)
+    assert not sm.certified and sm.certified_bound > 0.1
+    assert design.certified and design.certified_bound < 0.1
+    summ = sm.summary()
+    assert summ["gains"] == "smooth" and summ["weights_hz"] == 0.5 and not summ["certified"]
+    with pytest.raises(ParameterError):
+        seshagiri_khalil_design(F, 1.0, family="poly", N=28, gains="fast", **PENDULUM)

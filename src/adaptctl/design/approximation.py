@@ -419,6 +419,20 @@ class SKDesign:
     theta_term: float
     robust_term: float
     m: int = 0
+    gains: str = "certified"
+    weights_hz: float | None = None
+    u_scale: float | None = None
+
+    @property
+    def certified(self) -> bool:
+        """Whether the three inequalities hold (always for ``gains="certified"``)."""
+        return all(q["holds"] for q in self.inequalities().values())
+
+    @property
+    def certified_bound(self) -> float:
+        """The smallest ``b`` that slide 60 certifies with these gains:
+        ``sqrt((c2_f/gamma + c2_g/gamma_g + lam mu/(k(1 - lam/k0))) / lambda_min(P))``."""
+        return float(np.sqrt((self.theta_term + self.robust_term) / self.lmin_P))
 
     def inequalities(self) -> dict:
         """The three design inequalities, each with both sides and whether it holds."""
@@ -445,7 +459,12 @@ class SKDesign:
             "gamma": self.gamma, "gamma_g": self.gamma_g, "mu": self.mu,
             "c2_f": self.c2_f, "c2_g": self.c2_g, "theta_term": self.theta_term,
             "robust_term": self.robust_term, "inequalities": self.inequalities(),
+            "gains": self.gains, "certified": self.certified,
+            "certified_bound": self.certified_bound,
         }
+        if self.gains == "smooth":
+            out["weights_hz"] = self.weights_hz
+            out["u_scale"] = self.u_scale
         if self.m:
             n = len(self.K)
             X = self.setup.X
@@ -483,7 +502,8 @@ def tracking_box(P, c: float, yr_bounds) -> tuple[np.ndarray, tuple, tuple]:
 
 def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b, Q=None,
                             c=None, F_prior=None, g_initial=None, r=None, split=0.5,
-                            margin=0.9, g_share=None, z_box=None, **setup_options) -> SKDesign:
+                            margin=0.9, g_share=None, z_box=None, gains="certified",
+                            weights_hz=1.0, yrn_bound=0.0, **setup_options) -> SKDesign:
     """The Seshagiri-Khalil design of slides 53-61 for ``x_n' = F(x) + G(x) u``.
 
     Steps: ``P`` from ``P (A-BK) + (A-BK)'P = -Q`` (Q default I); ``c0 = max e'Pe`` over the
@@ -501,6 +521,23 @@ def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b
     (1 - g_share) split B``. The G weight's regressor is ``u``, which is 10-100 times
     larger than ``phi_f``. A larger share for it lowers ``gamma_g`` and the stiffness
     ``2 gamma_g |e'PB u| / delta_g`` of its projection (docs/approximation-control.md).
+
+    These are the smallest gains that the slide-60 inequality certifies for ``b``. With
+    ``gains="smooth"`` (issue 29) the gains are capped by a smoothness criterion instead:
+    the linearised exchange between ``e_n`` and the weights (:func:`advised_eps`) must be
+    no faster than ``weights_hz``, for the F weights at the largest ``||phi_f||^2`` on X
+    and for the G weight at its regressor's scale ``u_scale``::
+
+        gamma   = min(gamma_certified,   (2 pi weights_hz)^2 / (2 max||phi_f||^2 |(PB)_n|))
+        gamma_g = min(gamma_g_certified, (2 pi weights_hz)^2 / (2 u_scale^2 |(PB)_n|))
+        u_scale = (sum_i |K_i| e_sat_i + yrn_bound + max_X |theta_prior' phi_f|) / g_initial
+
+    (``u_scale`` bounds ``|u|`` at the initial weights over the saturated error box). In
+    output feedback the weights then cannot drive ``u`` at the observer's time scale: at
+    the certified gains the exchange runs at 20-40 Hz and carries into ``u`` (spline,
+    N = 100: 42 % of u's power above 5 Hz). ``mu`` stays the certified one. The
+    inequalities are reported, not enforced: ``design.certified`` says whether they still
+    hold and ``design.certified_bound`` is the ``b`` they certify with the smooth gains.
 
     Parameters
     ----------
@@ -534,6 +571,14 @@ def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b
         The compact set ``Z`` of the integrators ``z = (u, ..., u^(m-1))`` of the dynamic
         extension (slides 53, 58; bounded by the user from the ISS zero dynamics). Then
         ``X x Z`` is the approximator's domain (n + m inputs) and ``design.m = m``.
+    gains : {"certified", "smooth"}
+        The smallest gains slide 60 certifies for ``b`` (default), or those capped by the
+        smoothness criterion above.
+    weights_hz : float, > 0
+        The smooth design's speed of the weights [Hz] (below the 5 Hz cut-off of
+        ``u_hf_power_share``).
+    yrn_bound : float, >= 0
+        A bound of ``|y_r^(n)|``, for the smooth design's ``u_scale``.
     **setup_options
         Further keywords of :func:`approximation_setup` (ridge, n_test, options, ...).
 
@@ -561,6 +606,8 @@ def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b
     b = _positive(b, "b (ultimate bound)")
     split = _fraction(split, "split")
     margin = _fraction(margin, "margin")
+    if gains not in ("certified", "smooth"):
+        raise ParameterError(f"gains must be 'certified' or 'smooth', got {gains!r}")
 
     c0 = max(float(v @ P @ v) for v in map(np.array, itertools.product(*E0)))
     if c is None:
@@ -601,19 +648,31 @@ def seshagiri_khalil_design(F, G, *, family, N, K, yr_bounds, e0_box, g_range, b
     gamma_g = c2_g / (split * B * share)
     a = setup.lam / setup.k0
     mu = (1 - split) * B * k * (1 - a) / setup.lam
+    PB = P[:, -1].copy()
+    u_scale = None
+    if gains == "smooth":
+        w2 = (2.0 * np.pi * _positive(weights_hz, "weights_hz")) ** 2
+        pb = abs(float(PB[-1]))
+        approx = setup.approximator
+        phi = approx.basis(_halton_points(approx))
+        F0 = phi @ np.asarray(setup.theta_prior)
+        u_scale = float((np.abs(K) @ e_sat + abs(_float(yrn_bound, "yrn_bound"))
+                         + np.max(np.abs(F0))) / setup.g_initial)
+        gamma = min(gamma, w2 / (2.0 * _max_phi2(phi) * pb))
+        gamma_g = min(gamma_g, w2 / (2.0 * u_scale ** 2 * pb))
     theta_term = c2_f / gamma + c2_g / gamma_g
     robust = setup.lam * mu / (k * (1 - a))
     for arr in (K, Q, P, e_sat, yr):
         arr.setflags(write=False)
-    PB = P[:, -1].copy()
     PB.setflags(write=False)
     d = SKDesign(setup=setup, K=K, Q=Q, P=P, PB=PB, k=k, lmin_P=lmin_P, c0=c0, c=c,
                  e_sat=e_sat, yr_bounds=yr, b=b, gamma=float(gamma), gamma_g=float(gamma_g),
                  mu=float(mu), c2_f=float(c2_f), c2_g=float(c2_g),
-                 theta_term=float(theta_term), robust_term=float(robust), m=m)
+                 theta_term=float(theta_term), robust_term=float(robust), m=m, gains=gains,
+                 weights_hz=float(weights_hz) if gains == "smooth" else None, u_scale=u_scale)
     hints = ["raise c (or shrink b)", "lower margin", "raise c, or shrink e0_box or b"]
     for (name, q), hint in zip(d.inequalities().items(), hints):
-        if not q["holds"]:
+        if not q["holds"] and gains == "certified":
             raise DesignError(f"design inequality fails: {name}: {q['lhs']:.6g} vs "
                               f"{q['rhs']:.6g}", hint=hint)
     return d
@@ -645,6 +704,18 @@ def robust_term(s, rho, lam, k0, mu):
 EPS_RATE = 0.2
 
 
+def _halton_points(approx, n_points: int = 2000) -> np.ndarray:
+    """The ``n_points`` Halton points of the approximator's box (seed 0)."""
+    from adaptctl.approx.fit import sample_domain
+
+    return sample_domain(approx, int(n_points), seed=0, halton=True)
+
+
+def _max_phi2(phi) -> float:
+    """``max ||phi||^2`` over the rows of ``phi``."""
+    return float(np.max(np.sum(phi ** 2, axis=1)))
+
+
 def advised_eps(design: SKDesign, rate_factor: float = EPS_RATE, n_points: int = 2000) -> dict:
     """The weights' speed and the largest high-gain-observer eps advised for it.
 
@@ -660,11 +731,8 @@ def advised_eps(design: SKDesign, rate_factor: float = EPS_RATE, n_points: int =
     dict
         ``adaptation_rate``, ``max_phi_norm2`` and ``eps_advised``.
     """
-    from adaptctl.approx.fit import sample_domain
-
     a = design.setup.approximator
-    phi = a.basis(sample_domain(a, int(n_points), seed=0, halton=True))
-    phi2 = float(np.max(np.sum(phi ** 2, axis=1)))
+    phi2 = _max_phi2(a.basis(_halton_points(a, n_points)))
     rate = float(np.sqrt(2.0 * design.gamma * phi2 * abs(float(design.PB[-1]))))
     return {"adaptation_rate": rate, "max_phi_norm2": phi2,
             "eps_advised": _positive(rate_factor, "rate_factor") / rate}
