@@ -21,9 +21,18 @@ def test_run_writes_approx_error_weight_norm_and_the_designed_bound(tmp_path, ca
     assert s["max_norm_e_last_10s"] <= s["ultimate_bound"]
     assert s["max_error_last_10s"] <= s["max_norm_e_last_10s"]  # |e_1| <= ||e||
     assert s["N"] == 36 and s["approximator"] == "spline"  # the size closest to 40: 6 x 6
+    # the smooth-control measures after the transient (10 s): in state feedback u is smooth
+    w = s["u_smoothness"]
+    assert w["window_s"] == [10.0, 30.0] and w["cutoff_hz"] == 5.0 and w["resampled"]
+    assert 0 <= s["u_hf_power_share"] <= 0.05 and s["u_sign_changes_per_s"] <= 5
+    assert 0 < s["u_total_variation_per_s"] < 50
     d = s["design"]
     lmin = np.linalg.eigvalsh(np.array(d["P"])).min()
-    assert lmin * s["ultimate_bound"] ** 2 > d["theta_term"] + d["robust_term"]
+    # the default gains are the smooth ones: the certificate of slide 60 is reported
+    assert d["gains"] == "smooth" and d["weights_hz"] == 1.0
+    assert d["certified_bound"] == pytest.approx(
+        np.sqrt((d["theta_term"] + d["robust_term"]) / lmin), rel=1e-12)
+    assert d["certified"] == (lmin * s["ultimate_bound"] ** 2 > d["theta_term"] + d["robust_term"])
     rows = list(csv.DictReader((out / "trajectory.csv").open()))
     cols = tuple(rows[0])
     assert cols[:5] == ("t", "y", "yr", "u", "theta_hat.g")

@@ -28,8 +28,9 @@ def _run(name, feedback="output", record="all", **over):
 @pytest.fixture(scope="module", params=list(FAMILIES))
 def sk_run(request):
     # state feedback: the setting of the slide-60 guarantee (output feedback recovers it as
-    # eps -> 0: the last test)
-    return (request.param,) + _run("seshagiri-khalil", "state", approximator=request.param)
+    # eps -> 0: the last test), with the certified gains
+    return (request.param,) + _run("seshagiri-khalil", "state", approximator=request.param,
+                                   design="certified")
 
 
 def test_ultimate_bound_is_met_with_the_designed_mu_and_gamma(sk_run):

@@ -79,7 +79,8 @@ def test_file_expressions_and_functions_match_the_builtin_pendulum(tmp_path, des
 
 def test_a_van_der_pol_file_meets_its_designed_bound(tmp_path, capsys):
     """examples/vanderpol_sk.toml in output feedback: ||e|| <= b over the last 10 s, as
-    tests/reproduction/test_approximation_control.py checks for the pendulum."""
+    tests/reproduction/test_approximation_control.py checks for the pendulum, with smooth
+    u at the default (smooth) gains."""
     out = tmp_path / "vdp"
     rc = main(["run", str(ROOT / "examples" / "vanderpol_sk.toml"), "--out", str(out),
                "--quiet"])
@@ -89,8 +90,11 @@ def test_a_van_der_pol_file_meets_its_designed_bound(tmp_path, capsys):
     s = json.loads((out / "summary.json").read_text())
     assert s["ultimate_bound"] == 0.5
     assert s["bound_met_last_10s"] and s["max_norm_e_last_10s"] <= 0.5
-    assert s["design"]["inequalities"] and all(q["holds"] for q in
-                                              s["design"]["inequalities"].values())
+    # the default gains are the smooth ones (issue 29): u smooth, the certificate reported
+    d = s["design"]
+    assert d["gains"] == "smooth" and d["inequalities"]
+    assert d["certified"] == all(q["holds"] for q in d["inequalities"].values())
+    assert s["u_hf_power_share"] <= 0.05 and s["u_sign_changes_per_s"] <= 5
 
 
 BAD = [

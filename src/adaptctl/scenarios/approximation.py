@@ -16,7 +16,13 @@ family of :mod:`adaptctl.approx` runs through ``--set approximator=...`` and ``-
   ``e'Pe <= c``, and the robust term ``v_1`` is on. :func:`adaptctl.design.
   seshagiri_khalil_design` chooses ``gamma``, ``gamma_g`` and ``mu`` for the desired
   ultimate bound ``b`` on ``||e||`` (slides 58-60), from the measured approximation
-  error ``lambda``.
+  error ``lambda``; by default (``design=smooth``) the gains are then capped so that the
+  weights move no faster than ``weights_hz`` (1 Hz), which keeps ``u`` smooth in output
+  feedback (issue 29), and the slide-60 certificate is reported rather than kept.
+- Both take ``robust=projection|sigma|emod|deadzone`` (components/approx_law.py);
+  ``farrell-polycarpou`` defaults to the sigma-modification (``sigma = 2e-5``), which keeps
+  its weights bounded over long runs.
+- ``summary.json`` gets the smoothness of ``u`` (:func:`metrics`).
 
 Integration: Dormand-Prince 5(4). Rodas4's finite-difference Jacobian costs ``N + 2n + 1``
 evaluations per Jacobian, and the stiffness here is mild (observer poles ``-1/eps``).
@@ -97,8 +103,30 @@ def _common(N: int, T: float, eps: float, n: int = 2, x0=None, state_docs=None) 
     )
 
 
+def _robust_params(default: str, sigma: float) -> tuple[Param, ...]:
+    """The robust modification of the weights' law (components/approx_law.py; Ioannou and
+    Sun 1996, ch. 8; Farrell and Polycarpou 2006, ch. 5), always with the projection."""
+    return (
+        Param("robust", default, "the weights' law beside the projection: projection (alone), "
+              "sigma (leakage sigma towards the centre of Theta), emod (leakage nu 2|e'PB|), "
+              "deadzone (no adaptation while |e'PB| <= s0)", "G",
+              choices=("projection", "sigma", "emod", "deadzone")),
+        Param("sigma", sigma, "sigma-modification: theta' = Proj(Gamma (2 e'PB psi - sigma "
+              "(theta - theta_c)))", "G", lo=0.0, hi=1e3),
+        Param("nu", 1.0, "e-modification: theta' = Proj(Gamma (2 e'PB psi - nu 2|e'PB| "
+              "(theta - theta_c)))", "G", lo=0.0, hi=1e6),
+        Param("s0", 1e-3, "dead zone: theta' = Proj(2 Gamma D(e'PB) psi), D(s) = s - s0 "
+              "sat(s/s0)", "G", lo=0.0, hi=1e3),
+    )
+
+
+def _law_options(v: dict) -> dict:
+    return {"robust": v["robust"], "sigma": v["sigma"], "nu": v["nu"], "s0": v["s0"]}
+
+
 def _fp_extra() -> tuple[Param, ...]:
     return (
+        *_robust_params("sigma", 2e-5),
         Param("gamma", 200.0, "adaptation gain of the f weights (measured, N = 40, state "
               "feedback: max |e| over the last 10 s 0.093 at gamma = 20, 0.0015 at 200)", "G",
               **COMMON_LIMITS["gamma"]),
@@ -110,6 +138,15 @@ def _fp_extra() -> tuple[Param, ...]:
 
 def _sk_extra() -> tuple[Param, ...]:
     return (
+        *_robust_params("projection", 2e-5),
+        Param("design", "smooth", "the gains: smooth (capped so that the weights move no "
+              "faster than weights_hz: smooth u in output feedback; measured at N ~ 40 and "
+              "100, every family: the bound met, u_hf_power_share < 1e-4; the slide-60 "
+              "certificate is reported, not kept) or certified (the smallest gains that "
+              "slide 60 certifies for b: u chatters in output feedback)",
+              "G", choices=("smooth", "certified")),
+        Param("weights_hz", 1.0, "design=smooth: the weights' speed [Hz] (below the 5 Hz "
+              "cut-off of u_hf_power_share)", "G", positive=True, hi=1e3),
         Param("b", 0.5, "desired ultimate bound on ||e|| (slide 60)", "G", positive=True,
               hi=1e3),
         Param("auto_eps", 1.0, "1: in output feedback use min(eps, the design's advised eps), "
@@ -121,7 +158,7 @@ def _sk_extra() -> tuple[Param, ...]:
         Param("split", 0.5, "share of the bound's budget given to the weights' term c2/gamma "
               "(the rest to lambda mu / (k (1 - lambda/k0)))", "G", lo=0.01, hi=0.99),
         *integrator_params(1e-10, 1e-12, "measured: u within 4.5e-4 of dopri5 at 1e-11 (N = "
-                           "40, 15 s)", method="dopri5"),
+                           "40, 15 s, design=certified)", method="dopri5"),
     )
 
 
@@ -322,7 +359,9 @@ def build_seshagiri_khalil(plant: NormalFormModel, values: dict, feedback: str,
         yr_bounds=_yr_bounds(v, n), e0_box=[(-e, e) for e in em],
         g_range=(v["g_lo"], v["g_hi"]), b=v["b"], c=c,
         F_prior=plant.F0_numpy, g_initial=min(max(g0, v["g_lo"]), v["g_hi"]),
-        split=v["split"], options=FAMILY_OPTIONS.get(v["approximator"]), g_share=v["g_share"])
+        split=v["split"], options=FAMILY_OPTIONS.get(v["approximator"]), g_share=v["g_share"],
+        gains=v["design"], weights_hz=v["weights_hz"],
+        yrn_bound=v["amplitude"] * v["frequency"] ** n)
     auto = bool(v["auto_eps"])
     advice = _eps_advice(d, v["eps"], warn=not auto and feedback == "output")
     # automatic eps: in output feedback the advised one when smaller; in state feedback the
@@ -332,7 +371,8 @@ def build_seshagiri_khalil(plant: NormalFormModel, values: dict, feedback: str,
                                      if feedback == "output" else max(v["eps"], 1e-2))
     loop = ApproximationLoop.seshagiri_khalil(d, _plant(v, plant), _reference(v), eps=eps,
                                               alpha=_alpha(n), feedback=feedback,
-                                              noise=MeasurementNoise())
+                                              noise=MeasurementNoise(),
+                                              law_options=_law_options(v))
     design = d.summary()
     design.update(advice)
     design["eps"] = eps
@@ -370,7 +410,7 @@ def build_farrell_polycarpou(plant: NormalFormModel, values: dict, feedback: str
                            tuple(np.r_[s.theta_lo, s.g_lo - g0]),
                            tuple(np.r_[s.theta_hi, s.g_hi - g0]),
                            gamma=v["gamma"], gamma_g=v["gamma_g"], delta_f=s.delta_f,
-                           delta_g=s.delta_g)
+                           delta_g=s.delta_g, **_law_options(v))
     ctrl = ApproximationController(tuple(K), tuple(P[:, -1]), lam=0.0, k0=s.k0, mu=1.0,
                                    robust=False, f0=plant.F0, g0=plant.G0,
                                    nominal=plant.nominal)
@@ -403,9 +443,24 @@ def _e_norm(res, setup) -> np.ndarray:
     return np.sqrt(sum(res.signal(f"e.{i + 1}") ** 2 for i in range(n)))
 
 
+#: the smooth-control measures (issue 29): power above this cut-off counts as high frequency
+SMOOTH_CUTOFF_HZ = 5.0
+
+
+def smoothness_window_start(t_end: float, t_start: float = 0.0) -> float:
+    """Start of the window of the smooth-control measures: 10 s after the start (the
+    transient of the weights at the defaults), or the second half of a shorter run."""
+    return t_start + min(10.0, 0.5 * (t_end - t_start))
+
+
 def metrics(res, setup, values) -> dict:
     """``summary.json`` additions: the designed ``ultimate_bound`` beside the measured
-    ``max ||e||`` over the last 10 s, the approximation error and the weight norm."""
+    ``max ||e||`` over the last 10 s, the approximation error, the weight norm, and the
+    smoothness of ``u`` after the transient (:func:`adaptctl.analysis.chattering.smoothness`:
+    ``u_hf_power_share`` above 5 Hz on the save grid, ``u_sign_changes_per_s`` and
+    ``u_total_variation_per_s`` on a 1 ms grid, resampled from the save grid)."""
+    from adaptctl.analysis.chattering import smoothness
+
     t = res.t
     last = t >= t[-1] - 10.0
     e_norm = _e_norm(res, setup)
@@ -419,6 +474,12 @@ def metrics(res, setup, values) -> dict:
     b = out["ultimate_bound"]
     if b is not None:
         out["bound_met_last_10s"] = bool(out["max_norm_e_last_10s"] <= b)
+    try:
+        out.update(smoothness(t, res.signal("u"), t0=smoothness_window_start(t[-1], t[0]),
+                              cutoff_hz=SMOOTH_CUTOFF_HZ))
+    except ParameterError:  # a run too short for the window: the measures are undefined
+        out.update({k: None for k in ("u_hf_power_share", "u_sign_changes_per_s",
+                                      "u_total_variation_per_s")})
     return out
 
 
@@ -504,7 +565,16 @@ def design_report(setup: Setup, title: str):
                  ("b", d["ultimate_bound"], "desired ultimate bound on ||e|| (slide 60)"),
                  ("eps", d["eps"], "the observer's eps (auto_eps: min(eps, advised))"),
                  ("eps_advised", d["eps_advised"], "0.2 / the weights' speed")]
-        rows += [(name, [q["lhs"], q["rhs"]], "holds" if q["holds"] else "FAILS")
+        rows += [("gains", d.get("gains", "certified"),
+                  "design=smooth: gamma, gamma_g capped so that the weights move no faster "
+                  "than weights_hz (docs/approximation-control.md); certified: the smallest "
+                  "gains slide 60 certifies for b"),
+                 ("certified_bound", d.get("certified_bound"),
+                  "the b that slide 60 certifies with these gains")]
+        if d.get("gains") == "smooth":
+            rows.append(("weights_hz", d["weights_hz"], "the smooth design's weights' speed"))
+        rows += [(name, [q["lhs"], q["rhs"]], "holds" if q["holds"] else
+                  ("not kept (design=smooth)" if d.get("gains") == "smooth" else "FAILS"))
                  for name, q in d["inequalities"].items()]
     else:
         rows.append(("g0", d["g0"], "the known part of G (the designer's G0)"))
