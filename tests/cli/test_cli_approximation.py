@@ -26,6 +26,10 @@ def test_run_writes_approx_error_weight_norm_and_the_designed_bound(tmp_path, ca
     assert w["window_s"] == [10.0, 30.0] and w["cutoff_hz"] == 5.0 and w["resampled"]
     assert 0 <= s["u_hf_power_share"] <= 0.05 and s["u_sign_changes_per_s"] <= 5
     assert 0 < s["u_total_variation_per_s"] < 50
+    # F - F_hat with the final weights along the last 10 s of the orbit: near the error of
+    # the moving weights, as the smooth weights move slowly
+    assert s["approx_error_rms_on_orbit"] == pytest.approx(s["rms_approx_error_last_10s"],
+                                                           rel=0.1)
     d = s["design"]
     lmin = np.linalg.eigvalsh(np.array(d["P"])).min()
     # the default gains are the smooth ones: the certificate of slide 60 is reported

@@ -88,3 +88,13 @@ def test_output_feedback_recovers_state_feedback_as_eps_decreases():
         devs.append(float(np.max(np.abs(r.signal("y") - ref.signal("y")))))
     assert devs[0] > devs[1] > devs[2], devs
     assert devs[2] < 0.2 * devs[0], devs  # measured: 0.114, 0.036, 0.010 (about linear)
+
+
+def test_the_error_on_the_orbit_uses_the_final_weights(sk_run):
+    """approx_error_rms_on_orbit at the last point alone is |F - F_hat| at t = T: in state
+    feedback the approximator reads the true x, and F_hat(T) uses theta_f(T)."""
+    from adaptctl.scenarios.approximation import PENDULUM, approx_error_on_orbit
+
+    fam, res, setup = sk_run
+    assert approx_error_on_orbit(res, setup, PENDULUM, last=0.0) == pytest.approx(
+        abs(res.signal("approx_error")[-1]), rel=1e-9, abs=1e-12), fam

@@ -37,7 +37,7 @@ from math import comb
 import numpy as np
 
 from adaptctl.approx import FAMILIES
-from adaptctl.components import SinusoidReference
+from adaptctl.components import MultiSineReference, SinusoidReference
 from adaptctl.components.approx_controller import ApproximationController
 from adaptctl.components.approx_law import ApproximationLaw
 from adaptctl.components.approximator import ApproximatorComponent
@@ -88,6 +88,10 @@ def _common(N: int, T: float, eps: float, n: int = 2, x0=None, state_docs=None) 
         Param("amplitude", 1.0, "y_r = amplitude sin(frequency t)", "G", lo=0.0, hi=3.0),
         Param("frequency", 1.0, "y_r = amplitude sin(frequency t) [rad/s]", "G",
               positive=True, hi=10.0),
+        Param("reference", "sine", "sine: y_r = amplitude sin(frequency t); multisine: "
+              "amplitude (0.515 sin(w t) + 0.3 sin(1.618 w t)), w = frequency, a quasi-periodic "
+              "orbit that fills a region of X (persistently exciting for the approximator; "
+              "the same y_r'(0))", "G", choices=("sine", "multisine")),
         *(Param(f"x{i + 1}_0", x0[i], d, "G", lo=lo, hi=hi)
           for i, (d, lo, hi) in enumerate(state_docs)),
         *(Param(e, 0.2, d, "G", positive=True, hi=10.0) for e, d in zip(e_names, e_docs)),
@@ -208,11 +212,28 @@ PENDULUM = NormalFormModel(
 _SIN_DERIVATIVES_AT_0 = (0.0, 1.0, 0.0, -1.0)
 
 
-def _yr0(v: dict, n: int, A=None, w=None) -> list[float]:
-    """``(y_r(0), ..., y_r^(n-1)(0))`` for ``y_r = A sin(w t)``."""
+#: the persistently exciting reference (``reference = multisine``) [G]: ``y_r = A sum_j
+#: a_j sin(r_j w t)`` with the incommensurate ratio ``r_2`` = the golden ratio, so that
+#: ``(y_r, y_r')`` is quasi-periodic and fills a region instead of tracing one closed curve;
+#: ``a_1 + a_2 r_2 = 1`` keeps ``y_r'(0) = A w``, hence ``e(0)``, as for the sine
+MULTISINE_RATIOS = (1.0, (1.0 + 5.0 ** 0.5) / 2.0)
+MULTISINE_WEIGHTS = (1.0 - 0.3 * MULTISINE_RATIOS[1], 0.3)
+
+
+def _ref_terms(v: dict, A=None, w=None) -> list[tuple[float, float]]:
+    """The sinusoids ``(A_j, w_j)`` of ``y_r``: one for the sine, two for the multisine."""
     A = v["amplitude"] if A is None else A
     w = v["frequency"] if w is None else w
-    return [A * w ** i * _SIN_DERIVATIVES_AT_0[i % 4] if i else 0.0 for i in range(n)]
+    if v.get("reference", "sine") == "multisine":
+        return [(A * a, w * r) for a, r in zip(MULTISINE_WEIGHTS, MULTISINE_RATIOS)]
+    return [(A, w)]
+
+
+def _yr0(v: dict, n: int, A=None, w=None) -> list[float]:
+    """``(y_r(0), ..., y_r^(n-1)(0))`` for ``y_r = sum_j A_j sin(w_j t)``."""
+    terms = _ref_terms(v, A, w)
+    return [sum(a * f ** i * _SIN_DERIVATIVES_AT_0[i % 4] for a, f in terms) if i else 0.0
+            for i in range(n)]
 
 
 def _default_x0(n: int) -> list[float]:
@@ -228,7 +249,7 @@ def _x0(v: dict, n: int) -> list[float]:
 
 def _e0(v: dict, n: int = 2) -> list[float]:
     """``e(0) = x(0) - (y_r(0), y_r'(0), ...)`` for ``y_r = A sin(w t)``."""
-    if n == 2:  # as the built-in scenarios always computed it
+    if n == 2 and v.get("reference", "sine") == "sine":  # as the built-ins always computed it
         return [v["x1_0"], v["x2_0"] - v["amplitude"] * v["frequency"]]
     return [x - y for x, y in zip(_x0(v, n), _yr0(v, n))]
 
@@ -246,13 +267,24 @@ def _check_values(v: dict, plant: NormalFormModel) -> None:
                              f"G = {G:g} (slide 55: theta in Theta)")
 
 
-def _reference(v: dict) -> SinusoidReference:
+def _reference(v: dict):
+    if v.get("reference", "sine") == "multisine":
+        terms = _ref_terms(v)
+        return MultiSineReference(amplitudes=tuple(a for a, _ in terms),
+                                  frequencies=tuple(f for _, f in terms))
     return SinusoidReference(amplitude=v["amplitude"], frequency=v["frequency"])
 
 
+def _yr_bound(v: dict, i: int) -> float:
+    """``|y_r^(i)| <= sum_j A_j w_j^i`` (``A w^i`` for the sine)."""
+    if v.get("reference", "sine") == "sine":
+        return v["amplitude"] * v["frequency"] ** i
+    return float(sum(a * f ** i for a, f in _ref_terms(v)))
+
+
 def _yr_bounds(v: dict, n: int) -> np.ndarray:
-    """``|y_r^(i)| <= A w^i``, shape (n, 2)."""
-    a = np.array([v["amplitude"] * v["frequency"] ** i for i in range(n)])
+    """``|y_r^(i)| <= sum_j A_j w_j^i``, shape (n, 2)."""
+    a = np.array([_yr_bound(v, i) for i in range(n)])
     return np.column_stack([-a, a])
 
 
@@ -361,7 +393,7 @@ def build_seshagiri_khalil(plant: NormalFormModel, values: dict, feedback: str,
         F_prior=plant.F0_numpy, g_initial=min(max(g0, v["g_lo"]), v["g_hi"]),
         split=v["split"], options=FAMILY_OPTIONS.get(v["approximator"]), g_share=v["g_share"],
         gains=v["design"], weights_hz=v["weights_hz"],
-        yrn_bound=v["amplitude"] * v["frequency"] ** n)
+        yrn_bound=_yr_bound(v, n))
     auto = bool(v["auto_eps"])
     advice = _eps_advice(d, v["eps"], warn=not auto and feedback == "output")
     # automatic eps: in output feedback the advised one when smaller; in state feedback the
@@ -453,7 +485,28 @@ def smoothness_window_start(t_end: float, t_start: float = 0.0) -> float:
     return t_start + min(10.0, 0.5 * (t_end - t_start))
 
 
-def metrics(res, setup, values) -> dict:
+def approx_error_on_orbit(res, setup, plant: NormalFormModel, last: float = 10.0) -> float:
+    """The rms of ``F(x) - F_hat_T(x)`` over the true states ``x(t)`` of the last ``last``
+    seconds, ``F_hat_T`` the approximator with the *final* weights ``theta_f(T)`` (plus the
+    known ``f_0`` for Farrell-Polycarpou): how well the approximator has learned F on the
+    visited set, unlike ``rms_approx_error_last_10s``, which follows the moving weights.
+    Points outside the box X are evaluated at their projection onto it (as the kernel
+    does)."""
+    loop = setup.loop
+    names = list(res.all_state_names)
+    th = np.array([res.final_state[names.index(f"w.{i + 1}")] for i in range(loop.N)])
+    approx = loop.engine.component("approximator").approximator
+    keep = res.t >= res.t[-1] - last
+    x = np.column_stack([res.state(f"plant.{s}")[keep] for s in plant.states])
+    lo, hi = np.asarray(approx.domain.lo), np.asarray(approx.domain.hi)
+    F_hat = approx.evaluate(np.clip(x, lo, hi), th)
+    if setup.design.get("g0") is not None:  # Farrell-Polycarpou: F_hat = f_0 + theta'phi
+        F_hat = F_hat + np.asarray(plant.F0_numpy(x), dtype=float)
+    err = np.asarray(plant.F_numpy(x), dtype=float) - F_hat
+    return float(np.sqrt(np.mean(err ** 2)))
+
+
+def metrics(res, setup, values, plant: NormalFormModel | None = None) -> dict:
     """``summary.json`` additions: the designed ``ultimate_bound`` beside the measured
     ``max ||e||`` over the last 10 s, the approximation error, the weight norm, and the
     smoothness of ``u`` after the transient (:func:`adaptctl.analysis.chattering.smoothness`:
@@ -474,6 +527,8 @@ def metrics(res, setup, values) -> dict:
     b = out["ultimate_bound"]
     if b is not None:
         out["bound_met_last_10s"] = bool(out["max_norm_e_last_10s"] <= b)
+    if plant is not None and res.final_state is not None:
+        out["approx_error_rms_on_orbit"] = approx_error_on_orbit(res, setup, plant)
     try:
         out.update(smoothness(t, res.signal("u"), t0=smoothness_window_start(t[-1], t[0]),
                               cutoff_hz=SMOOTH_CUTOFF_HZ))
@@ -633,7 +688,7 @@ def _own_scenario(kind: str, plant: NormalFormModel, name: str, summary: str | N
         params=params, builder=builder,
         figure=partial(_figure, units={"y": "units of y", "u": "units of u",
                                        "F": "units of y^(n)", "plant": "plant"}),
-        metrics=metrics,
+        metrics=partial(metrics, plant=plant),
         loop_names=loop_names, observer_family=False,
         report=_report_of(builder, f"{name}: {kind} design"))
 
@@ -722,7 +777,7 @@ FARRELL_POLYCARPOU = Scenario(
     summary="adaptive approximation-based feedback linearization (slides 49-52) of a pendulum "
             "with unknown friction and gravity; any approximator family",
     citation=CITATION_FP, params=FP_PARAMS, builder=_build_fp, figure=_PENDULUM_FIGURE,
-    metrics=metrics, loop_names=_loop_names(), observer_family=False,
+    metrics=partial(metrics, plant=PENDULUM), loop_names=_loop_names(), observer_family=False,
     report=_report_of(_build_fp, "farrell-polycarpou: design"))
 
 SESHAGIRI_KHALIL = Scenario(
@@ -733,7 +788,7 @@ SESHAGIRI_KHALIL = Scenario(
     # no loop names: with auto_eps = 1 (the default) the observer's eps is min(eps, the
     # design's advice), so a sweep that wrote eps into observer.eps ran another eps than a
     # single run with that value (4622 against 4613 steps at eps = 0.0011): eps rebuilds
-    metrics=metrics, loop_names={}, observer_family=False,
+    metrics=partial(metrics, plant=PENDULUM), loop_names={}, observer_family=False,
     report=_report_of(_build_sk, "seshagiri-khalil: design"))
 
 __all__ = ["FARRELL_POLYCARPOU", "PENDULUM", "SESHAGIRI_KHALIL", "build_farrell_polycarpou",
