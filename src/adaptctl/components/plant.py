@@ -12,10 +12,11 @@ Kernel contract (all module-level ``@njit``; ``x``, ``p``, ``dx``, ``out`` are f
    relative degree ``n``, so ``y^(n-1)`` never needs ``u^(m)``.
 
 Loop declaration (:mod:`adaptctl.sim.contract`): states ``plant.<state>``; parameters
-``plant.<name>``; reads ``u`` and, with ``output_derivatives`` and ``m > 0``, ``z`` (the
-controller's integrators); writes the measured ``y`` and, with ``output_derivatives``, the privileged
-``Y = (y, ..., y^(n-1))`` (labels ``Y.d0 ..``; ``n`` from the loop's context), which only
-the explicit state-feedback mode and the recorded true error may use.
+``plant.<name>``; reads ``u`` (or the signal named by ``input``) and, with
+``output_derivatives`` and ``m > 0``, ``z`` (the controller's integrators); writes the
+measured ``y`` and, with ``output_derivatives``, the privileged ``Y = (y, ..., y^(n-1))``
+(labels ``Y.d0 ..``; ``n`` from the loop's context), which only the explicit
+state-feedback mode and the recorded true error may use.
 """
 
 from __future__ import annotations
@@ -49,6 +50,9 @@ class Plant(Component):
     description : str
     name : str
         Instance name in a loop (prefixes state and parameter names).
+    input : str
+        The signal the plant takes as its input (default ``u``; ``u_applied`` behind an
+        :class:`~adaptctl.components.fault.ActuatorFault`).
     """
 
     states: tuple[str, ...]
@@ -59,6 +63,7 @@ class Plant(Component):
     x0: tuple[float, ...] = ()
     description: str = ""
     name: str = "plant"
+    input: str = "u"
     _pvec: np.ndarray = field(init=False, repr=False, compare=False)
 
     kind = "plant"
@@ -94,7 +99,7 @@ class Plant(Component):
     def declare(self, context: Mapping) -> Declaration:
         sigs = [Signal("y", measured=True)]
         calls = [Call(self.output, ("t", "x", "p"), returns="y"),
-                 Call(self.rhs, ("t", "x", "u", "p", "dx"))]
+                 Call(self.rhs, ("t", "x", self.input, "p", "dx"))]
         n = context.get("n")
         if self.output_derivatives is not None and n:
             sigs.append(Signal("Y", shape=int(n), labels=tuple(f"Y.d{i}" for i in range(n))))

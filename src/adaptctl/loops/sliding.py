@@ -64,6 +64,12 @@ class SlidingDesign:
     controller_adaptive, controller_relay : bool
     measured_in_inverse : bool
         Evaluate ``T^-1`` with the measured ``y`` in place of ``z_hat_1``.
+    fault_observer : bool
+        Use :class:`~adaptctl.components.fault_observer.FaultSlidingObserver`, which also
+        estimates an actuator fault ``pi`` (``u -> (1 + pi) u``).
+    gamma_pi, pi_box, delta_pi : float, (float, float), float
+        Its law: gain, the box ``[pi_lo, pi_hi]`` known to hold ``pi``, the projection's
+        layer.
     """
 
     b: tuple[float, ...] = ()
@@ -84,6 +90,27 @@ class SlidingDesign:
     controller_adaptive: bool = True
     controller_relay: bool = False
     measured_in_inverse: bool = True
+    #: the observer with the fault estimate pi_hat (Marino and Tomei's filtered
+    #: transformation, :mod:`adaptctl.components.fault_observer`) and its law's settings
+    fault_observer: bool = False
+    gamma_pi: float = 0.0
+    pi_box: tuple[float, float] = (-0.5, 0.5)
+    delta_pi: float = 0.05
+
+
+def _check_output_injection(model) -> None:
+    """The actuator fault's ``Psi(y, u) = [L_g L_f^i h] u`` is output injection (a function
+    of ``y`` and ``u`` only, class (5)) only where no ``L_g L_f^i h`` depends on the state."""
+    states = set(model.x)
+    for i, e in enumerate(model.lie_g_lie_f):
+        dep = sorted(str(s) for s in e.free_symbols & states)
+        if dep:
+            raise ParameterError(
+                f"the fault observer needs L_g L_f^i h constant (Psi(y, u) = [L_g L_f^i h] u "
+                f"in output-injection form), but L_g L_f^{i} h = {e} depends on "
+                f"{', '.join(dep)}",
+                hint="the actuator fault u -> (1 + pi) u fits a model whose input vector "
+                     "field is constant in these coordinates (the flexible-joint robot)")
 
 
 @dataclass(frozen=True)
@@ -106,6 +133,8 @@ class SlidingLoop(AssemblyPickle):
         On ``y`` (default: none, ``y_meas = y``).
     newton_start : sequence of float, optional
         Newton's starting point for a model without a symbolic ``T^-1``.
+    fault : ActuatorFault, optional
+        An actuator fault in the plant, ``u -> (1 + pi(t)) u`` (default: none).
 
     Attributes
     ----------
@@ -125,6 +154,7 @@ class SlidingLoop(AssemblyPickle):
     z0: tuple[float, ...] = ()
     noise: MeasurementNoise | None = None
     newton_start: tuple[float, ...] | None = None
+    fault: object = None
     #: sampling period (0: continuous time; > 0: the Euler-discrete controller, module doc)
     Ts: float = 0.0
     _eng: ClosedLoop = field(init=False, repr=False, compare=False, default=None)
@@ -146,17 +176,30 @@ class SlidingLoop(AssemblyPickle):
         nom = self._values(self.nominal_params, "nominal_params")
         kern = m.kernels(measured_in_inverse=d.measured_in_inverse,
                          newton_start=self.newton_start)
+        from adaptctl.components.fault import ActuatorFault
+
+        if self.fault is not None and not isinstance(self.fault, ActuatorFault):
+            raise ParameterError(f"fault must be an ActuatorFault, got {type(self.fault).__name__}")
         plant = Plant(states=m.state_names, params=true, rhs=kern.rhs, output=kern.output,
                       output_derivatives=kern.T_of_x, x0=tuple(self.x0) if len(self.x0) else (),
-                      description=m.description)
+                      description=m.description,
+                      input="u" if self.fault is None else "u_applied")
         b = d.b if len(d.b) else tuple(float(np.polynomial.polynomial.polypow([1, 1], n - 1)[::-1][k])
                                        for k in range(n))
         Gamma = observer_gamma(b, d.sigma)
         Theta = theta_gains(n, d.theta, d.theta_1)
-        obs = SlidingObserver(kern.psi, nom, tuple(Gamma), tuple(-Theta), k_o=d.k_o,
-                              lam=(d.lam_o,) * n, vartheta=(d.vartheta_o,) * n,
-                              mode=d.observer_mode, z0=tuple(self.z0),
-                              newton=kern.inverse_mode == "newton")
+        common = dict(k_o=d.k_o, lam=(d.lam_o,) * n, vartheta=(d.vartheta_o,) * n,
+                      mode=d.observer_mode, z0=tuple(self.z0),
+                      newton=kern.inverse_mode == "newton")
+        if d.fault_observer:
+            from adaptctl.components.fault_observer import FaultSlidingObserver
+
+            _check_output_injection(m)
+            obs = FaultSlidingObserver(kern.psi, nom, tuple(Gamma), tuple(-Theta),
+                                       b=tuple(b), gamma_pi=d.gamma_pi, pi_box=tuple(d.pi_box),
+                                       delta_pi=d.delta_pi, **common)
+        else:
+            obs = SlidingObserver(kern.psi, nom, tuple(Gamma), tuple(-Theta), **common)
         xi = d.xi if len(d.xi) or rho == 1 else tuple(
             float(c) for c in np.polynomial.polynomial.polypow([10.0, 1.0], rho - 1)[:-1])
         ctrl = SlidingController(rho, tuple(xi), d.phi, d.k_c, d.eta0, d.lam_c, d.vartheta_c,
@@ -167,6 +210,8 @@ class SlidingLoop(AssemblyPickle):
         Ts = check_period(self.Ts)
         object.__setattr__(self, "Ts", Ts)
         comps, period = (plant, self.reference, noise, obs, ctrl), None
+        if self.fault is not None:
+            comps = comps + (self.fault,)
         context = {"n": n, "m": 0}
         if Ts > 0:
             from adaptctl.sim.euler import euler_sampled
@@ -174,7 +219,12 @@ class SlidingLoop(AssemblyPickle):
             sampler = Sampler(Ts)
             comps = euler_sampled(comps, ("observer", "controller"), context) + (sampler,)
             period = sampler.period
-        eng = ClosedLoop(comps, feedback="output", context=context, record=self.RECORD,
+        if Ts > 0 and d.fault_observer:
+            raise ParameterError("the fault observer has no sampled-data form yet",
+                                 hint="run it with Ts = 0")
+        record = self.RECORD + (("pi_hat", "beta") if d.fault_observer else ()) \
+            + (("pi_true",) if self.fault is not None else ())
+        eng = ClosedLoop(comps, feedback="output", context=context, record=record,
                          period=period)
         object.__setattr__(self, "_eng", eng)
         object.__setattr__(self, "rho", rho)

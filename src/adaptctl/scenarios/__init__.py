@@ -47,6 +47,10 @@ _REGISTRY: dict[str, tuple[str, str, str]] = {
         "adaptctl.scenarios.sliding_flexjoint", "UNCERTAIN_SCENARIO",
         "sliding paper, flexible-joint robot, Fig. 2: +5 % parameters, noise 1e-3 held at "
         "1 kHz, |u| <= 100"),
+    "sliding-pendulum-fault": (
+        "adaptctl.scenarios.sliding_pendulum_fault", "FAULT_SCENARIO",
+        "sliding observer with the fault parameter (Marino-Tomei): a pendulum whose "
+        "actuator loses 20 % at 5 s; the fault estimated and detected"),
     "farrell-polycarpou": (
         "adaptctl.scenarios.approximation", "FARRELL_POLYCARPOU",
         "adaptive approximation-based feedback linearization (slides 49-52) of a pendulum "
