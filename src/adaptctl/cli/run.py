@@ -119,7 +119,11 @@ def print_line(res, summary) -> None:
     """The one-line result on stdout (and the sliding scenarios' second line)."""
     est = ", ".join(f"{k}_hat = {v:.5g} (true {summary['true_parameters'][k]:g})"
                     for k, v in summary["final_estimates"].items())
-    print(f"{res.message}: {est}; last 10 s: rms e = {summary['rms_error_last_10s']:.3g}, "
+    t_end = float(res.t[-1]) if res.t.size else 0.0
+    # the *_last_10s numbers cover [T - 10, T]: the whole run when it is 10 s or shorter
+    window = "last 10 s" if t_end > 10.0 else f"whole run [0, {t_end:g}] s"
+    print(f"{res.message}{': ' + est if est else ''}; {window}: rms e = "
+          f"{summary['rms_error_last_10s']:.3g}, "
           f"max |e| = {summary['max_error_last_10s']:.3g}; max |u| = {summary['max_abs_u']:.4g}; "
           f"simulation {1e3 * res.wall_time:.1f} ms")
     if summary.get("max_error_5_10s") is not None:  # the sliding scenarios' numbers
@@ -128,3 +132,13 @@ def print_line(res, summary) -> None:
               f"[{summary['u_range_after_1s'][0]:.4g}, {summary['u_range_after_1s'][1]:.4g}]; "
               f"du/dt sign changes (1 ms grid, t > 1 s) = "
               f"{ch.get('sign_changes_per_s', float('nan')):.4g}/s")
+    if "fault_detected_at" in summary:  # the fault scenario's detector
+        at, delay = summary["fault_detected_at"], summary["detection_delay"]
+        onset = summary["fault_time"]
+        print(f"fault: pi = {summary['pi_true']:g} at the end"
+              + (f" (onset {onset:g} s)" if onset is not None else " (no fault)")
+              + f"; pi_hat = {summary['pi_hat_final']:.4g}; "
+              + ("not detected" if at is None else
+                 f"FALSE ALARM at {at:.4g} s" if summary["false_alarm"] else
+                 f"detected at {at:.4g} s, {delay:.3g} s after the onset")
+              + f" (threshold {summary['detect_threshold']:g} from {summary['detect_arm']:g} s)")
