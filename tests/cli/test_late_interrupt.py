@@ -205,3 +205,29 @@ def test_ctrl_c_between_the_design_files_writes_both(tmp_path, monkeypatch, caps
     assert "both files are complete" in capsys.readouterr().err
     assert _files(out) == ["design.json", "design.txt"]
     assert json.loads((out / "design.json").read_text())
+
+
+def test_a_ctrl_c_inside_a_c_extensions_import_is_an_interrupt(monkeypatch, capsys):
+    """A SIGINT during numba's import surfaced as "ImportError: numba._devicearray failed
+    to import" (the interrupt only in its chain) and exited 1 with a traceback (seen once
+    in the test above, CI run of 2026-12-22)."""
+    from adaptctl.cli import main
+    from adaptctl.cli import run as run_cmd
+
+    def broken_import(args):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise ImportError("numba._devicearray failed to import")  # noqa: B904
+
+    monkeypatch.setattr(run_cmd, "run", broken_import)
+    assert main(["run", "khalil-ex1-known-c", "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "Traceback" not in err
+
+    def plain(args):
+        raise ImportError("no module named nope")
+
+    monkeypatch.setattr(run_cmd, "run", plain)
+    with pytest.raises(ImportError):  # a broken install is not an interrupt
+        main(["run", "khalil-ex1-known-c", "--quiet"])

@@ -113,6 +113,17 @@ def _value_error_message(exc: BaseException, args) -> str:
     return f"error: {kind}{detail} (from the value of {source})"
 
 
+def _chained_interrupt(exc: BaseException) -> bool:
+    """A KeyboardInterrupt among the exceptions ``exc`` was raised during or from."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (see the module docstring).
 
@@ -171,6 +182,17 @@ def _main(argv) -> int:
         from adaptctl import _signals
 
         terminated = isinstance(exc, _signals.Terminated) or bool(_signals.RECEIVED)
+        print("terminated (SIGTERM)" if terminated else "interrupted", file=sys.stderr)
+        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+    except ImportError as exc:
+        # a Ctrl-C inside a C extension's import (numba's, 0.3 s of a cold start) surfaces
+        # as "ImportError: numba._devicearray failed to import", the interrupt only in its
+        # chain: it is the interrupt, not a broken install
+        from adaptctl import _signals
+
+        if not (_signals.SEEN or _signals.RECEIVED or _chained_interrupt(exc)):
+            raise
+        terminated = bool(_signals.RECEIVED)
         print("terminated (SIGTERM)" if terminated else "interrupted", file=sys.stderr)
         return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
     except BrokenPipeError:
