@@ -39,6 +39,21 @@ def test_nominal_tracks_as_the_reconstruction_reports(nominal):
     assert m["chattering_after_1s"]["sign_changes_per_s"] < 10
 
 
+def test_the_sliding_condition_21_holds_and_the_observer_slides_first(nominal, uncertain):
+    """Condition (21), theta_1 > |z~_2|, as the recorded margin; Remark 4.1 as times."""
+    for run in (nominal, uncertain):
+        res = run[0]
+        margin = res.signal("sliding_margin")
+        want = np.abs(res.signal("theta_o.1")) - np.abs(res.signal("Y.d1") - res.signal("z_hat.2"))
+        assert np.array_equal(margin, want)
+        m = _metrics(run)
+        assert m["observer_first"] is True
+        assert m["observer_surface_reached_at"] < m["controller_surface_reached_at"] < 0.5
+        assert m["sliding_margin_min"] == pytest.approx(margin[res.t >= m[
+            "observer_surface_reached_at"]].min())
+        assert 0.3 < m["sliding_margin_min"] < 1.0  # it holds, with theta_1 ~ 1
+
+
 def test_uncertain_tracks_with_limited_u_and_chatters(nominal, uncertain):
     res = uncertain[0]
     assert res.status == "ok"

@@ -8,6 +8,8 @@ instead of the observer's ``e_hat`` (slides 9-20).
 
 Loop declaration: reads ``Y`` and ``YR``; writes ``e`` (labels ``e.1 .. e.n``).
 
+:class:`SlidingMargin` records the sliding paper's condition (21) as a margin.
+
 :class:`ApproximationMonitor` records ``F - F_hat``, ``G - G_hat`` and ``||theta_f||``. With
 a :class:`~adaptctl.components.NormalFormPlant` it reads the plant's ``F_true`` and
 ``G_true``. A general :class:`~adaptctl.components.Plant` (the dynamic extension, ``m > 0``;
@@ -57,6 +59,33 @@ class TrackingError(Component):
         return Declaration(
             signals=(Signal("e", shape=self.n, labels=tuple(f"e.{i + 1}" for i in range(self.n))),),
             calls=(Call(_difference, ("Y", "YR", "out:e")),))
+
+
+@kernel
+def _sliding_margin(Y, zh, th):
+    # (21): |theta_1(t)| - |z_2 - z_hat_2|, the true z = T(x) against the observer's
+    return abs(th[0]) - abs(Y[1] - zh[1])
+
+
+@dataclass(frozen=True)
+class SlidingMargin(Component):
+    """The sliding paper's condition (21), ``theta_1 > |z~_2|``, as a recorded margin.
+
+    ``sliding_margin = |theta_1(t)| - |z_2(t) - z_hat_2(t)|`` with the true ``z = T(x)``
+    (the plant's privileged ``Y``) and the observer's ``z_hat`` and gains ``theta_o`` (the
+    injected gain is ``|theta_1|``, docs/sliding.md). Positive: the relay form of (21)
+    holds and the observer can slide on ``S_o = 0``. Loop declaration: reads ``Y``,
+    ``z_hat``, ``theta_o``; writes ``sliding_margin``.
+    """
+
+    name: str = "sliding_margin"
+
+    kind = "monitor"
+
+    def declare(self, context: Mapping) -> Declaration:
+        return Declaration(
+            signals=(Signal("sliding_margin"),),
+            calls=(Call(_sliding_margin, ("Y", "z_hat", "theta_o"), returns="sliding_margin"),))
 
 
 @kernel

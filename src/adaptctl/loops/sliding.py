@@ -209,7 +209,11 @@ class SlidingLoop(AssemblyPickle):
 
         Ts = check_period(self.Ts)
         object.__setattr__(self, "Ts", Ts)
+        from adaptctl.components.monitor import SlidingMargin
+
         comps, period = (plant, self.reference, noise, obs, ctrl), None
+        if n >= 2:  # (21) needs z_2
+            comps = comps + (SlidingMargin(),)
         if self.fault is not None:
             comps = comps + (self.fault,)
         context = {"n": n, "m": 0}
@@ -222,7 +226,8 @@ class SlidingLoop(AssemblyPickle):
         if Ts > 0 and d.fault_observer:
             raise ParameterError("the fault observer has no sampled-data form yet",
                                  hint="run it with Ts = 0")
-        record = self.RECORD + (("pi_hat", "beta") if d.fault_observer else ()) \
+        record = self.RECORD + (("sliding_margin",) if n >= 2 else ()) \
+            + (("pi_hat", "beta") if d.fault_observer else ()) \
             + (("pi_true",) if self.fault is not None else ())
         eng = ClosedLoop(comps, feedback="output", context=context, record=record,
                          period=period)

@@ -171,6 +171,49 @@ def metrics(res, setup, values) -> dict:
         out["chattering"] = chattering(t, u, grid=1e-3)
         if t[-1] > 1.003:
             out["chattering_after_1s"] = chattering(t, u, grid=1e-3, t0=1.0)
+    out.update(sliding_times(res, values))
+    return out
+
+
+def _first_inside(t: np.ndarray, s: np.ndarray, band: float):
+    """The first save time with ``|s| <= band`` (the end of the reaching phase; None if
+    never; NaN after an early stop counts as outside)."""
+    inside = np.abs(s) <= band
+    return float(t[int(np.argmax(inside))]) if inside.any() else None
+
+
+def sliding_times(res, values) -> dict:
+    """When each surface is reached, and the margin of (21) after the observer's.
+
+    ``observer_surface_reached_at``: the first save time with ``|S_o| <= 1/k_o`` (the
+    ``tanh``'s boundary layer: the end of the reaching phase; noise may take ``S_o`` out
+    again); ``controller_surface_reached_at`` the same for ``|S_c| <= 1/k_c``;
+    ``observer_first``: the observer's came first
+    (Remark 4.1's claim, as a number). ``sliding_margin_min``: the least
+    ``|theta_1(t)| - |z_2 - z_hat_2|`` (condition (21)) from the observer's reaching time
+    on, and when it occurs; ``None`` where a surface is never reached.
+    """
+    t = res.t
+    names = set(res.signal_names) | set(res.state_names)
+    if not {"S_o", "S_c"} <= names:
+        return {}
+    to = _first_inside(t, res.signal("S_o"), 1.0 / float(values["k_o"]))
+    tc = _first_inside(t, res.signal("S_c"), 1.0 / float(values["k_c"]))
+    out = {"observer_surface_reached_at": to, "controller_surface_reached_at": tc,
+           "observer_first": None if to is None or tc is None else bool(to <= tc),
+           "sliding_margin_min": None, "sliding_margin_min_at": None,
+           "sliding_margin_min_overall": None}
+    if "sliding_margin" in names:
+        m = res.signal("sliding_margin")
+        ok = np.isfinite(m)
+        if ok.any():
+            out["sliding_margin_min_overall"] = float(m[ok].min())
+        if to is not None:
+            w = ok & (t >= to)
+            if w.any():
+                i = int(np.flatnonzero(w)[np.argmin(m[w])])
+                out["sliding_margin_min"] = float(m[i])
+                out["sliding_margin_min_at"] = float(t[i])
     return out
 
 
