@@ -245,6 +245,30 @@ def sweep_metrics(values):
                                                   "cutoff_hz": 20.0}})
 
 
+#: the values the paper prints for the design (docs/sliding.md, section 4)
+PRINTED = {"Gamma": [-13.0, -33.0, -31.0, -10.0], "Theta": [1.0, 150.0, 7500.0, 125000.0]}
+
+
+def report(values, progress=None):
+    """``adaptctl design``: the gains (18), (23), the identity (20), the conditions the
+    paper states, and the bounds (15)-(16) over the region one run of the scenario visits
+    (:mod:`adaptctl.analysis.sliding_report`; the run is the continuous-time loop)."""
+    from adaptctl.analysis.design_cache import reporter
+    from adaptctl.analysis.sliding_report import sliding_design_report
+
+    say = reporter(progress)
+    setup = _build(values, "output")
+    say("running the scenario once for the region of the bounds ...")
+    res = Scenario.simulate(setup)
+    loop = setup.loop
+    kind = "Fig. 2 set-up" if values["uncertainty"] or values["noise_std"] else "Fig. 1 set-up"
+    return sliding_design_report(
+        loop, res, true=loop.engine.component("plant").params, nominal=NOMINAL,
+        k_o=values["k_o"], k_c=values["k_c"], sigma=values["sigma"], theta=values["theta"],
+        printed=PRINTED, progress=say,
+        title=f"sliding observer-controller, flexible-joint robot ({kind}): design")
+
+
 def _figure(res, setup, values):
     import matplotlib.pyplot as plt
 
@@ -280,7 +304,7 @@ def _figure(res, setup, values):
 
 def _scenario(name, summary, uncertain):
     return Scenario(name=name, summary=summary, citation=CITATION, params=_params(uncertain),
-                    builder=_build, figure=_figure, metrics=metrics,
+                    builder=_build, figure=_figure, metrics=metrics, report=report,
                     sweep_metrics=sweep_metrics, observer_family=False,
                     loop_names={"k_o": "observer.k_o", "k_c": "controller.k_c",
                                 "phi": "controller.phi", "u_max": "controller.u_max"})
