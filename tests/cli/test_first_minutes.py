@@ -47,7 +47,7 @@ def test_registry_names_and_summaries_match_the_scenarios():
     # the registry's summaries name no feedback mode; khalil_ex1.py and khalil_flexjoint.py
     # still say "output feedback" until the engine rewrite merges (then drop _PENDING)
     assert list(SCENARIOS) == list(names()) == list(summaries())
-    assert len(SCENARIOS) == 10 and "khalil-ex2" in SCENARIOS and "nope" not in SCENARIOS
+    assert len(SCENARIOS) == 11 and "khalil-ex2" in SCENARIOS and "nope" not in SCENARIOS
     for name, summary in summaries().items():
         sc = get(name)
         assert sc is SCENARIOS[name] and sc.name == name

@@ -132,6 +132,12 @@ def print_line(res, summary) -> None:
               f"[{summary['u_range_after_1s'][0]:.4g}, {summary['u_range_after_1s'][1]:.4g}]; "
               f"du/dt sign changes (1 ms grid, t > 1 s) = "
               f"{ch.get('sign_changes_per_s', float('nan')):.4g}/s")
+    if "constant_gain_max_abs_e_last_5s" in summary:  # sliding-flexjoint-adaptive's twin
+        mine, theirs = summary["max_abs_e_last_5s"], summary["constant_gain_max_abs_e_last_5s"]
+        ratio = summary["adaptive_to_constant_ratio"]
+        fmt = lambda v: "n/a" if v is None else f"{v:.3g}"  # noqa: E731
+        print(f"max |e| over the last 5 s: adaptive gains {fmt(mine)}, constant gains "
+              f"{fmt(theirs)} ({summary['constant_gain_status']}); ratio {fmt(ratio)}")
     if "fault_detected_at" in summary:  # the fault scenario's detector
         at, delay = summary["fault_detected_at"], summary["detection_delay"]
         onset = summary["fault_time"]

@@ -47,6 +47,11 @@ _REGISTRY: dict[str, tuple[str, str, str]] = {
         "adaptctl.scenarios.sliding_flexjoint", "UNCERTAIN_SCENARIO",
         "sliding paper, flexible-joint robot, Fig. 2: +5 % parameters, noise 1e-3 held at "
         "1 kHz, |u| <= 100"),
+    "sliding-flexjoint-adaptive": (
+        "adaptctl.scenarios.sliding_flexjoint", "ADAPTIVE_SCENARIO",
+        "sliding paper, flexible-joint robot: where adaptive gains beat constant ones "
+        "(z_hat_3(0) = 350 outside the constant gains' domain, +5 % parameters); "
+        "summary.json compares with a constant-gain run"),
     "sliding-pendulum-fault": (
         "adaptctl.scenarios.sliding_pendulum_fault", "FAULT_SCENARIO",
         "sliding observer with the fault parameter (Marino-Tomei): a pendulum whose "

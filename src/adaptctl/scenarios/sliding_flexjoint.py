@@ -1,4 +1,5 @@
-"""The sliding paper's flexible-joint robot: Fig. 1 (nominal) and Fig. 2 (uncertain, noisy, limited).
+"""The sliding paper's flexible-joint robot: Fig. 1 (nominal), Fig. 2 (uncertain, noisy, limited)
+and the set-up where adaptive gains beat constant ones (``sliding-flexjoint-adaptive``).
 
 Source: the conference paper "adaptive gain smooth sliding observer-controller for SISO
 nonlinear affine systems, application to a single-arm flexible-joint robot" (its section 4,
@@ -17,6 +18,11 @@ Set-up (``[C]`` printed, ``[R]`` reconstructed, ``[G]`` chosen here, ``[X]`` res
 - Fig. 2 [G]: all five true lumped parameters +5 % (``Jm`` included: only that gives the
   ``u`` range [-60, 84] an independent re-implementation found), Gaussian noise of
   standard deviation 1e-3 on ``y`` held at 1 kHz (seeded), ``|u| <= 100``.
+
+``sliding-flexjoint-adaptive`` [G] (docs/sliding.md, "Where adaptation matters"): the Fig. 1
+set-up with +5 % parameters, ``z_hat_3(0) = 350`` (outside the constant gains' domain of
+attraction) and ``vartheta_o = 1000``; its metrics rerun the loop with the adaptation of (32),
+(37) switched off and report both max |e| over the last 5 s.
 
 Integration (measured, docs/sliding.md): Dormand-Prince 5(4), at rtol = atol = 1e-8
 (nominal: ``u`` within 1.2e-6 of dopri5 at 1e-10) and rtol 1e-7 / atol 1e-9 (uncertain:
@@ -98,6 +104,12 @@ def _params(uncertain: bool) -> tuple[Param, ...]:
         Param("seed", 1.0, "noise seed", "G", lo=0.0, hi=2**31 - 1, integer=True),
         Param("u_max", 100.0 if uncertain else 0.0, "|u| <= u_max [N m] (0: no limit)", "G",
               lo=0.0, hi=1e9),
+        Param("zhat0_2", 0.0, "z_hat_2(0), the observer's initial estimate of q2' (x(0) = 0, so "
+              "z~_2(0) = -zhat0_2; reaching S_o = 0 needs |z~_2| < theta_1 = 1, (21))", "G",
+              lo=-1e6, hi=1e6),
+        Param("zhat0_3", 0.0, "z_hat_3(0), the initial estimate of q2'' (z~_3(0) = -zhat0_3; "
+              "the observer's domain of attraction is small: |z~_3(0)| <~ 200 at k_o = 1000, "
+              "docs/sliding.md)", "G", lo=-1e6, hi=1e6),
         Param("T", 10.0, "horizon [s]", "G", positive=True, hi=1e6),
         Param("dt_save", 1e-3, "save interval [s] (the chattering measures use a 1 ms grid)",
               "G", lo=1e-6, hi=1e6),
@@ -127,8 +139,9 @@ def build_loop(v: dict) -> SlidingLoop:
                       controller_relay=bool(v["controller_relay"]))
     noise = MeasurementNoise(std=v["noise_std"], rate=v["noise_rate"], seed=int(v["seed"]))
     ref = SinusoidReference(amplitude=1.0, frequency=2.0, phase=math.pi / 2, offset=1.0)
+    z0 = (0.0, float(v.get("zhat0_2", 0.0)), float(v.get("zhat0_3", 0.0)), 0.0)
     return SlidingLoop(flexjoint_affine(), ref, d, true_params=true, nominal_params=NOMINAL,
-                       noise=noise)
+                       noise=noise, z0=z0)
 
 
 def _build(values: dict, feedback: str) -> Setup:
@@ -319,5 +332,81 @@ UNCERTAIN_SCENARIO = _scenario(
     "sliding paper, flexible-joint robot, Fig. 2: +5 % parameters, noise 1e-3 held at 1 kHz, "
     "|u| <= 100", True)
 
-__all__ = ["CHATTERING_COLUMNS", "NOMINAL_SCENARIO", "PARAM_NAMES", "UNCERTAIN_SCENARIO",
-           "build_loop", "metrics", "sweep_metrics"]
+
+# --- sliding-flexjoint-adaptive: where the adaptive gains beat constant ones (issue 25) ------
+
+#: The set-up of ``sliding-flexjoint-adaptive``, on top of the Fig. 1 defaults: the study of
+#: docs/sliding.md ("Where adaptation matters") found it. An initial observer error outside
+#: the constant gains' domain of attraction, +5 % parameter errors, and a fast observer law.
+ADAPTIVE_DEFAULTS = {"uncertainty": 0.05, "zhat0_3": 350.0, "vartheta_o": 1000.0}
+
+#: each observer mode with its adaptation switched off (the gains held at theta_i(0))
+CONSTANT_MODE = {"adaptive": "constant", "constant": "constant", "relay": "relay",
+                 "adaptive-relay": "relay"}
+
+#: the engine's parameters that switch (32) and (37) on: the constant-gain twin sets them to 0
+_ADAPTATION_SWITCHES = ("observer.adaptive", "controller.adaptive")
+
+
+def max_abs_e_last(res, t_final: float, window: float = 5.0):
+    """``max |y - y_r|`` over ``[t_final - window, t_final]`` (the whole run when it is
+    shorter); None when no save point lies there (a run that stopped early)."""
+    t, e = res.t, res.tracking_error
+    w = (t >= t_final - window - 1e-12) & np.isfinite(e)
+    return float(np.max(np.abs(e[w]))) if w.any() and t[-1] >= t_final - 1e-9 else None
+
+
+def constant_gain_setup(setup):
+    """``setup`` with the adaptation of (32) and (37) off: the same loop, integrator and
+    parameter array except the two switches, so ``theta_i = theta_i(0)``, ``eta = eta(0)``
+    throughout (``observer_mode`` adaptive -> constant, adaptive-relay -> relay;
+    ``controller_adaptive = 0``)."""
+    eng = setup.loop.engine
+    p = eng.params(setup.params, **dict.fromkeys(_ADAPTATION_SWITCHES, 0.0))
+    return replace(setup, params=p)
+
+
+def adaptive_metrics(res, setup, values) -> dict:
+    """The Fig. 1 scenarios' :func:`metrics`, and the comparison with constant gains.
+
+    ``max_abs_e_last_5s``: max |y - y_r| over the last 5 s of this run;
+    ``constant_gain_max_abs_e_last_5s``: the same for a second run that differs only in the
+    gains, held at their initial values (:func:`constant_gain_setup`), with its status and
+    chattering after 1 s; ``adaptive_to_constant_ratio``: the first over the second (< 1:
+    the adaptive gains track better).
+    """
+    from adaptctl.analysis.chattering import chattering
+
+    out = metrics(res, setup, values)
+    T = float(values["T"])
+    out["max_abs_e_last_5s"] = mine = max_abs_e_last(res, T)
+    twin = Scenario.simulate(constant_gain_setup(setup))
+    out["constant_gain_status"] = twin.status
+    out["constant_gain_max_abs_e_last_5s"] = theirs = max_abs_e_last(twin, T)
+    out["adaptive_to_constant_ratio"] = (mine / theirs if mine is not None and theirs
+                                         else None)
+    t, u = twin.t, twin.signal("u")
+    if t.size >= 3 and t[-1] > 1.003 and np.isfinite(u).all():
+        out["constant_gain_chattering_after_1s"] = chattering(t, u, grid=1e-3, t0=1.0)
+    return out
+
+
+def _adaptive_params() -> tuple[Param, ...]:
+    return tuple(replace(p, default=ADAPTIVE_DEFAULTS[p.name]) if p.name in ADAPTIVE_DEFAULTS
+                 else p for p in _params(False))
+
+
+ADAPTIVE_SUMMARY = ("sliding paper, flexible-joint robot: where adaptive gains beat constant "
+                    "ones (z_hat_3(0) = 350 outside the constant gains' domain, +5 % "
+                    "parameters); summary.json compares with a constant-gain run")
+
+ADAPTIVE_SCENARIO = Scenario(
+    name="sliding-flexjoint-adaptive", summary=ADAPTIVE_SUMMARY, citation=CITATION,
+    params=_adaptive_params(), builder=_build, figure=_figure, metrics=adaptive_metrics,
+    report=report, sweep_metrics=sweep_metrics, observer_family=False,
+    loop_names={"k_o": "observer.k_o", "k_c": "controller.k_c", "phi": "controller.phi",
+                "u_max": "controller.u_max"})
+
+__all__ = ["ADAPTIVE_SCENARIO", "CHATTERING_COLUMNS", "NOMINAL_SCENARIO", "PARAM_NAMES",
+           "UNCERTAIN_SCENARIO", "adaptive_metrics", "build_loop", "constant_gain_setup",
+           "max_abs_e_last", "metrics", "sweep_metrics"]
