@@ -237,13 +237,17 @@ def test_report_of_a_scenario_file_sweep_shows_trajectories(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_a_cluster_without_workers_is_a_message_and_a_local_resume_finishes(tmp_path,
-                                                                            capsys):
+                                                                            capsys,
+                                                                            monkeypatch):
     """No worker (the last one died): a message, exit 2, not a traceback or a wait for
     ever; the directory stays a valid study that a local --resume completes."""
     import distributed
 
     from adaptctl.studies import sweep_backends
 
+    # the scheduler waits the client's timeout for a worker before "No valid workers
+    # found": 2 s instead of the 10 s default shows the same refusal (11 s -> 3 s)
+    monkeypatch.setattr(sweep_backends, "CONNECT_TIMEOUT", 2.0)
     out = tmp_path / "s"
     with distributed.LocalCluster(n_workers=0, processes=False, protocol="tcp",
                                   dashboard_address=None) \

@@ -307,7 +307,7 @@ def warm_cache(tmp_path_factory):
 
 
 @pytest.mark.slow
-@_fuzz(5)  # about 2.4 s a case (a process that repairs and recompiles)
+@_fuzz(3)  # about 2.4 s a case (a process that repairs and recompiles); ADAPTCTL_FUZZ_EXAMPLES for more
 @given(st.lists(st.tuples(st.sampled_from([".nbi", ".nbc", ".py", "__pycache__", ".lock"]),
                           st.sampled_from(["garbage", "empty", "0666", "dir", "link",
                                            "pickle"])), min_size=1, max_size=3))
