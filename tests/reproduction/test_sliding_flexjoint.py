@@ -132,3 +132,19 @@ def test_the_sampled_sliding_controller_is_euler_discrete_and_tends_to_the_conti
     r = simulate(s.loop, 0.1, options=s.options, dt_save=2.5e-3, params=s.params)
     u = r.signal("u")[:-1].reshape(-1, 4)
     np.testing.assert_array_equal(u, u[:, :1].repeat(4, axis=1))
+
+
+def test_the_first_rho_observer_errors_shrink_as_theta_grows():
+    """After (31): the first rho = 2 transformed errors are small for large theta, the
+    others only bounded (examples/sliding_theta_study.py; docs/sliding.md)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "examples" / "sliding_theta_study.py"
+    spec = importlib.util.spec_from_file_location("sliding_theta_study", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    lo, hi = mod.study([20.0, 200.0], T=6.0)
+    assert lo["status"] == hi["status"] == "ok"
+    assert hi["z1"] < lo["z1"] / 3 and hi["z2"] < lo["z2"] / 3
+    assert hi["z3"] < 1e3 and hi["z4"] < 1e4  # bounded, not small
