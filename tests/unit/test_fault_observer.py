@@ -214,3 +214,32 @@ def test_the_fault_scenario_from_the_cli(tmp_path, capsys):
     assert main(["run", "sliding-pendulum-fault", "--set", "fault=5:-1.5", "--out",
                  str(tmp_path / "b")]) == 2
     assert "dead or reversed" in capsys.readouterr().err
+
+
+def test_a_scenario_file_declares_the_fault(tmp_path, capsys):
+    import json
+    from pathlib import Path
+
+    from adaptctl.cli import main
+
+    root = Path(__file__).resolve().parents[2]
+    f = root / "examples" / "pendulum_fault.toml"
+    assert main(["run", str(f), "--set", "T=8", "--out", str(tmp_path / "f"), "--quiet"]) == 0
+    s = json.loads((tmp_path / "f" / "summary.json").read_text())
+    assert main(["run", "sliding-pendulum-fault", "--set", "T=8", "--out",
+                 str(tmp_path / "b"), "--quiet"]) == 0
+    built = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert s["fault_time"] == 5.0 and not s["false_alarm"]
+    assert s["pi_hat_final"] == pytest.approx(built["pi_hat_final"], abs=1e-3)
+    assert s["fault_detected_at"] == pytest.approx(built["fault_detected_at"], abs=0.01)
+    # the schedule is text, parsed number by number; a Khalil file has no [fault]
+    bad = tmp_path / "bad.toml"
+    bad.write_text(f.read_text().replace('schedule = "5:-0.2"', 'schedule = "5:-2"'))
+    capsys.readouterr()
+    assert main(["run", str(bad), "--out", str(tmp_path / "x")]) == 2
+    assert "dead or reversed" in capsys.readouterr().err
+    khalil = tmp_path / "k.toml"
+    khalil.write_text((root / "examples" / "pendulum.toml").read_text()
+                      + '\n[fault]\nschedule = "5:-0.2"\n')
+    assert main(["run", str(khalil), "--out", str(tmp_path / "y")]) == 2
+    assert "[fault] belongs to an [affine]" in capsys.readouterr().err

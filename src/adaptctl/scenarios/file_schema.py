@@ -388,6 +388,11 @@ SCHEMA: dict[str, object] = {
         "xi": _NUMS, "phi": _NUM, "k_c": _NUM, "eta0": _NUM, "lam_c": _NUM,
         "vartheta_c": _NUM, "u_max": _NUM, "noise_std": _NUM, "noise_rate": _NUM,
         "seed": _Int(0, 2**31 - 1)}),
+    # an actuator fault and the observer's fault estimate, in an [affine] file only
+    # (the sliding observer with the fault parameter, docs/sliding.md)
+    "fault": _Section("fault", {
+        "schedule": _Str(), "gamma_pi": _NUM, "box": _PAIR, "delta_pi": _NUM,
+        "detect_threshold": _NUM, "detect_arm": _NUM}),
     # approximation-based control of a plant in normal form (docs/scenario-files.md)
     "approximation": _Section("approximation", {
         "design": _Choice("farrell-polycarpou", "seshagiri-khalil"),
@@ -401,7 +406,7 @@ SCHEMA: dict[str, object] = {
 
 #: sections of a Khalil-design file and of a sliding (affine) file
 KHALIL_SECTIONS = ("model", "plant", "design", "observer")
-AFFINE_SECTIONS = ("affine", "sliding")
+AFFINE_SECTIONS = ("affine", "sliding", "fault")
 #: the sections an [approximation] file may have
 APPROXIMATION_SECTIONS = ("approximation", "reference", "simulation")
 
@@ -439,6 +444,10 @@ def check_document(doc: dict, path: Path) -> None:
             raise ParameterError(f"{path}: missing section [affine]",
                                  hint="compare with examples/flexjoint_sliding.toml")
         return
+    if "fault" in doc:
+        raise ParameterError(f"{path}: [fault] belongs to an [affine] (sliding "
+                             "observer-controller) file",
+                             hint="compare with examples/pendulum_fault.toml")
     for sec in KHALIL_SECTIONS:
         if sec not in doc:
             raise ParameterError(f"{path}: missing section [{sec}]",

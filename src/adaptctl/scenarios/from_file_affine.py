@@ -18,6 +18,19 @@
     [reference]                  # as in the Khalil files; sinusoid by default
     [simulation]                 # T, dt_save, method (rk4 by default), h, rtol, atol
 
+    [fault]                      # optional: an actuator fault and its estimate
+    schedule = "5:-0.2"          # u -> (1 + pi(t)) u, TIME:PI pairs (--set fault=none: none)
+    gamma_pi = 1000.0            # the Marino-Tomei law's gain
+    box = [-0.5, 0.5]            # the box known to hold pi
+    delta_pi = 0.05              # the projection's layer
+    detect_threshold = 0.15      # |pi_hat(t) - pi_hat(detect_arm)| that declares a fault
+    detect_arm = 2.0             # the detector's start [s]
+
+With ``[fault]`` the observer is the sliding observer with the fault parameter
+(:mod:`adaptctl.components.fault_observer`; the model must have every ``L_g L_f^i h``
+constant), and ``summary.json`` gets the detector's numbers, as the built-in
+``sliding-pendulum-fault`` does.
+
 The expressions are parsed by the whitelist parser (:mod:`adaptctl.symbolic.safe_parse`),
 never evaluated. ``region`` (optional) runs :meth:`AffineModel.check_diffeomorphism` when
 the scenario is built.
@@ -74,8 +87,32 @@ def affine_scenario(doc: dict, path: Path, reference) -> Scenario:
                           doc="RK4 step [s] (default 1e-4)") if p.name == "h" else p
                   for p in integ)
     params += list(integ)
+    fl = doc.get("fault")
+    if fl is not None:
+        from adaptctl.scenarios.sliding_pendulum_fault import _fault_text
+
+        if "schedule" not in fl:
+            raise ParameterError(f"{path}: [fault] needs schedule (e.g. \"5:-0.2\")")
+        try:
+            schedule = _fault_text(fl["schedule"])
+        except ParameterError as exc:
+            raise ParameterError(f"{path}: [fault] schedule: {exc.message}",
+                                 hint=exc.hint) from None
+        box = tuple(float(x) for x in fl.get("box", (-0.5, 0.5)))
+        params += [Param("fault", schedule, "the fault schedule TIME:PI pairs (none: none)",
+                         tag("schedule", fl), text=_fault_text),
+                   Param("gamma_pi", float(fl.get("gamma_pi", 1000.0)), "adaptation gain of "
+                         "pi_hat", tag("gamma_pi", fl), lo=0.0, hi=1e9),
+                   Param("detect_threshold", float(fl.get("detect_threshold", 0.15)),
+                         "|pi_hat(t) - pi_hat(detect_arm)| that declares a fault",
+                         tag("detect_threshold", fl), positive=True, hi=10.0),
+                   Param("detect_arm", float(fl.get("detect_arm", 2.0)), "the detector's "
+                         "start [s]", tag("detect_arm", fl), lo=0.0, hi=1e6)]
     fixed = {k: sl[k] for k in ("sigma", "theta", "theta_1", "eta0", "observer_mode")
              if k in sl}
+    if fl is not None:
+        fixed.update(fault_observer=True, pi_box=box,
+                     delta_pi=float(fl.get("delta_pi", 0.05)))
     if "b" in sl:
         fixed["b"] = tuple(sl["b"])
     if "xi" in sl:
@@ -86,8 +123,15 @@ def affine_scenario(doc: dict, path: Path, reference) -> Scenario:
             raise ParameterError("the sliding observer-controller runs in output feedback only")
         if "region" in af:
             model.check_diffeomorphism(af["region"], values=af.get("nominal"))
-        design = SlidingDesign(**fixed, **{k: v[k] for k, _, _ in nums})
+        extra = {"gamma_pi": v["gamma_pi"]} if fl is not None else {}
+        design = SlidingDesign(**fixed, **extra, **{k: v[k] for k, _, _ in nums})
+        fault = None
+        if fl is not None and v["fault"] != "none":
+            from adaptctl.components.fault import ActuatorFault
+
+            fault = ActuatorFault.from_text(v["fault"])
         loop = SlidingLoop(model, reference, design, nominal_params=af.get("nominal"),
+                           fault=fault,
                            x0=tuple(af.get("x0", ())), z0=tuple(af.get("z0", ())),
                            noise=MeasurementNoise(std=v["noise_std"], seed=int(v["seed"]),
                                                   rate=float(sl.get("noise_rate", 1000.0))),
@@ -96,11 +140,25 @@ def affine_scenario(doc: dict, path: Path, reference) -> Scenario:
         info = {"rho": loop.rho, "Gamma": loop.Gamma.tolist(), "Theta": loop.Theta.tolist(),
                 "inverse": loop.inverse_mode, "lie_f_h": [str(e) for e in model.lie_f],
                 "lg_lf_h": [str(e) for e in model.lie_g_lie_f]}
+        if fl is not None:
+            import math
+
+            onset = fault.onset if fault is not None else math.inf
+            info.update(fault=v["fault"], fault_time=onset if math.isfinite(onset) else None,
+                        detect_threshold=v["detect_threshold"], detect_arm=v["detect_arm"])
         return Setup(loop=loop, t_final=v["T"], dt_save=v["dt_save"],
                      options=solver_options(v, v["h"] if v["h"] > 0 else None),
                      theta_true={}, design=info)
 
-    from adaptctl.scenarios.sliding_flexjoint import metrics
+    from adaptctl.scenarios.sliding_flexjoint import metrics as sliding_metrics
+
+    def metrics(res, setup, values):
+        out = sliding_metrics(res, setup, values)
+        if fl is not None:
+            from adaptctl.scenarios.sliding_pendulum_fault import metrics as fault_metrics
+
+            out.update(fault_metrics(res, setup, values))
+        return out
 
     return Scenario(name=str(doc.get("name", path.stem)),
                     summary=str(doc.get("summary", f"user sliding scenario from {path}")),
