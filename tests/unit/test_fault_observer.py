@@ -243,3 +243,18 @@ def test_a_scenario_file_declares_the_fault(tmp_path, capsys):
                       + '\n[fault]\nschedule = "5:-0.2"\n')
     assert main(["run", str(khalil), "--out", str(tmp_path / "y")]) == 2
     assert "[fault] belongs to an [affine]" in capsys.readouterr().err
+
+
+def test_the_default_b_is_that_of_18_and_a_b_that_does_not_fit_gamma_is_refused():
+    from adaptctl.design.sliding import default_b
+
+    m, kern, nominal, lglf, obs = _robot_observer()
+    d = FaultSlidingObserver(obs.psi, obs.nominal, obs.Gamma, obs.theta0)  # no b given
+    assert d.b == default_b(4) == B4  # (s + 1)^3, as Gamma was built with
+    A, _ = _A_N(d.b)
+    assert np.all(np.linalg.eigvals(A).real < 0)  # A_N Hurwitz: N stays bounded
+    with pytest.raises(ParameterError, match="not -A_c b - sigma b"):
+        FaultSlidingObserver(obs.psi, obs.nominal, obs.Gamma, obs.theta0, b=(1.0, 2.0, 2.0, 1.0))
+    g = tuple(-np.eye(4, k=1) @ np.ones(4) - np.ones(4))  # b = 1s: (s+1)(s^2+1), not Hurwitz
+    with pytest.raises(ParameterError, match="does not fit.*not Hurwitz"):
+        FaultSlidingObserver(obs.psi, obs.nominal, g, obs.theta0, b=(1.0, 1.0, 1.0, 1.0))

@@ -127,3 +127,10 @@ def test_without_excitation_e_converges_and_theta_tilde_does_not():
     (r,) = st.rows
     assert r["rate_e"] > 0.1 and r["rate_e"] > 10 * r["rate_e_ci"]
     assert abs(r["rate_theta"]) < 1e-3 and r["ball_theta"] > 0.4
+
+
+def test_the_fits_refuse_what_has_no_slope():
+    with pytest.raises(ValueError, match="min_points"):
+        orders.decay_rate(np.arange(10.0), np.ones(10), 0.0, min_points=2)
+    with pytest.raises(ValueError, match="each x once"):
+        orders.order_fit([1e-3, 1e-3, 2e-3], [1.0, 2.0, 3.0])

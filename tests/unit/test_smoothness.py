@@ -73,3 +73,16 @@ def test_bad_inputs_are_refused():
         total_variation_per_s(T, T, grid=0.0)
     with pytest.raises(ParameterError):
         high_frequency_power_share(T, T, t0=T[-1])
+
+
+def test_the_measures_stop_at_an_early_stops_nan_tail():
+    # a run that stopped early leaves NaN after its last state: measured up to there
+    from adaptctl.analysis import chattering as ch
+
+    t = np.arange(0.0, 4.0, 1e-3)
+    u = np.sin(2 * np.pi * 0.15 * t)
+    cut = u.copy()
+    cut[3000:] = np.nan
+    full = ch.sign_changes_per_s(t[:3000], u[:3000])
+    assert ch.sign_changes_per_s(t, cut) == full
+    assert np.isfinite(ch.total_variation_per_s(t, cut))

@@ -73,6 +73,14 @@ def test_constant_gains_written_as_text_keep_the_constant_model():
     assert ctrl.param_names[4:7] == ("g0", "g.a", "g.c")
 
 
+def test_a_gain_made_of_named_constants_is_a_constant_not_state_dependent():
+    # "b" with params = {b = 2} has no signal in it (review of issue 30's work: it was
+    # taken for a state-dependent gain, and m > 0 was refused with a wrong message)
+    mdl = SymbolicIOModel(2, 1, f0="0", f={"c": "0"}, g0="b", g={"c": "2*b"},
+                          params={"b": 2.0})
+    assert not mdl.state_dependent_gain and mdl.g0 == 2.0 and mdl.g == (4.0,)
+
+
 def test_a_state_dependent_gain_with_input_derivatives_is_refused():
     with pytest.raises(ParameterError, match="needs m = 0"):
         SymbolicIOModel(2, 1, f0="0", f={"c": "0"}, g={"c": "1 + y**2"})

@@ -27,11 +27,18 @@ from adaptctl.errors import ParameterError
 
 
 def _window(t, u, grid: float, t0):
-    """``(g, u(g))``: ``u`` linearly interpolated onto ``t0 + grid k`` up to ``t[-1]``."""
+    """``(g, u(g))``: ``u`` linearly interpolated onto ``t0 + grid k`` up to ``t[-1]``, or
+    up to the last sample before the first non-finite one (what an early stop leaves)."""
     t = np.asarray(t, dtype=float)
     u = np.asarray(u, dtype=float)
     if t.ndim != 1 or t.shape != u.shape or t.size < 3:
         raise ParameterError("the measures need t and u of the same length >= 3")
+    bad = ~(np.isfinite(t) & np.isfinite(u))
+    if bad.any():
+        cut = int(np.argmax(bad))
+        t, u = t[:cut], u[:cut]
+        if t.size < 3:
+            raise ParameterError("the measures need 3 finite samples of u before it stops")
     if not (np.isfinite(grid) and grid > 0):
         raise ParameterError(f"grid must be > 0, got {grid}")
     a = t[0] if t0 is None else max(float(t0), t[0])

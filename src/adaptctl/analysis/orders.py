@@ -163,7 +163,12 @@ def decay_rate(t: np.ndarray, a: np.ndarray, t0: float, *, floor: float = 1e-4,
     Returns
     -------
     DecayRate
+        ``rate >= 0`` up to the fit's noise: the envelope never rises, so a growing signal
+        reads as no decay (rate ~0), never as a negative rate; its size is in the
+        study's ``ball_*`` columns.
     """
+    if min_points < 3:
+        raise ValueError(f"min_points must be >= 3 (a slope and its error), got {min_points}")
     t = np.asarray(t, dtype=float)
     a = np.asarray(a, dtype=float)
     reached = np.isfinite(a)
@@ -279,6 +284,8 @@ def order_fit(x, q) -> OrderFit:
     q = np.asarray(q, dtype=float)
     pos = x > 0
     x, q = x[pos], q[pos]
+    if np.unique(x).size != x.size:
+        raise ValueError("order_fit needs each x once (a repeated eps or d has no slope)")
     order = np.argsort(x)
     x, q = x[order], q[order]
     total = int(np.sum(np.isfinite(q) & (q > 0)))

@@ -104,8 +104,10 @@ def sliding_design_report(loop, res, *, true, nominal, k_o, k_c, sigma, theta, b
     model = loop.model
     n, rho = model.n, loop.rho
     Gamma, Theta = np.asarray(loop.Gamma), np.asarray(loop.Theta)
-    if b is None:
-        b = np.polynomial.polynomial.polypow([1.0, 1.0], n - 1)[::-1]
+    if b is None:  # the loop's own b of (18), or the default the loop took
+        from adaptctl.design.sliding import default_b
+
+        b = loop.design.b if len(loop.design.b) else default_b(n)
     b = np.asarray(b, float)
     xi = loop.engine.component("controller").xi
     E: list[Entry] = []

@@ -115,12 +115,15 @@ def _value_error_message(exc: BaseException, args) -> str:
 
 def _chained_interrupt(exc: BaseException) -> bool:
     """A KeyboardInterrupt among the exceptions ``exc`` was raised during or from."""
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
+    todo, seen = [exc], set()
+    while todo:
+        e = todo.pop()
+        if e is None or id(e) in seen:
+            continue
+        if isinstance(e, KeyboardInterrupt):
             return True
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
+        seen.add(id(e))
+        todo += [e.__cause__, e.__context__]
     return False
 
 

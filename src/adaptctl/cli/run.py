@@ -143,7 +143,8 @@ def print_line(res, summary) -> None:
         onset = summary["fault_time"]
         print(f"fault: pi = {summary['pi_true']:g} at the end"
               + (f" (onset {onset:g} s)" if onset is not None else " (no fault)")
-              + f"; pi_hat = {summary['pi_hat_final']:.4g}; "
+              + ("; pi_hat = n/a; " if summary["pi_hat_final"] is None
+                 else f"; pi_hat = {summary['pi_hat_final']:.4g}; ")
               + ("not detected" if at is None else
                  f"FALSE ALARM at {at:.4g} s" if summary["false_alarm"] else
                  f"detected at {at:.4g} s, {delay:.3g} s after the onset")

@@ -154,9 +154,23 @@ class FaultSlidingObserver(SlidingObserver):
         n = self.n
         if n < 2:
             raise ParameterError("the fault observer needs n >= 2 (the filter N has n - 1 rows)")
-        b = finite_array(self.b if len(self.b) else np.ones(n), "observer b", n)
+        from adaptctl.design.sliding import default_b, observer_gamma
+
+        b = finite_array(self.b if len(self.b) else default_b(n), "observer b", n)
         if b[0] != 1.0:
             raise ParameterError(f"b must start with 1 (b = [1, b_2, ..., b_n]), got {b[0]:g}")
+        # A_N shares (18)'s polynomial, and the law's cancellation (P b = c) needs the very
+        # b of Gamma = -A_c b - sigma b: check both (sigma = -Gamma_n / b_n)
+        sigma = -self.Gamma[-1] / b[-1] if b[-1] != 0 else float("nan")
+        try:
+            want = observer_gamma(b, sigma)
+        except Exception as exc:  # noqa: BLE001 - a DesignError or a bad sigma: say which
+            raise ParameterError(f"the fault observer's b = {list(b)} does not fit: {exc}",
+                                 hint="give the b of (18), e.g. (s + 1)^(n-1)") from None
+        if np.max(np.abs(want - np.asarray(self.Gamma))) > 1e-9 * max(1.0, np.max(np.abs(want))):
+            raise ParameterError(f"Gamma = {list(self.Gamma)} is not -A_c b - sigma b for "
+                                 f"b = {list(b)}: the law's cancellation (P b = c) needs "
+                                 "the b of (18)", hint="build Gamma with observer_gamma(b, sigma)")
         object.__setattr__(self, "b", tuple(float(v) for v in b))
         g = finite_number(self.gamma_pi, "the fault adaptation gain gamma_pi")
         if g < 0:

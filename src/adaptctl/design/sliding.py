@@ -29,6 +29,11 @@ def shift_matrix(n: int) -> np.ndarray:
     return np.eye(n, k=1)
 
 
+def default_b(n: int) -> tuple[float, ...]:
+    """``[1, b_2, ..., b_n]`` of ``(s + 1)^(n-1)``, the default of (18) (binomial)."""
+    return tuple(float(comb(n - 1, k)) for k in range(n))
+
+
 def observer_gamma(b: Sequence[float], sigma: float) -> np.ndarray:
     """Gamma of (18), shape (n,).
 

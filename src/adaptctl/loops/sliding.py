@@ -34,7 +34,7 @@ from adaptctl.components.noise import MeasurementNoise
 from adaptctl.components.plant import Plant
 from adaptctl.components.sliding_controller import SlidingController
 from adaptctl.components.sliding_observer import SlidingObserver
-from adaptctl.design.sliding import observer_gamma, theta_gains
+from adaptctl.design.sliding import default_b, observer_gamma, theta_gains
 from adaptctl.errors import ParameterError
 from adaptctl.loops._pickle import AssemblyPickle
 from adaptctl.sim.closed_loop import ClosedLoop
@@ -184,8 +184,7 @@ class SlidingLoop(AssemblyPickle):
                       output_derivatives=kern.T_of_x, x0=tuple(self.x0) if len(self.x0) else (),
                       description=m.description,
                       input="u" if self.fault is None else "u_applied")
-        b = d.b if len(d.b) else tuple(float(np.polynomial.polynomial.polypow([1, 1], n - 1)[::-1][k])
-                                       for k in range(n))
+        b = d.b if len(d.b) else default_b(n)
         Gamma = observer_gamma(b, d.sigma)
         Theta = theta_gains(n, d.theta, d.theta_1)
         common = dict(k_o=d.k_o, lam=(d.lam_o,) * n, vartheta=(d.vartheta_o,) * n,

@@ -340,10 +340,6 @@ UNCERTAIN_SCENARIO = _scenario(
 #: the constant gains' domain of attraction, +5 % parameter errors, and a fast observer law.
 ADAPTIVE_DEFAULTS = {"uncertainty": 0.05, "zhat0_3": 350.0, "vartheta_o": 1000.0}
 
-#: each observer mode with its adaptation switched off (the gains held at theta_i(0))
-CONSTANT_MODE = {"adaptive": "constant", "constant": "constant", "relay": "relay",
-                 "adaptive-relay": "relay"}
-
 #: the engine's parameters that switch (32) and (37) on: the constant-gain twin sets them to 0
 _ADAPTATION_SWITCHES = ("observer.adaptive", "controller.adaptive")
 
@@ -380,6 +376,10 @@ def adaptive_metrics(res, setup, values) -> dict:
     out = metrics(res, setup, values)
     T = float(values["T"])
     out["max_abs_e_last_5s"] = mine = max_abs_e_last(res, T)
+    if res.status != "ok":  # an interrupted or failed run: no second run to compare with
+        out.update(constant_gain_status="not run (the adaptive run did not finish)",
+                   constant_gain_max_abs_e_last_5s=None, adaptive_to_constant_ratio=None)
+        return out
     twin = Scenario.simulate(constant_gain_setup(setup))
     out["constant_gain_status"] = twin.status
     out["constant_gain_max_abs_e_last_5s"] = theirs = max_abs_e_last(twin, T)

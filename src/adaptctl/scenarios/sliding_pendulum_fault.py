@@ -22,9 +22,9 @@ model (``--set uncertainty=...`` perturbs the true ``a, b``). ``pi_hat`` adapts 
 
 Detection [G]: from ``detect_arm = 2 s`` (after the observer's transient) the detector
 compares ``pi_hat(t)`` with ``pi_hat(detect_arm)``; the fault is detected at the first save
-time where they differ by more than ``detect_threshold = 0.1``, half the fault to detect.
-The no-fault Monte Carlo of docs/sliding.md (50 noise seeds, the Fig. 2 noise) shows the
-threshold is above what the noise moves ``pi_hat`` by.
+time where they differ by more than ``detect_threshold = 0.15``: 1.3 times the largest
+drift the Fig. 2 noise causes without a fault (0.115 over the 50 seeds of the no-fault
+Monte Carlo in docs/sliding.md).
 
 ``summary.json`` gets ``pi_true`` (the fault at the end), ``pi_hat_final``, ``fault_time``
 (the onset, ``null`` without a fault), ``fault_detected_at`` (``null`` if never),

@@ -124,8 +124,12 @@ class SymbolicIOModel:
             vals = [float(v) for v in raw]  # constants: as before, never through SymPy
             return vals[0], tuple(vals[1:]), tuple(sp.nsimplify(v) for v in vals)
         exprs = tuple(printer.to_expr(v, allowed, what) for v, what in zip(raw, names))
-        if not any(e.free_symbols for e in exprs):
-            vals = [float(e) for e in exprs]
+        signals = set(self.X + self.Z)
+        if not any(e.free_symbols & signals for e in exprs):
+            # no signal in them: constants, even when written with the model's named
+            # constants ("b" with params = {b = 2}), evaluated at those values here
+            values = {sym: self.params[str(sym)] for sym in self.param_symbols}
+            vals = [float(e.subs(values)) for e in exprs]
             return vals[0], tuple(vals[1:]), tuple(sp.nsimplify(v) for v in vals)
         return exprs[0], exprs[1:], exprs
 
