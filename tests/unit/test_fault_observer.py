@@ -135,7 +135,7 @@ def test_with_the_pi_term_off_the_loop_is_the_plain_sliding_loop_bit_for_bit():
                      record=["y", "u", "S_o", "S_c", "z_hat.1", "z_hat.2", "z_hat.3",
                              "z_hat.4", "eta"])
             for f in (False, True)]
-    for lab in ("y", "u", "S_o", "S_c", "z_hat.3", "z_hat.4", "eta"):
+    for lab in ("y", "u", "S_o", "S_c", "z_hat.1", "z_hat.2", "z_hat.3", "z_hat.4", "eta"):
         assert np.array_equal(runs[0].signal(lab), runs[1].signal(lab)), lab
 
 

@@ -63,12 +63,13 @@ def theorem_table(st) -> str:
         lines.append(f"  {'eps':>9} {'T1 [s]':>9} {'eta_after':>10} {'rate of e [1/s]':>20} "
                      f"{'rate of theta~ [1/s]':>21}")
         for r in rows:
-            lines.append(f"  {r['eps']:>9.3g} {r['T1']:>9.4g} {r['eta_after']:>10.3g} "
+            lines.append(f"  {r['eps']:>9.3g} {_num(r['T1'], '.4g'):>9} "
+                         f"{_num(r['eta_after'], '.3g'):>10} "
                          f"{_rate(r['rate_e'], r['rate_e_ci']):>20} "
                          f"{_rate(r['rate_theta'], r['rate_theta_ci']):>21}")
         sf = st.settings.get("state_feedback", {}).get(d)
         if sf:
-            lines.append(f"  {'state fb':>9} {sf['T1']:>9.4g} {'-':>10} "
+            lines.append(f"  {'state fb':>9} {_num(sf['T1'], '.4g'):>9} {'-':>10} "
                          f"{_rate(sf['rate_e'], sf['rate_e_ci']):>20} "
                          f"{_rate(sf['rate_theta'], sf['rate_theta_ci']):>21}")
     if sum(d > 0 for d in ds) >= 2:
@@ -84,6 +85,12 @@ def theorem_table(st) -> str:
                  "envelope sup_{s>=t}|.| from t_skip, +- the 95 % interval; *: the interval "
                  "holds 0, no decay measured, as with d > 0; docs/general-design.md)")
     return "\n".join(lines)
+
+
+def _num(v: float, spec: str) -> str:
+    """``v`` formatted, or ``n/a`` where the loop cannot give it (NaN: no saturation, no
+    observer)."""
+    return "n/a" if v != v else format(v, spec)
 
 
 def _rate(rate: float, ci: float) -> str:
