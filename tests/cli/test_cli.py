@@ -74,3 +74,27 @@ def test_blow_up_keeps_partial_trajectory(tmp_path, capsys):
     rows = (tmp_path / "trajectory.csv").read_text().splitlines()
     assert len(rows) >= 2
     assert json.loads((tmp_path / "summary.json").read_text())["status"] in ("bound", "nonfinite")
+
+
+def test_a_scenario_metric_that_fails_is_a_message_not_a_traceback(tmp_path, monkeypatch,
+                                                                    capsys):
+    """A scenario's own metrics raising printed a bare traceback and wrote nothing: the
+    run and the common summary are written, the error said, exit 1."""
+    import dataclasses
+
+    from adaptctl import scenarios
+
+    real = scenarios.get("khalil-ex1-known-c")
+
+    def boom(res, setup, values):
+        raise TypeError("unsupported format string passed to NoneType.__format__")
+
+    monkeypatch.setattr(scenarios, "get", lambda name: dataclasses.replace(real, metrics=boom))
+    out = tmp_path / "r"
+    assert main(["run", "khalil-ex1-known-c", "--set", "T=1", "--out", str(out), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "own summary metrics failed (TypeError" in err and "Traceback" not in err
+    assert "stopped early" not in err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["metrics_error"].startswith("TypeError") and "max_abs_u" in s
+    assert (out / "trajectory.csv").exists()

@@ -68,6 +68,8 @@ def run(args) -> int:
         # exits 130 (143); only the figure, drawn after, is given up to a late interrupt
         with _signals.holding() as late:
             summary = summarize(sc, res, setup, values)
+            if "metrics_error" in summary and rc == EXIT_OK:
+                rc = EXIT_FAILED
             if out is not None:
                 try:
                     written = write(out, sc, res, setup, values, summary)
@@ -89,7 +91,7 @@ def run(args) -> int:
     if rc == EXIT_INTERRUPTED:
         print("interrupted (Ctrl-C): " + (f"the partial trajectory is written to {out}"
               if out is not None else "nothing written (no --out)"), file=sys.stderr)
-    elif rc == EXIT_FAILED:
+    elif rc == EXIT_FAILED and not res.ok:  # (a failed metric said so itself)
         print(f"error: the run stopped early: {res.message}", file=sys.stderr)
     return rc
 
@@ -102,7 +104,14 @@ def summarize(sc, res, setup, values) -> dict:
     summary["scenario"] = sc.name
     summary["citation"] = sc.citation
     if getattr(sc, "metrics", None) is not None:  # scenario-specific numbers (chattering, ...)
-        summary.update(sc.metrics(res, setup, values))
+        try:
+            summary.update(sc.metrics(res, setup, values))
+        except Exception as exc:  # noqa: BLE001 - a scenario's own metric failed: the run
+            # and the common summary are still written, the error said, the exit status 1
+            summary["metrics_error"] = f"{type(exc).__name__}: {exc}"
+            print(f"error: the scenario's own summary metrics failed ({type(exc).__name__}: "
+                  f"{exc}); the trajectory and the common summary are written",
+                  file=sys.stderr)
     return summary
 
 
