@@ -74,6 +74,11 @@ def test_semi_axes_delta_and_the_true_theta(tmp_path, capsys):
     doc["design"]["Omega"]["semi_axes"] = {"a": 4.0, "c": -0.9}
     _refused(["params", str(_write(tmp_path, doc))], capsys,
              "[design] Omega.semi_axes: ['c'] must be > 0")
+    for tiny in (1e-200, 1e200):  # 1/r^2 outside a double: named, no numpy warning
+        doc["design"]["Omega"]["semi_axes"] = {"a": 4.0, "c": tiny}
+        err = _refused(["params", str(_write(tmp_path, doc))], capsys,
+                       "[design] Omega.semi_axes: ['c'] give 1/r^2 outside")
+        assert "RuntimeWarning" not in err
     doc = copy.deepcopy(GOOD)
     doc["design"]["delta"] = [0.1, 0.1]
     _refused(["params", str(_write(tmp_path, doc))], capsys,

@@ -180,7 +180,13 @@ def _ellipsoid(tab: dict, names: tuple, path: Path):
         bad = [k for k, r in zip(names, axes) if not r > 0]
         if bad:
             raise ParameterError(f"{where}.semi_axes: {bad} must be > 0")
-        E = np.diag(1.0 / np.square(axes))
+        with np.errstate(over="ignore", divide="ignore"):
+            E = np.diag(1.0 / np.square(axes))
+        bad = [k for k, r, e in zip(names, axes, np.diag(E)) if not (np.isfinite(e) and e > 0)]
+        if bad:  # 1e-200 squares to 0 (E infinite), 1e200 to inf (E zero)
+            raise ParameterError(f"{where}.semi_axes: {bad} give 1/r^2 outside the numbers "
+                                 "a double holds",
+                                 hint="semi-axes between 1e-150 and 1e150")
     else:
         rows = tab["E"]
         if len(rows) != p or any(len(r) != p for r in rows):
@@ -196,7 +202,10 @@ def _ellipsoid(tab: dict, names: tuple, path: Path):
             raise ParameterError(f"{where}.E must be positive definite (an ellipsoid): its "
                                  f"smallest eigenvalue is {lam:.4g}",
                                  hint="e.g. E = diag(1/r_i^2) for semi-axes r_i")
-    return Ellipsoid(tuple(center), tuple(map(tuple, E)), tuple(names))
+    try:
+        return Ellipsoid(tuple(center), tuple(map(tuple, E)), tuple(names))
+    except DesignError as exc:  # what the set itself refuses, named by file and key
+        raise ParameterError(f"{where}: {exc.message}", hint=exc.hint) from None
 
 
 def load_scenario(path: str | Path) -> Scenario:
