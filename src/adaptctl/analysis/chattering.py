@@ -188,18 +188,7 @@ def chattering(t, u, *, grid: float = 1e-3, t0: float | None = None,
     """
     from scipy.signal import periodogram
 
-    t = np.asarray(t, dtype=float)
-    u = np.asarray(u, dtype=float)
-    if t.ndim != 1 or t.shape != u.shape or t.size < 3:
-        raise ParameterError("chattering needs t and u of the same length >= 3")
-    if not (np.isfinite(grid) and grid > 0):
-        raise ParameterError(f"grid must be > 0, got {grid}")
-    a = t[0] if t0 is None else max(float(t0), t[0])
-    k = int(np.floor((t[-1] - a) / grid + 1e-9))
-    if k < 2:
-        raise ParameterError(f"the window [{a}, {t[-1]}] holds fewer than 3 grid points")
-    g = a + grid * np.arange(k + 1)
-    ug = np.interp(g, t, u)
+    g, ug = _window(t, u, grid, t0)
     du = np.diff(ug)
     s = np.sign(du)
     s = s[s != 0]

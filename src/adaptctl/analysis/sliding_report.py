@@ -174,7 +174,7 @@ def sliding_design_report(loop, res, *, true, nominal, k_o, k_c, sigma, theta, b
     # -- the sliding condition (21) along the run
     zt2 = np.abs(res.signal("Y.d1") - res.state("z_hat.2"))
     th1 = np.abs(res.state("theta_o.1"))
-    m21 = th1 - zt2
+    m21 = res.signal("sliding_margin")  # th1 - zt2, recorded by the loop's monitor
     add("max |z~_2| (run)", float(zt2.max()), "z~_2 = z_2 - z_hat_2, true z = T(x)",
         f"theta_1 from {th1[0]:.4g} to {th1[-1]:.4g}")
     add("(21) theta_1 > |z~_2|", _ok(bool(np.all(m21 > 0))), "sliding condition (21), "

@@ -68,13 +68,7 @@ def _theta_extremes(G, omega):
     ``G = [g0, g]``, shape (N, 1 + p): exact (affine in theta)."""
     g0, g = G[:, 0], G[:, 1:]
     if isinstance(omega, Ellipsoid):
-        c = np.asarray(omega.center)
-        W = np.linalg.solve(omega._E(), g.T).T           # E^-1 g, row by row
-        r = np.sqrt(omega.level * np.maximum(np.einsum("ij,ij->i", g, W), 0.0))
-        mid = g0 + g @ c
-        nz = np.where(r > 0, r, 1.0)[:, None]
-        step = omega.level * W / nz       # sqrt(r) E^-1 g / sqrt(g'E^-1 g)
-        return mid - r, mid + r, c - step, c + step
+        return omega.extremes(g, offset=g0)
     lo, hi = np.asarray(omega.lo), np.asarray(omega.hi)
     th_lo = np.where(g > 0, lo, hi)
     th_hi = np.where(g > 0, hi, lo)

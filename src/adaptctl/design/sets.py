@@ -170,20 +170,27 @@ class Ellipsoid:
             raise DesignError(f"{what}: ({pt}) gives (theta - c)'E(theta - c) = {v:.4g} > "
                               f"{self.level:g}", hint="move the center or widen the ellipsoid")
 
+    def extremes(self, V, offset=0.0) -> tuple[np.ndarray, ...]:
+        """``(low, high, argmin, argmax)`` of ``offset + v'theta`` over the ellipsoid for
+        each row ``v`` of ``V``, shape (N, p): ``offset + v'c -+ sqrt(r v'E^-1 v)`` at
+        ``c -+ sqrt(r) E^-1 v / sqrt(v'E^-1 v)`` (exact; ``c`` where ``v = 0``)."""
+        V = np.atleast_2d(np.asarray(V, dtype=float))
+        c = np.asarray(self.center)
+        W = np.linalg.solve(self._E(), V.T).T           # E^-1 v, row by row
+        r = np.sqrt(self.level * np.maximum(np.einsum("ij,ij->i", V, W), 0.0))
+        mid = offset + V @ c
+        nz = np.where(r > 0, r, 1.0)[:, None]
+        step = self.level * W / nz                      # sqrt(r) E^-1 v / sqrt(v'E^-1 v)
+        return mid - r, mid + r, c - step, c + step
+
     def support(self, v) -> tuple[float, float]:
-        """Exact ``(min, max)`` of ``v'theta`` over the ellipsoid: ``v'c -+ sqrt(r v'E^-1 v)``."""
-        v = np.asarray(v, dtype=float)
-        r = float(np.sqrt(self.level * v @ np.linalg.solve(self._E(), v)))
-        mid = float(v @ np.asarray(self.center))
-        return mid - r, mid + r
+        """Exact ``(min, max)`` of ``v'theta`` over the ellipsoid (:meth:`extremes`)."""
+        lo, hi, _, _ = self.extremes(v)
+        return float(lo[0]), float(hi[0])
 
     def argmin(self, v) -> np.ndarray:
-        """The point of the ellipsoid where ``v'theta`` is smallest."""
-        v = np.asarray(v, dtype=float)
-        w = np.linalg.solve(self._E(), v)
-        nrm = float(np.sqrt(v @ w))
-        c = np.asarray(self.center)
-        return c.copy() if nrm == 0 else c - np.sqrt(self.level) * w / nrm
+        """The point of the ellipsoid where ``v'theta`` is smallest (:meth:`extremes`)."""
+        return self.extremes(v)[2][0]
 
     def from_cube(self, U) -> np.ndarray:
         """Points of the ellipsoid from points ``u`` of the cube ``[-1, 1]^p``, shape (N, p):
