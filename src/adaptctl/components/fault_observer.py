@@ -56,7 +56,6 @@ reads the measurement and ``u``; writes ``z_hat``, ``psi_hat``, ``S_o``, ``beta`
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -65,7 +64,8 @@ import numpy as np
 from adaptctl._jit import kernel
 from adaptctl.components._base import finite_array, finite_number
 from adaptctl.components.adaptation import _proj_switches, proj_rate
-from adaptctl.components.sliding_observer import SlidingObserver, _surface
+from adaptctl.components.sliding_observer import (SlidingObserver, _gain_law, _surface,
+                                                   _switching)
 from adaptctl.errors import ParameterError
 from adaptctl.sim.contract import (NONNEGATIVE, POSITIVE, Call, Declaration, ParamGroup,
                                    Signal, Switches)
@@ -97,10 +97,7 @@ def _fault_observer_rhs(x, y, u, psi, reg, p, pb, pp, dx):
     # sliding observer); pb = [b_2 .. b_n]; pp = [gamma_pi, pi_lo, pi_hi, delta_pi]
     n = (x.size + 1) // 3
     s_o = y - x[0]
-    if p[2] != 0.0:
-        sw = 1.0 if s_o > 0.0 else (-1.0 if s_o < 0.0 else 0.0)
-    else:
-        sw = math.tanh(p[0] * s_o)
+    sw = _switching(s_o, p)
     beta = reg[0]
     pi = x[3 * n - 1]
     bp = beta * pi
@@ -108,13 +105,7 @@ def _fault_observer_rhs(x, y, u, psi, reg, p, pb, pp, dx):
         nxt = x[i + 1] if i < n - 1 else psi[0]
         bi = 1.0 if i == 0 else pb[i - 1]
         dx[i] = nxt + psi[1 + i] * u - p[3 + i] * s_o + abs(x[n + i]) * sw + bi * bp
-    if p[1] != 0.0:
-        a = abs(s_o)
-        for i in range(n):
-            dx[n + i] = -p[3 + n + i] * x[n + i] - p[3 + 2 * n + i] * a
-    else:
-        for i in range(n):
-            dx[n + i] = 0.0
+    _gain_law(x, s_o, p, n, dx)
     # N' = A_N N + B_N Psi = -b_bar beta + shift(N) + Psi_(2..n)
     for j in range(n - 1):
         nxt = x[2 * n + j + 1] if j < n - 2 else 0.0

@@ -49,18 +49,17 @@ MODES = {"adaptive": (1.0, 0.0), "constant": (0.0, 0.0), "relay": (0.0, 1.0),
 
 
 @kernel
-def _sliding_observer_rhs(x, y, u, psi, p, dx):
-    # x = [z_hat (n), theta (n)]; psi = [Lf^n h, Lg Lf^0 h, ..., Lg Lf^(n-1) h] at x_hat
-    # p = [k_o, adaptive, relay, Gamma (n), lambda (n), vartheta (n)]
-    n = x.size // 2
-    s_o = y - x[0]
+def _switching(s_o, p):
+    # the injection's switching term: sign(S_o) (relay) or tanh(k_o S_o); p as below
     if p[2] != 0.0:
-        sw = 1.0 if s_o > 0.0 else (-1.0 if s_o < 0.0 else 0.0)
-    else:
-        sw = math.tanh(p[0] * s_o)
-    for i in range(n):
-        nxt = x[i + 1] if i < n - 1 else psi[0]
-        dx[i] = nxt + psi[1 + i] * u - p[3 + i] * s_o + abs(x[n + i]) * sw
+        return 1.0 if s_o > 0.0 else (-1.0 if s_o < 0.0 else 0.0)
+    return math.tanh(p[0] * s_o)
+
+
+@kernel
+def _gain_law(x, s_o, p, n, dx):
+    # (32): theta_i' = -lambda_i theta_i - vartheta_i |S_o| (0 with adaptive = 0), the gains
+    # at x[n:2n] and their rates into dx[n:2n]; p as below
     if p[1] != 0.0:
         a = abs(s_o)
         for i in range(n):
@@ -68,6 +67,19 @@ def _sliding_observer_rhs(x, y, u, psi, p, dx):
     else:
         for i in range(n):
             dx[n + i] = 0.0
+
+
+@kernel
+def _sliding_observer_rhs(x, y, u, psi, p, dx):
+    # x = [z_hat (n), theta (n)]; psi = [Lf^n h, Lg Lf^0 h, ..., Lg Lf^(n-1) h] at x_hat
+    # p = [k_o, adaptive, relay, Gamma (n), lambda (n), vartheta (n)]
+    n = x.size // 2
+    s_o = y - x[0]
+    sw = _switching(s_o, p)
+    for i in range(n):
+        nxt = x[i + 1] if i < n - 1 else psi[0]
+        dx[i] = nxt + psi[1 + i] * u - p[3 + i] * s_o + abs(x[n + i]) * sw
+    _gain_law(x, s_o, p, n, dx)
 
 
 @kernel
